@@ -1,0 +1,70 @@
+cmake_minimum_required(VERSION 3.25)
+project(occflow VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(OCCFLOW_WERROR "Treat warnings as errors" OFF)
+option(OCCFLOW_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+option(OCCFLOW_TESTS "Build the test suite" ON)
+
+add_compile_options(-Wall -Wextra)
+if(OCCFLOW_WERROR)
+  add_compile_options(-Werror)
+endif()
+
+find_package(Vulkan REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio video)
+find_package(OpenCV QUIET COMPONENTS optflow)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(Threads REQUIRED)
+find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
+find_program(SPIRV_VAL spirv-val REQUIRED)
+
+include(cmake/Shaders.cmake)
+occflow_add_shaders(occflow_shaders ${CMAKE_SOURCE_DIR}/shaders)
+
+# One library per layer; arrows point down only (docs/ARCHITECTURE.md). A layer with no
+# sources yet is an interface library, so every target can always link every layer.
+function(occflow_layer name dir)
+  file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/${dir}/*.cpp)
+  if(srcs)
+    add_library(${name} STATIC ${srcs})
+    target_include_directories(${name} PUBLIC ${CMAKE_SOURCE_DIR})
+    target_link_libraries(${name} PUBLIC ${ARGN})
+  else()
+    add_library(${name} INTERFACE)
+    target_include_directories(${name} INTERFACE ${CMAKE_SOURCE_DIR})
+    target_link_libraries(${name} INTERFACE ${ARGN})
+  endif()
+endfunction()
+
+occflow_layer(occflow_engine engine occflow_shaders Vulkan::Vulkan fmt::fmt Threads::Threads)
+occflow_layer(occflow_reference reference occflow_engine)
+occflow_layer(occflow_conformance conformance occflow_engine occflow_reference)
+occflow_layer(occflow_data data ${OpenCV_LIBS} nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
+occflow_layer(occflow_net net occflow_engine nlohmann_json::nlohmann_json)
+occflow_layer(occflow_loss loss occflow_net)
+
+# Conformance suites register themselves statically: link the whole archive.
+set(OCCFLOW_ALL_LAYERS occflow_engine occflow_reference
+    "$<LINK_LIBRARY:WHOLE_ARCHIVE,occflow_conformance>" occflow_data occflow_net occflow_loss)
+
+file(GLOB tool_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.cpp)
+add_executable(occflow ${tool_srcs})
+target_link_libraries(occflow PRIVATE ${OCCFLOW_ALL_LAYERS} CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+if(OCCFLOW_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(OCCFLOW_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,94 @@
+#include "engine/kernel.h"
+
+#include <fmt/format.h>
+
+#include <stdexcept>
+
+#include "engine/context.h"
+#include "engine/error.h"
+#include "engine/shader_registry.h"
+
+namespace occ {
+
+KernelCache::KernelCache(Context& ctx) : ctx_(ctx) {}
+
+KernelCache::~KernelCache() {
+  VkDevice d = ctx_.device();
+  for (auto& [key, k] : kernels_) {
+    vkDestroyPipeline(d, k->pipeline, nullptr);
+    vkDestroyPipelineLayout(d, k->layout, nullptr);
+    vkDestroyDescriptorSetLayout(d, k->set_layout, nullptr);
+  }
+  for (auto& [name, m] : modules_) vkDestroyShaderModule(d, m, nullptr);
+}
+
+const Kernel& KernelCache::get(const std::string& shader, uint32_t bindings,
+                               const std::vector<int32_t>& spec) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Key key{shader, bindings, spec};
+  if (auto it = kernels_.find(key); it != kernels_.end()) return *it->second;
+  VkDevice d = ctx_.device();
+
+  VkShaderModule module = VK_NULL_HANDLE;
+  if (auto it = modules_.find(shader); it != modules_.end()) {
+    module = it->second;
+  } else {
+    const ShaderBlob* blob = find_shader(shader);
+    if (!blob) throw std::runtime_error(fmt::format("no embedded shader named '{}'", shader));
+    VkShaderModuleCreateInfo mi{};
+    mi.sType = VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO;
+    mi.codeSize = blob->word_count * 4;
+    mi.pCode = blob->words;
+    vk_check(vkCreateShaderModule(d, &mi, nullptr, &module), "vkCreateShaderModule");
+    modules_[shader] = module;
+  }
+
+  auto k = std::make_unique<Kernel>();
+  k->name = shader;
+  k->bindings = bindings;
+  std::vector<VkDescriptorSetLayoutBinding> binds(bindings);
+  for (uint32_t i = 0; i < bindings; ++i) {
+    binds[i].binding = i;
+    binds[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    binds[i].descriptorCount = 1;
+    binds[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
+  }
+  VkDescriptorSetLayoutCreateInfo li{};
+  li.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO;
+  li.bindingCount = bindings;
+  li.pBindings = binds.data();
+  vk_check(vkCreateDescriptorSetLayout(d, &li, nullptr, &k->set_layout),
+           "vkCreateDescriptorSetLayout");
+  VkPushConstantRange pcr{VK_SHADER_STAGE_COMPUTE_BIT, 0, kMaxPushConstantBytes};
+  VkPipelineLayoutCreateInfo pli{};
+  pli.sType = VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO;
+  pli.setLayoutCount = 1;
+  pli.pSetLayouts = &k->set_layout;
+  pli.pushConstantRangeCount = 1;
+  pli.pPushConstantRanges = &pcr;
+  vk_check(vkCreatePipelineLayout(d, &pli, nullptr, &k->layout), "vkCreatePipelineLayout");
+
+  std::vector<VkSpecializationMapEntry> entries(spec.size());
+  for (uint32_t i = 0; i < spec.size(); ++i) entries[i] = {i, i * 4, 4};
+  VkSpecializationInfo si{static_cast<uint32_t>(entries.size()), entries.data(), spec.size() * 4,
+                          spec.data()};
+  VkComputePipelineCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO;
+  ci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  ci.stage.module = module;
+  ci.stage.pName = "main";
+  ci.stage.pSpecializationInfo = spec.empty() ? nullptr : &si;
+  ci.layout = k->layout;
+  VkResult r = vkCreateComputePipelines(d, ctx_.pipeline_cache(), 1, &ci, nullptr, &k->pipeline);
+  if (r != VK_SUCCESS) {
+    vkDestroyPipelineLayout(d, k->layout, nullptr);
+    vkDestroyDescriptorSetLayout(d, k->set_layout, nullptr);
+    throw VulkanError(r, fmt::format("creating the pipeline for shader '{}'", shader));
+  }
+  const Kernel& ref = *k;
+  kernels_.emplace(std::move(key), std::move(k));
+  return ref;
+}
+
+}  // namespace occ

@@ -1,0 +1,46 @@
+#pragma once
+// Compute pipelines made from the embedded SPIR-V, keyed by shader name, specialization
+// constants (constant_id 0, 1, ... in order) and binding count. Every kernel binds
+// `bindings` storage buffers at set 0, bindings 0..n-1, and takes up to 128 bytes of push
+// constants.
+#include <vulkan/vulkan.h>
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <tuple>
+#include <vector>
+
+namespace occ {
+
+class Context;
+
+constexpr uint32_t kMaxPushConstantBytes = 128;
+
+struct Kernel {
+  std::string name;
+  uint32_t bindings = 0;
+  VkDescriptorSetLayout set_layout = VK_NULL_HANDLE;
+  VkPipelineLayout layout = VK_NULL_HANDLE;
+  VkPipeline pipeline = VK_NULL_HANDLE;
+};
+
+class KernelCache {
+ public:
+  explicit KernelCache(Context& ctx);
+  ~KernelCache();
+  const Kernel& get(const std::string& shader, uint32_t bindings,
+                    const std::vector<int32_t>& spec = {});
+  size_t size() const { return kernels_.size(); }
+
+ private:
+  using Key = std::tuple<std::string, uint32_t, std::vector<int32_t>>;
+  Context& ctx_;
+  std::map<Key, std::unique_ptr<Kernel>> kernels_;
+  std::map<std::string, VkShaderModule> modules_;
+  std::mutex mutex_;
+};
+
+}  // namespace occ

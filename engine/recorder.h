@@ -1,0 +1,103 @@
+#pragma once
+// Records dispatches into command buffers once and replays them (a static "graph").
+// Work is split into named segments, one command buffer each, timed with timestamp
+// queries. The recorder tracks the byte ranges each dispatch reads and writes and emits a
+// barrier only before a dispatch that touches a range still being written (or writes one
+// still being read).
+#include <vulkan/vulkan.h>
+
+#include <cstdint>
+#include <initializer_list>
+#include <string>
+#include <vector>
+
+#include "engine/kernel.h"
+#include "engine/tensor.h"
+
+namespace occ {
+
+class Context;
+
+struct Access {
+  Tensor tensor;
+  bool write = false;
+};
+inline Access in(const Tensor& t) {
+  return {t, false};
+}
+inline Access out(const Tensor& t) {
+  return {t, true};
+}  // written (or read and written)
+
+// The element offset a shader must add for `t` after binding its aligned range.
+uint32_t bind_offset(const Context& ctx, const Tensor& t);
+
+struct SegmentTime {
+  std::string name;
+  double ms = 0;
+  uint32_t dispatches = 0;
+  uint32_t barriers = 0;
+};
+
+class Recorder {
+ public:
+  explicit Recorder(Context& ctx);
+  ~Recorder();
+  Recorder(const Recorder&) = delete;
+  Recorder& operator=(const Recorder&) = delete;
+
+  Context& context() { return ctx_; }
+
+  // Starts a new named segment (ends the current one). A first dispatch without one
+  // opens a segment named "main".
+  void segment(const std::string& name);
+
+  // One dispatch. Push constants: pc_size bytes at pc (<= 128).
+  void dispatch(const Kernel& k, std::initializer_list<Access> bindings, const void* pc,
+                uint32_t pc_size, uint32_t gx, uint32_t gy = 1, uint32_t gz = 1);
+  template <class PC>
+  void dispatch(const Kernel& k, std::initializer_list<Access> bindings, const PC& pc, uint32_t gx,
+                uint32_t gy = 1, uint32_t gz = 1) {
+    static_assert(sizeof(PC) <= kMaxPushConstantBytes, "push constants too large");
+    dispatch(k, bindings, &pc, sizeof(PC), gx, gy, gz);
+  }
+  // Fills the tensor's whole byte range with a float value (a transfer command).
+  void fill(const Tensor& t, float value);
+
+  // Ends recording. Called by run() if not yet called.
+  void finish();
+  // Submits every segment in order and waits. May be called many times (replay).
+  void run();
+  // Per-segment GPU time of the last run (0 where timestamps are unsupported).
+  std::vector<SegmentTime> segment_times() const;
+  uint32_t dispatch_count() const { return total_dispatches_; }
+  uint32_t barrier_count() const { return total_barriers_; }
+
+ private:
+  struct Range {
+    VkBuffer buf;
+    uint64_t lo, hi;
+  };
+  struct Segment {
+    std::string name;
+    VkCommandBuffer cb = VK_NULL_HANDLE;
+    VkQueryPool queries = VK_NULL_HANDLE;
+    uint32_t dispatches = 0, barriers = 0;
+  };
+  void ensure_segment();
+  void end_segment();
+  void hazard_check(const std::vector<Range>& reads, const std::vector<Range>& writes);
+  void barrier();
+  VkDescriptorSet allocate_set(VkDescriptorSetLayout layout);
+
+  Context& ctx_;
+  std::vector<Segment> segments_;
+  bool open_ = false, finished_ = false;
+  std::vector<Range> pending_reads_, pending_writes_;
+  std::vector<VkDescriptorPool> pools_;
+  uint32_t sets_in_pool_ = 0;
+  uint32_t total_dispatches_ = 0, total_barriers_ = 0;
+  bool ran_ = false;
+};
+
+}  // namespace occ

@@ -1,0 +1,38 @@
+# One test executable per folder under tests/ (tests/engine -> test_engine, ...), each a
+# ctest entry of its own. tests/common holds helpers shared by all of them.
+find_package(GTest REQUIRED)
+file(GLOB common_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
+add_library(occflow_testing STATIC ${common_srcs})
+target_include_directories(occflow_testing PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(occflow_testing PUBLIC GTest::gtest)
+
+set(OCCFLOW_LVP_ICD /usr/share/vulkan/icd.d/lvp_icd.x86_64.json)
+set(OCCFLOW_TEST_ENV
+    "VK_ICD_FILENAMES=${OCCFLOW_LVP_ICD}"
+    "OCCFLOW_TEST_DATA=${CMAKE_SOURCE_DIR}/../shared/data"
+    "OCCFLOW_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+    "OCCFLOW_BINARY=$<TARGET_FILE:occflow>")
+
+file(GLOB areas LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(area_dir ${areas})
+  get_filename_component(area ${area_dir} NAME)
+  if(NOT IS_DIRECTORY ${area_dir} OR area STREQUAL "common")
+    continue()
+  endif()
+  file(GLOB srcs CONFIGURE_DEPENDS ${area_dir}/*.cpp)
+  if(NOT srcs)
+    continue()
+  endif()
+  add_executable(test_${area} ${srcs})
+  target_link_libraries(test_${area} PRIVATE occflow_testing GTest::gtest_main ${OCCFLOW_ALL_LAYERS})
+  add_dependencies(test_${area} occflow)
+  add_test(NAME ${area} COMMAND test_${area})
+  set_tests_properties(${area} PROPERTIES ENVIRONMENT "${OCCFLOW_TEST_ENV}" TIMEOUT 900)
+endforeach()
+
+# The conformance suite once more under the Khronos validation layer: any message fails.
+if(TARGET test_ops)
+  add_test(NAME ops_validated COMMAND test_ops)
+  set_tests_properties(ops_validated PROPERTIES
+    ENVIRONMENT "${OCCFLOW_TEST_ENV};OCCFLOW_VALIDATE=1;OCCFLOW_CONFORMANCE_QUICK=1" TIMEOUT 900)
+endif()

@@ -1,0 +1,33 @@
+#pragma once
+// Subcommand registry: each tools/cmd_*.cpp defines a static Registration that adds its
+// CLI11 subcommand (setup) and what it does (run, returning the exit code).
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <vector>
+
+namespace occ::tools {
+
+struct Command {
+  std::function<void(CLI::App&)> setup;
+  std::function<int()> run;
+  CLI::App* sub = nullptr;
+};
+
+inline std::vector<Command>& commands() {
+  static std::vector<Command> cmds;
+  return cmds;
+}
+
+// Usage: static Registration reg([](CLI::App& app, Command& self) {...}, run_fn);
+struct Registration {
+  template <class Setup, class Run>
+  Registration(Setup setup, Run run) {
+    auto& cmds = commands();
+    cmds.push_back({});
+    size_t i = cmds.size() - 1;
+    cmds[i].setup = [setup, i](CLI::App& app) { commands()[i].sub = setup(app); };
+    cmds[i].run = run;
+  }
+};
+
+}  // namespace occ::tools
