@@ -48,7 +48,8 @@ endfunction()
 
 occflow_layer(occflow_engine engine occflow_shaders Vulkan::Vulkan fmt::fmt Threads::Threads)
 occflow_layer(occflow_reference reference occflow_engine)
-occflow_layer(occflow_conformance conformance occflow_engine occflow_reference)
+occflow_layer(occflow_conformance conformance occflow_engine occflow_reference
+              nlohmann_json::nlohmann_json)
 occflow_layer(occflow_data data ${OpenCV_LIBS} nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
 occflow_layer(occflow_net net occflow_engine nlohmann_json::nlohmann_json)
 occflow_layer(occflow_loss loss occflow_net)

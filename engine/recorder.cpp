@@ -207,7 +207,8 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
 void Recorder::fill(const Tensor& t, float value) {
   ensure_segment();
   uint64_t lo = t.offset(), size = t.byte_extent();
-  if (!t.contiguous()) throw std::invalid_argument("Recorder::fill needs a contiguous tensor");
+  if (size != 4 * uint64_t(t.numel()))
+    throw std::invalid_argument("Recorder::fill needs a tensor whose elements are dense in memory");
   if (size == 0) return;
   hazard_check({}, {{t.buffer()->handle(), lo, lo + size}});
   uint32_t bits;

@@ -3,6 +3,7 @@
 // CLI11 subcommand (setup) and what it does (run, returning the exit code).
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <string>
 #include <vector>
 
 namespace occ::tools {
@@ -16,6 +17,15 @@ struct Command {
 inline std::vector<Command>& commands() {
   static std::vector<Command> cmds;
   return cmds;
+}
+
+// A subcommand group shared by several files (e.g. "bench" for bench ops / train / infer).
+inline CLI::App* group(CLI::App& app, const std::string& name, const std::string& desc) {
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; }))
+    if (sub->get_name() == name) return sub;
+  CLI::App* g = app.add_subcommand(name, desc);
+  g->require_subcommand(1);
+  return g;
 }
 
 // Usage: static Registration reg([](CLI::App& app, Command& self) {...}, run_fn);
