@@ -1,0 +1,27 @@
+#pragma once
+// Graph parameters (and Adam moments) to and from safetensors: parameters under their
+// names, moments under "adam.m." / "adam.v." + name, the optimizer step and any caller
+// metadata (model config, preset, stage, rng state...) as strings in __metadata__.
+#include <filesystem>
+#include <map>
+#include <string>
+
+#include "engine/graph.h"
+#include "engine/safetensors.h"
+
+namespace occ {
+
+void save_checkpoint(const std::filesystem::path& path, Graph& g,
+                     const std::map<std::string, std::string>& metadata,
+                     bool with_optimizer = true);
+
+// Loads parameters by name, checking that every graph parameter is present with the same
+// shape and that the file holds no unknown parameter. Adam moments (when with_optimizer
+// and present) and the step are restored too. Returns the metadata.
+std::map<std::string, std::string> load_checkpoint(const std::filesystem::path& path, Graph& g,
+                                                   bool with_optimizer = true);
+// The same checks against an already read file.
+void load_into(const StFile& file, const std::filesystem::path& path, Graph& g,
+               bool with_optimizer);
+
+}  // namespace occ
