@@ -1,0 +1,157 @@
+// Conformance: conv2d forward, grad_input and grad_weight/grad_bias against the double
+// reference (reference/conv2d_ref.h), whose backward is itself checked by central finite
+// differences of sum(y * g). Sweeps k = 1/3/5, stride 1/2 with odd sizes, dilations up to
+// 16 (most taps in the padding), channel counts not multiples of 4, batch 2-3, channel-slice
+// views for x, y, dy and dx, accumulate on/off, fused LReLU on/off, and a weight gradient
+// whose N*H*W reduction is past lavapipe's 65,535-iteration loop limit.
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "conformance/harness.h"
+#include "engine/ops/conv2d.h"
+#include "engine/recorder.h"
+#include "reference/conv2d_ref.h"
+
+namespace occ::conf {
+namespace {
+
+struct Case {
+  Shape x;
+  int cout;
+  ops::Conv2dParams p;
+  int pad_x = 0, pad_y = 0;  // channel padding around x/dx and y/dy (views when > 0)
+  bool acc = false;          // backward accumulates into existing dx / dw / db
+  bool fd = false;           // also check the reference backward by finite differences
+};
+
+ref::ConvSpec spec(const ops::Conv2dParams& p) {
+  return {p.k, p.stride, p.dilation, p.lrelu};
+}
+
+std::string describe(const Case& c) {
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}", c.x.str(), c.cout, c.p.k, c.p.stride,
+                     c.p.dilation, c.p.lrelu ? " lrelu" : "",
+                     c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
+                     c.acc ? " acc" : "");
+}
+
+std::vector<Case> cases(bool quick) {
+  using P = ops::Conv2dParams;
+  std::vector<Case> v;
+  // Small: checked against finite differences too.
+  v.push_back({{2, 3, 7, 5}, 5, P{3, 1, 1, true}, 2, 1, false, true});
+  v.push_back({{2, 5, 7, 5}, 3, P{3, 2, 1, false}, 1, 2, true, true});
+  v.push_back({{3, 3, 1, 1}, 5, P{3, 1, 1, true}, 0, 1, true, true});
+  v.push_back({{2, 5, 7, 5}, 3, P{1, 1, 1, true}, 0, 0, false, true});
+  v.push_back({{2, 3, 9, 11}, 7, P{5, 2, 1, true}, 1, 0, false, true});
+  v.push_back({{2, 4, 7, 5}, 5, P{3, 1, 16, true}, 1, 1, true, true});
+  if (!quick) {
+    v.push_back({{2, 5, 6, 9}, 6, P{3, 1, 2, false}, 0, 0, false, true});
+    v.push_back({{1, 3, 1, 1}, 4, P{3, 2, 1, false}, 0, 0, false, true});
+    v.push_back({{2, 3, 8, 7}, 3, P{1, 2, 1, true}, 2, 0, true, true});
+  }
+  // Larger: shader vs reference only.
+  v.push_back({{2, 5, 33, 17}, 3, P{3, 2, 1, true}, 3, 1, false});
+  v.push_back({{2, 16, 33, 17}, 20, P{3, 1, 4, true}, 0, 2, true});
+  v.push_back({{3, 115, 7, 5}, 33, P{1, 1, 1, true}, 4, 0, false});
+  if (!quick) {
+    v.push_back({{2, 16, 33, 17}, 20, P{3, 1, 2, false}, 1, 0, false});
+    v.push_back({{1, 20, 33, 17}, 12, P{3, 2, 4, true}, 0, 0, true});
+    v.push_back({{2, 9, 33, 17}, 6, P{3, 1, 16, true}, 0, 3, false});
+    v.push_back({{2, 7, 13, 15}, 9, P{5, 1, 2, false}, 2, 2, true});
+    v.push_back({{2, 115, 12, 12}, 128, P{3, 1, 1, true}, 0, 5, false});
+    v.push_back({{2, 64, 24, 19}, 64, P{3, 1, 1, true}, 3, 0, true});
+    v.push_back({{2, 66, 17, 17}, 130, P{3, 2, 1, true}, 1, 1, false});
+    v.push_back({{2, 37, 21, 10}, 19, P{1, 1, 1, false}, 2, 2, true});
+  }
+  // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
+  v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
+  return v;
+}
+
+// Finite-difference check of the reference backward: f = sum(forward(x, w, b) * g).
+void check_reference(SuiteRun& run, const Case& c, const ref::RefTensor& x, const ref::RefTensor& w,
+                     const ref::RefTensor& b, const ref::RefTensor& g) {
+  const ref::ConvSpec sp = spec(c.p);
+  ref::RefTensor y = ref::conv2d_forward(x, w, b, sp);
+  ref::RefTensor dx = ref::conv2d_grad_input(g, y, w, x.s, sp), dw, db;
+  ref::conv2d_grad_weight(g, y, x, sp, dw, db);
+  auto f_x = [&](const std::vector<double>& v) {
+    ref::RefTensor t = x;
+    t.d = v;
+    return ref::dot(ref::conv2d_forward(t, w, b, sp).d, g.d);
+  };
+  auto f_w = [&](const std::vector<double>& v) {
+    ref::RefTensor t = w;
+    t.d = v;
+    return ref::dot(ref::conv2d_forward(x, t, b, sp).d, g.d);
+  };
+  auto f_b = [&](const std::vector<double>& v) {
+    ref::RefTensor t = b;
+    t.d = v;
+    return ref::dot(ref::conv2d_forward(x, w, t, sp).d, g.d);
+  };
+  const std::string shape = describe(c);
+  run.record("conv2d", "grad_input (ref vs fd)", shape,
+             ref::fd_error(dx.d, ref::finite_difference(f_x, x.d)), 1e-6);
+  run.record("conv2d", "grad_weight (ref vs fd)", shape,
+             ref::fd_error(dw.d, ref::finite_difference(f_w, w.d)), 1e-6);
+  run.record("conv2d", "grad_bias (ref vs fd)", shape,
+             ref::fd_error(db.d, ref::finite_difference(f_b, b.d)), 1e-6);
+}
+
+void run_case(SuiteRun& run, const Case& c) {
+  Context& ctx = run.ctx();
+  const ref::ConvSpec sp = spec(c.p);
+  const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
+  const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};
+  // Weights scaled like the Kaiming init so activations stay O(1).
+  const double ws_scale = std::sqrt(3.0 / (c.x.c * c.p.k * c.p.k));
+  ref::RefTensor x = run.rng().tensor(c.x), w = run.rng().tensor(ws, -ws_scale, ws_scale);
+  ref::RefTensor b = run.rng().tensor(bs, -0.5, 0.5), dy = run.rng().tensor(ys);
+  if (c.fd) check_reference(run, c, x, w, b, dy);
+
+  ref::RefTensor y = ref::conv2d_forward(x, w, b, sp);
+  ref::RefTensor yf = ref::RefTensor::from_float(ys, y.to_float());  // what the GPU reads
+  ref::RefTensor dx = ref::conv2d_grad_input(dy, yf, w, c.x, sp), dw, db;
+  ref::conv2d_grad_weight(dy, yf, x, sp, dw, db);
+  ref::RefTensor dx0, dw0, db0;
+  if (c.acc) {
+    dx0 = run.rng().tensor(c.x);
+    dw0 = run.rng().tensor(ws);
+    db0 = run.rng().tensor(bs);
+    for (size_t i = 0; i < dx.d.size(); ++i) dx.d[i] += dx0.d[i];
+    for (size_t i = 0; i < dw.d.size(); ++i) dw.d[i] += dw0.d[i];
+    for (size_t i = 0; i < db.d.size(); ++i) db.d[i] += db0.d[i];
+  }
+
+  Tensor tx = run.input(x, c.pad_x), tw = run.input(w), tb = run.input(b);
+  Tensor ty = run.output(ys, c.pad_y);
+  Tensor tyf = run.input(yf, c.pad_y), tdy = run.input(dy, c.pad_y);
+  Tensor tdx = c.acc ? run.input(dx0, c.pad_x) : run.output(c.x, c.pad_x);
+  Tensor tdw = c.acc ? run.input(dw0) : run.output(ws);
+  Tensor tdb = c.acc ? run.input(db0) : run.output(bs);
+  size_t scratch_n = ops::conv2d_grad_weight_scratch_floats(c.x, c.cout, c.p);
+  Tensor scratch = run.output(Shape{1, 1, 1, int(scratch_n)});
+
+  Recorder rec(ctx);
+  ops::conv2d_forward(rec, tx, tw, tb, ty, c.p);
+  ops::conv2d_grad_input(rec, tdy, tyf, tw, tdx, c.p, c.acc);
+  ops::conv2d_grad_weight(rec, tdy, tyf, tx, tdw, tdb, c.p, c.acc, scratch);
+  rec.run();
+
+  const std::string shape = describe(c);
+  run.record("conv2d", "forward", shape, ref::rel_error(run.read(ty), y.d));
+  run.record("conv2d", "grad_input", shape, ref::rel_error(run.read(tdx), dx.d));
+  run.record("conv2d", "grad_weight", shape, ref::rel_error(run.read(tdw), dw.d));
+  run.record("conv2d", "grad_bias", shape, ref::rel_error(run.read(tdb), db.d));
+}
+
+}  // namespace
+
+OCCFLOW_CONFORMANCE_SUITE(conv2d) {
+  for (const Case& c : cases(run.quick())) run_case(run, c);
+}
+
+}  // namespace occ::conf
