@@ -1,0 +1,126 @@
+#include "engine/ops/correlation.h"
+
+#include <fmt/format.h>
+
+#include "engine/kernel.h"
+#include "engine/ops/op_util.h"
+
+namespace occ::ops {
+namespace {
+
+// Pixels per invocation along x and channels per invocation (backward); see the shaders.
+constexpr int kPx = 4;
+constexpr int kCb = 4;
+
+struct ForwardPC {
+  uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns, y_off, y_cs, y_ns;
+  uint32_t c, h, w, lrelu, tiles_x;
+};
+
+struct BackwardPC {
+  uint32_t g_off, g_cs, g_ns, y_off, y_cs, y_ns;
+  uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
+  uint32_t da_off, da_cs, da_ns, db_off, db_cs, db_ns;
+  uint32_t c, h, w, lrelu, tiles_x, targets, first, acc_a, acc_b;
+};
+
+void check_features(const char* op, const Tensor& fa, const Tensor& fb, int radius) {
+  require(radius >= 0 && radius <= 16, op, fmt::format("radius {} outside 0..16", radius));
+  require(fa.defined() && fb.defined(), op, "feature maps must be defined");
+  require(fa.shape() == fb.shape(), op,
+          fmt::format("feature maps differ: {} vs {}", fa.shape().str(), fb.shape().str()));
+}
+
+Shape volume_shape(const Tensor& fa, int radius) {
+  const int d = 2 * radius + 1;
+  return {fa.n(), d * d, fa.h(), fa.w()};
+}
+
+}  // namespace
+
+void correlation_forward(Recorder& rec, const Tensor& fa, const Tensor& fb, const Tensor& y,
+                         int radius, bool lrelu) {
+  const char* op = "correlation_forward";
+  check_features(op, fa, fb, radius);
+  const Shape vs = volume_shape(fa, radius);
+  require(y.shape() == vs, op, fmt::format("output {} != expected {}", y.shape().str(), vs.str()));
+  Context& ctx = rec.context();
+  auto a = view_pc(ctx, fa), b = view_pc(ctx, fb), o = view_pc(ctx, y);
+  const uint32_t tiles_x = uint32_t((fa.w() + kPx - 1) / kPx);
+  ForwardPC pc{a.off,
+               a.cs,
+               a.ns,
+               b.off,
+               b.cs,
+               b.ns,
+               o.off,
+               o.cs,
+               o.ns,
+               uint32_t(fa.c()),
+               uint32_t(fa.h()),
+               uint32_t(fa.w()),
+               lrelu ? 1u : 0u,
+               tiles_x};
+  const Kernel& k = ctx.kernels().get("correlation_forward", 3, {radius, kPx});
+  rec.dispatch(k, {in(fa), in(fb), out(y)}, pc, groups(uint64_t(fa.h()) * tiles_x, 64),
+               uint32_t(2 * radius + 1), uint32_t(fa.n()));
+}
+
+void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& fa,
+                          const Tensor& fb, const Tensor& dfa, const Tensor& dfb, int radius,
+                          bool lrelu, bool accumulate) {
+  const char* op = "correlation_backward";
+  check_features(op, fa, fb, radius);
+  const Shape vs = volume_shape(fa, radius);
+  require(dy.shape() == vs, op,
+          fmt::format("gradient {} != expected {}", dy.shape().str(), vs.str()));
+  require(!lrelu || y.shape() == vs, op,
+          fmt::format("lrelu needs the forward output {}", vs.str()));
+  require(!dfa.defined() || dfa.shape() == fa.shape(), op,
+          fmt::format("dfa {} != fa {}", dfa.shape().str(), fa.shape().str()));
+  require(!dfb.defined() || dfb.shape() == fb.shape(), op,
+          fmt::format("dfb {} != fb {}", dfb.shape().str(), fb.shape().str()));
+  if (!dfa.defined() && !dfb.defined()) return;
+  Context& ctx = rec.context();
+  const Tensor& ty = lrelu ? y : dy;
+  const Tensor& ta = dfa.defined() ? dfa : dfb;
+  const Tensor& tb = dfb.defined() ? dfb : dfa;
+  auto g = view_pc(ctx, dy), vy = view_pc(ctx, ty), a = view_pc(ctx, fa), b = view_pc(ctx, fb);
+  auto da = view_pc(ctx, ta), db = view_pc(ctx, tb);
+  const uint32_t tiles_x = uint32_t((fa.w() + kPx - 1) / kPx);
+  const uint32_t targets = (dfa.defined() ? 1u : 0u) + (dfb.defined() ? 1u : 0u);
+  const uint32_t acc = accumulate ? 1u : 0u;
+  BackwardPC pc{g.off,
+                g.cs,
+                g.ns,
+                vy.off,
+                vy.cs,
+                vy.ns,
+                a.off,
+                a.cs,
+                a.ns,
+                b.off,
+                b.cs,
+                b.ns,
+                da.off,
+                da.cs,
+                da.ns,
+                db.off,
+                db.cs,
+                db.ns,
+                uint32_t(fa.c()),
+                uint32_t(fa.h()),
+                uint32_t(fa.w()),
+                lrelu ? 1u : 0u,
+                tiles_x,
+                targets,
+                dfa.defined() ? 0u : 1u,
+                acc,
+                acc};
+  const Kernel& k = ctx.kernels().get("correlation_backward", 6, {radius, kPx, kCb});
+  rec.dispatch(k, {in(dy), in(ty), in(fa), in(fb), out(ta), out(tb)}, pc,
+               groups(uint64_t(fa.h()) * tiles_x, 64), uint32_t((fa.c() + kCb - 1) / kCb),
+               uint32_t(fa.n()) * targets);
+}
+
+}  // namespace occ::ops
