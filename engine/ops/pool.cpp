@@ -1,0 +1,52 @@
+#include "engine/ops/pool.h"
+
+#include <fmt/format.h>
+
+#include "engine/kernel.h"
+#include "engine/ops/op_util.h"
+
+namespace occ::ops {
+namespace {
+
+struct PoolPC {
+  uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
+  uint32_t c, wi, hi, ho, wo;
+  uint32_t accumulate;
+};
+
+void check(const char* op, Shape in, Shape out) {
+  require(in.h >= 2 && in.w >= 2, op, fmt::format("input {} smaller than 2 x 2", in.str()));
+  require(out == avgpool2x2_shape(in), op,
+          fmt::format("output {} != floor-half of input {}", out.str(), in.str()));
+  require(int64_t(in.n) * in.c <= 65535, op, "more than 65,535 planes (n * c)");
+}
+
+PoolPC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape out,
+               bool accumulate) {
+  auto va = view_pc(ctx, a), vb = view_pc(ctx, b);
+  return {va.off,         va.cs,           va.ns,           vb.off,
+          vb.cs,          vb.ns,           uint32_t(in.c),  uint32_t(in.w),
+          uint32_t(in.h), uint32_t(out.h), uint32_t(out.w), accumulate ? 1u : 0u};
+}
+
+}  // namespace
+
+void avgpool2x2(Recorder& rec, const Tensor& x, const Tensor& y) {
+  check("avgpool2x2", x.shape(), y.shape());
+  Context& ctx = rec.context();
+  PoolPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), false);
+  const Kernel& k = ctx.kernels().get("avgpool_forward", 2);
+  rec.dispatch(k, {in(x), out(y)}, pc, groups(uint64_t(y.shape().hw()), 256),
+               uint32_t(y.n() * y.c()));
+}
+
+void avgpool2x2_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool accumulate) {
+  check("avgpool2x2_backward", dx.shape(), dy.shape());
+  Context& ctx = rec.context();
+  PoolPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), accumulate);
+  const Kernel& k = ctx.kernels().get("avgpool_backward", 2);
+  rec.dispatch(k, {in(dy), out(dx)}, pc, groups(uint64_t(dx.shape().hw()), 256),
+               uint32_t(dx.n() * dx.c()));
+}
+
+}  // namespace occ::ops

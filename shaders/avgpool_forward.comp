@@ -1,0 +1,21 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// 2x2 average pooling, stride 2: y[n,c,i,j] = 0.25 * (x[2i,2j] + x[2i,2j+1] + x[2i+1,2j] +
+// x[2i+1,2j+1]); y is floor(h/2) x floor(w/2) (an odd last row or column is dropped, as
+// avg_pool2d(2) does). gl_GlobalInvocationID.x: output pixel, .y: plane n * c + c.
+#include "common.glsl"
+layout(local_size_x = 256) in;
+TENSOR_BUFFER_RO(0, X)
+TENSOR_BUFFER_WO(1, Y)
+layout(push_constant) uniform PC {
+  uint x_off, x_cs, x_ns, y_off, y_cs, y_ns;
+  uint c, wi, hi, ho, wo;
+} pc;
+void main() {
+  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  if (p >= pc.ho * pc.wo) return;
+  uint n = plane / pc.c, c = plane - n * pc.c;
+  uint i = p / pc.wo, j = p - i * pc.wo;
+  uint r0 = pc.x_off + n * pc.x_ns + c * pc.x_cs + 2u * i * pc.wi + 2u * j, r1 = r0 + pc.wi;
+  Y[pc.y_off + n * pc.y_ns + c * pc.y_cs + p] = 0.25 * ((X[r0] + X[r0 + 1u]) + (X[r1] + X[r1 + 1u]));
+}
