@@ -54,10 +54,11 @@ occflow_layer(occflow_data data ${OpenCV_LIBS} nlohmann_json::nlohmann_json fmt:
 occflow_layer(occflow_net net occflow_engine nlohmann_json::nlohmann_json)
 occflow_layer(occflow_loss loss occflow_net)
 occflow_layer(occflow_viz viz occflow_engine occflow_data)
+occflow_layer(occflow_train train occflow_loss occflow_data occflow_viz)
 
 # Conformance suites register themselves statically: link the whole archive.
 set(OCCFLOW_ALL_LAYERS occflow_engine occflow_reference
-    "$<LINK_LIBRARY:WHOLE_ARCHIVE,occflow_conformance>" occflow_data occflow_net occflow_loss occflow_viz)
+    "$<LINK_LIBRARY:WHOLE_ARCHIVE,occflow_conformance>" occflow_data occflow_net occflow_loss occflow_viz occflow_train)
 
 file(GLOB tool_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.cpp)
 add_executable(occflow ${tool_srcs})

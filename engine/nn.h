@@ -8,9 +8,11 @@
 namespace occ::nn {
 
 // y = alpha * a + beta * b (b the same shape as a).
-Value axpby(Graph& g, Value a, float alpha, Value b, float beta, const std::string& name = "axpby");
-inline Value add(Graph& g, Value a, Value b) {
-  return axpby(g, a, 1.0f, b, 1.0f, "add");
+// Written into `y` when given (a view).
+Value axpby(Graph& g, Value a, float alpha, Value b, float beta, const std::string& name = "axpby",
+            Value y = {});
+inline Value add(Graph& g, Value a, Value b, Value y = {}) {
+  return axpby(g, a, 1.0f, b, 1.0f, "add", y);
 }
 inline Value sub(Graph& g, Value a, Value b) {
   return axpby(g, a, 1.0f, b, -1.0f, "sub");
@@ -21,5 +23,27 @@ Value scale(Graph& g, Value a, float alpha);
 Value multiply(Graph& g, Value a, Value b);
 // Writes a into the view `dst` (e.g. a channel slice of a concat tensor).
 void copy_into(Graph& g, Value a, Value dst);
+
+}  // namespace occ::nn
+
+#include "engine/ops/conv2d.h"
+
+namespace occ::nn {
+
+// y = conv(x, w, b) (+ LReLU), written into `y` when given (a view, e.g. a dense block's
+// slice), else into a new tensor. w: OIHW parameter, b: [cout] parameter.
+Value conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Value y = {});
+// Cost volume of fa against fb (radius r, optional fused LReLU), into y when given.
+Value correlation(Graph& g, Value fa, Value fb, int radius, bool lrelu, Value y = {});
+// Bilinear resize to out_h x out_w (factor = out / in), flow mode scales the values.
+Value resize(Graph& g, Value x, int out_h, int out_w, bool flow);
+// up2 / up4 with the SPEC's geometry, output cropped to out_h x out_w (SPEC §2.4).
+Value upsample(Graph& g, Value x, int factor, int out_h, int out_w, bool flow);
+Value avgpool2x2(Graph& g, Value x);
+// A tensor of zeros with no gradient path (e.g. the level-0 previous flow).
+// Into `y` when given (a view; s is then ignored).
+Value zeros(Graph& g, Shape s, Value y = {});
+// Backward warp W(x, flow)(p) = S(x, p + flow(p)) (SPEC §1), gradients to x and flow.
+Value warp(Graph& g, Value x, Value flow);
 
 }  // namespace occ::nn

@@ -6,11 +6,14 @@
 
 namespace occ::nn {
 
-Value axpby(Graph& g, Value a, float alpha, Value b, float beta, const std::string& name) {
+Value axpby(Graph& g, Value a, float alpha, Value b, float beta, const std::string& name, Value y) {
   if (!(g.shape(a) == g.shape(b)))
     throw std::invalid_argument(
         fmt::format("nn::{}: shapes {} and {} differ", name, g.shape(a).str(), g.shape(b).str()));
-  Value y = g.tensor(g.shape(a), name);
+  if (!y.valid()) y = g.tensor(g.shape(a), name);
+  if (!(g.shape(y) == g.shape(a)))
+    throw std::invalid_argument(fmt::format("nn::{}: output view {} for inputs {}", name,
+                                            g.shape(y).str(), g.shape(a).str()));
   OpDef op;
   op.name = name;
   op.inputs = {a, b};

@@ -1,0 +1,267 @@
+#include "train/train_config.h"
+
+#include <fmt/format.h>
+
+#include <set>
+
+namespace occ::train {
+
+using net::ConfigError;
+using nlohmann::json;
+
+namespace {
+
+// Reads j[key] into out when present, naming `path.key` when the type is wrong.
+template <class T>
+void field(const json& j, const std::string& path, const char* key, T& out) {
+  if (!j.contains(key)) return;
+  try {
+    out = j.at(key).get<T>();
+  } catch (const std::exception&) {
+    throw ConfigError(
+        fmt::format("config field '{}{}' has the wrong type: {}", path, key, j.at(key).dump()));
+  }
+}
+
+void only(const json& j, const std::string& path, std::initializer_list<const char*> keys) {
+  if (!j.is_object()) throw ConfigError(fmt::format("config field '{}' must be an object", path));
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    bool ok = false;
+    for (const char* k : keys) ok = ok || it.key() == k;
+    if (!ok) throw ConfigError(fmt::format("unknown config field '{}{}'", path, it.key()));
+  }
+}
+
+DatasetRef dataset_from(const json& j, const std::string& path) {
+  DatasetRef d;
+  only(j, path + ".", {"kind", "root", "split", "max_pairs"});
+  field(j, path + ".", "kind", d.kind);
+  field(j, path + ".", "root", d.root);
+  field(j, path + ".", "split", d.split);
+  field(j, path + ".", "max_pairs", d.max_pairs);
+  return d;
+}
+
+json dataset_to(const DatasetRef& d) {
+  return {{"kind", d.kind}, {"root", d.root}, {"split", d.split}, {"max_pairs", d.max_pairs}};
+}
+
+}  // namespace
+
+std::vector<StageConfig> paper_stages(int s1, int s2, int s3) {
+  StageConfig a{"stage1", s1, 1e-4f, false, true, false, false, {}};
+  StageConfig b{"stage2", s2, 1e-5f, false, true, true, false, {}};
+  StageConfig c{"stage3", s3, 1e-5f, true, true, true, true, {}};
+  return {a, b, c};
+}
+
+TrainConfig TrainConfig::defaults() {
+  TrainConfig c;
+  c.train = {{"chairs", "data/FlyingChairs_release", "train", 0}};
+  c.val = {"chairs", "data/FlyingChairs_release", "val", 64};
+  c.stages = paper_stages(200000, 100000, 100000);
+  return c;
+}
+
+TrainConfig TrainConfig::demo(const std::string& out_dir) {
+  TrainConfig c;
+  c.model = net::ModelConfig::preset_named("lite");
+  c.crop_h = c.crop_w = 128;
+  c.batch = 4;
+  c.out_dir = out_dir;
+  c.train = {{"synth", out_dir + "/synth-train", "train", 0}};
+  c.val = {"synth", out_dir + "/synth-val", "train", 0};
+  c.stages = paper_stages(300, 100, 100);
+  c.val_interval = 100;
+  c.checkpoint_interval = 100;
+  c.log_interval = 10;
+  return c;
+}
+
+int TrainConfig::total_steps() const {
+  int t = 0;
+  for (const auto& s : stages) t += s.steps;
+  return t;
+}
+
+TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
+  only(j, "", {"model",        "train",         "val",
+               "crop",         "margin",        "batch",
+               "seed",         "augment",       "alpha1",
+               "alpha2",       "weight_decay",  "stages",
+               "log_interval", "val_interval",  "checkpoint_interval",
+               "keep_last",    "max_bad_steps", "skip_bad_samples",
+               "out_dir",      "device",        "loader_threads"});
+  if (j.contains("model")) {
+    const json& m = j["model"];
+    try {
+      c.model = m.is_string() ? net::ModelConfig::preset_named(m.get<std::string>())
+                              : net::ModelConfig::from_json(m);
+    } catch (const ConfigError& e) {
+      throw ConfigError(std::string("config field 'model': ") + e.what());
+    }
+  }
+  if (j.contains("train")) {
+    if (!j["train"].is_array())
+      throw ConfigError("config field 'train' must be a list of datasets");
+    c.train.clear();
+    for (size_t i = 0; i < j["train"].size(); ++i)
+      c.train.push_back(dataset_from(j["train"][i], fmt::format("train[{}]", i)));
+  }
+  if (j.contains("val")) {
+    if (j["val"].is_null())
+      c.val = {};
+    else
+      c.val = dataset_from(j["val"], "val");
+  }
+  if (j.contains("crop")) {
+    std::vector<int> crop;
+    field(j, "", "crop", crop);
+    if (crop.size() != 2) throw ConfigError("config field 'crop' must be [height, width]");
+    c.crop_h = crop[0];
+    c.crop_w = crop[1];
+  }
+  field(j, "", "margin", c.margin);
+  field(j, "", "batch", c.batch);
+  field(j, "", "seed", c.seed);
+  if (j.contains("augment")) {
+    const json& a = j["augment"];
+    only(a, "augment.",
+         {"hflip", "vflip", "swap", "brightness", "contrast", "saturation", "hue", "gamma"});
+    field(a, "augment.", "hflip", c.augment.hflip);
+    field(a, "augment.", "vflip", c.augment.vflip);
+    field(a, "augment.", "swap", c.augment.swap);
+    field(a, "augment.", "brightness", c.augment.brightness);
+    field(a, "augment.", "contrast", c.augment.contrast);
+    field(a, "augment.", "saturation", c.augment.saturation);
+    field(a, "augment.", "hue", c.augment.hue);
+    field(a, "augment.", "gamma", c.augment.gamma);
+  }
+  field(j, "", "alpha1", c.alpha1);
+  field(j, "", "alpha2", c.alpha2);
+  field(j, "", "weight_decay", c.weight_decay);
+  if (j.contains("stages")) {
+    if (!j["stages"].is_array()) throw ConfigError("config field 'stages' must be a list");
+    c.stages.clear();
+    for (size_t i = 0; i < j["stages"].size(); ++i) {
+      const json& s = j["stages"][i];
+      std::string p = fmt::format("stages[{}].", i);
+      only(s, p,
+           {"name", "steps", "lr", "refine", "bdw", "exclude_occlusion", "inpainting", "lambdas"});
+      StageConfig st;
+      st.name = fmt::format("stage{}", i + 1);
+      field(s, p, "name", st.name);
+      field(s, p, "steps", st.steps);
+      field(s, p, "lr", st.lr);
+      field(s, p, "refine", st.refine);
+      field(s, p, "bdw", st.bdw);
+      field(s, p, "exclude_occlusion", st.exclude_occlusion);
+      field(s, p, "inpainting", st.inpainting);
+      if (s.contains("lambdas")) {
+        const json& l = s["lambdas"];
+        only(l, p + "lambdas.", {"photo", "census", "inpaint", "smooth"});
+        field(l, p + "lambdas.", "photo", st.lambdas.photo);
+        field(l, p + "lambdas.", "census", st.lambdas.census);
+        field(l, p + "lambdas.", "inpaint", st.lambdas.inpaint);
+        field(l, p + "lambdas.", "smooth", st.lambdas.smooth);
+      }
+      c.stages.push_back(st);
+    }
+  }
+  field(j, "", "log_interval", c.log_interval);
+  field(j, "", "val_interval", c.val_interval);
+  field(j, "", "checkpoint_interval", c.checkpoint_interval);
+  field(j, "", "keep_last", c.keep_last);
+  field(j, "", "max_bad_steps", c.max_bad_steps);
+  field(j, "", "skip_bad_samples", c.skip_bad_samples);
+  field(j, "", "out_dir", c.out_dir);
+  field(j, "", "device", c.device);
+  field(j, "", "loader_threads", c.loader_threads);
+  c.validate();
+  return c;
+}
+
+json TrainConfig::to_json() const {
+  json m = model.to_json();
+  m["preset"] = model.preset;
+  json tr = json::array();
+  for (const auto& d : train) tr.push_back(dataset_to(d));
+  json st = json::array();
+  for (const auto& s : stages)
+    st.push_back({{"name", s.name},
+                  {"steps", s.steps},
+                  {"lr", s.lr},
+                  {"refine", s.refine},
+                  {"bdw", s.bdw},
+                  {"exclude_occlusion", s.exclude_occlusion},
+                  {"inpainting", s.inpainting},
+                  {"lambdas",
+                   {{"photo", s.lambdas.photo},
+                    {"census", s.lambdas.census},
+                    {"inpaint", s.lambdas.inpaint},
+                    {"smooth", s.lambdas.smooth}}}});
+  return {{"model", m},
+          {"train", tr},
+          {"val", val.kind.empty() ? json(nullptr) : dataset_to(val)},
+          {"crop", {crop_h, crop_w}},
+          {"margin", margin},
+          {"batch", batch},
+          {"seed", seed},
+          {"augment",
+           {{"hflip", augment.hflip},
+            {"vflip", augment.vflip},
+            {"swap", augment.swap},
+            {"brightness", augment.brightness},
+            {"contrast", augment.contrast},
+            {"saturation", augment.saturation},
+            {"hue", augment.hue},
+            {"gamma", augment.gamma}}},
+          {"alpha1", alpha1},
+          {"alpha2", alpha2},
+          {"weight_decay", weight_decay},
+          {"stages", st},
+          {"log_interval", log_interval},
+          {"val_interval", val_interval},
+          {"checkpoint_interval", checkpoint_interval},
+          {"keep_last", keep_last},
+          {"max_bad_steps", max_bad_steps},
+          {"skip_bad_samples", skip_bad_samples},
+          {"out_dir", out_dir},
+          {"device", device},
+          {"loader_threads", loader_threads}};
+}
+
+void TrainConfig::validate() const {
+  model.validate();
+  if (crop_h <= 0 || crop_w <= 0 || crop_h % 64 || crop_w % 64)
+    throw ConfigError(fmt::format("config field 'crop' must be positive multiples of 64, got {}x{}",
+                                  crop_h, crop_w));
+  if (margin < 0 || margin > 256) throw ConfigError("config field 'margin' must be 0..256");
+  if (batch <= 0 || batch > 256) throw ConfigError("config field 'batch' must be 1..256");
+  if (train.empty()) throw ConfigError("config field 'train' names no dataset");
+  for (size_t i = 0; i < train.size(); ++i)
+    if (train[i].kind.empty() || train[i].root.empty())
+      throw ConfigError(fmt::format("config field 'train[{}]' needs a kind and a root", i));
+  if (stages.empty()) throw ConfigError("config field 'stages' is empty");
+  for (size_t i = 0; i < stages.size(); ++i) {
+    if (stages[i].steps < 0)
+      throw ConfigError(fmt::format("config field 'stages[{}].steps' is negative", i));
+    if (!(stages[i].lr >= 0) || stages[i].lr > 1)
+      throw ConfigError(fmt::format("config field 'stages[{}].lr' must be in [0, 1]", i));
+    if (stages[i].inpainting && !stages[i].refine)
+      throw ConfigError(
+          fmt::format("config field 'stages[{}].inpainting' needs 'refine' on (the loss trains the "
+                      "refinement block)",
+                      i));
+  }
+  if (log_interval <= 0) throw ConfigError("config field 'log_interval' must be positive");
+  if (val_interval < 0 || checkpoint_interval < 0)
+    throw ConfigError("config fields 'val_interval' / 'checkpoint_interval' must be >= 0");
+  if (keep_last < 1) throw ConfigError("config field 'keep_last' must be at least 1");
+  if (loader_threads < 0 || loader_threads > 64)
+    throw ConfigError("config field 'loader_threads' must be 0..64");
+  if (!(alpha1 >= 0) || !(alpha2 >= 0))
+    throw ConfigError("config fields 'alpha1' / 'alpha2' must be >= 0");
+}
+
+}  // namespace occ::train

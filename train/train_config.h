@@ -1,0 +1,68 @@
+#pragma once
+// The training run's configuration (JSON; every field also settable by a flag). The
+// default is the paper's three-stage schedule (SPEC §6) on the `paper` preset; the demo
+// overrides sizes and steps.
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "net/config.h"
+
+namespace occ::train {
+
+struct Lambdas {
+  float photo = 1.0f, census = 0.01f, inpaint = 1.0f, smooth = 0.05f;
+};
+
+struct StageConfig {
+  std::string name;
+  int steps = 0;
+  float lr = 1e-4f;
+  bool refine = false, bdw = true, exclude_occlusion = false, inpainting = false;
+  Lambdas lambdas;
+};
+
+struct DatasetRef {
+  std::string kind;  // chairs | sintel-clean | sintel-final | kitti2012 | kitti2015 | middlebury |
+                     // frames | video | synth
+  std::string root;
+  std::string split = "train";
+  int max_pairs = 0;  // 0: all
+};
+
+struct AugmentConfig {
+  bool hflip = true, vflip = true, swap = true;
+  float brightness = 0.2f, contrast = 0.2f, saturation = 0.2f, hue = 0.05f, gamma = 0.1f;
+};
+
+struct TrainConfig {
+  net::ModelConfig model = net::ModelConfig::preset_named("paper");
+  std::vector<DatasetRef> train;
+  DatasetRef val;  // kind empty: no validation
+  int crop_h = 320, crop_w = 320, margin = 8, batch = 4;
+  uint64_t seed = 1;
+  AugmentConfig augment;
+  float alpha1 = 0.05f, alpha2 = 0.5f;
+  float weight_decay = 0.0f;
+  std::vector<StageConfig> stages;
+  int log_interval = 10, val_interval = 500, checkpoint_interval = 500, keep_last = 3;
+  int max_bad_steps = 20;  // consecutive non-finite steps before the run stops
+  bool skip_bad_samples = false;
+  std::string out_dir = "runs/occflow";
+  std::string device;
+  int loader_threads = 2;
+
+  static TrainConfig defaults();  // paper preset, SPEC §6 stages
+  static TrainConfig demo(const std::string& out_dir);
+  // Overlays `j` on `base`; any unknown or mistyped field is a ConfigError naming it.
+  static TrainConfig from_json(const nlohmann::json& j, TrainConfig base = defaults());
+  nlohmann::json to_json() const;
+  void validate() const;
+  int total_steps() const;
+};
+
+// The paper's schedule: stage 1 lr 1e-4 without refinement and occlusion exclusion,
+// stage 2 lr 1e-5 with exclusion, stage 3 lr 1e-5 with refinement and the inpainting loss.
+std::vector<StageConfig> paper_stages(int steps1, int steps2, int steps3);
+
+}  // namespace occ::train
