@@ -1,0 +1,21 @@
+#include "train/run_log.h"
+
+#include <fmt/format.h>
+
+namespace occ::train {
+
+RunLog::RunLog(const std::filesystem::path& path, bool append) : path_(path) {
+  std::error_code ec;
+  if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
+  out_.open(path, append ? std::ios::app : std::ios::trunc);
+  if (!out_)
+    throw std::runtime_error(
+        fmt::format("{}: cannot open the training log for writing", path.string()));
+}
+
+void RunLog::write(const nlohmann::json& record) {
+  out_ << record.dump() << "\n";
+  out_.flush();
+}
+
+}  // namespace occ::train
