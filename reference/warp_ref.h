@@ -19,7 +19,7 @@ RefTensor warp_forward(const RefTensor& x, const RefTensor& flow,
 
 // Gradients of sum(y * dy) by x and by flow (either pointer may be null). The derivative by
 // the position uses the forward difference at integer positions (x0 = floor(q), SPEC §1).
-void warp_backward(const RefTensor& dy, const RefTensor& x, const RefTensor& flow,
-                   RefTensor* dx, RefTensor* dflow, const std::vector<double>& p0 = {});
+void warp_backward(const RefTensor& dy, const RefTensor& x, const RefTensor& flow, RefTensor* dx,
+                   RefTensor* dflow, const std::vector<double>& p0 = {});
 
 }  // namespace occ::ref
