@@ -1,0 +1,40 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// First pass of a reduction over an NCHW view (engine/ops/reduce.h): invocation j of plane
+// q (= n * c + c) sums, as a pairwise tree, the REDUCE_K elements j + k * chunks
+// (k < REDUCE_K, those < hw) of that plane and writes P[p_off + q * chunks + j].
+// Consecutive invocations read consecutive elements. Mode 0: x; 1: x * w (w's channel
+// stride is 0 for a 1-channel w broadcast over x's channels); 2: x * x; 3: 1 where x is
+// not finite (Inf or NaN, tested on the bits), else 0.
+// gl_GlobalInvocationID.x: j < chunks = ceil(hw / REDUCE_K), .y: plane q.
+#include "common.glsl"
+#include "reduce_common.glsl"
+layout(local_size_x = 256) in;
+TENSOR_BUFFER_RO(0, X)
+TENSOR_BUFFER_RO(1, W)
+TENSOR_BUFFER_WO(2, P)
+layout(push_constant) uniform PC {
+  uint x_off, x_cs, x_ns, w_off, w_cs, w_ns;
+  uint c, hw, chunks, p_off, mode;
+} pc;
+void main() {
+  uint j = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  if (j >= pc.chunks) return;
+  uint n = plane / pc.c, c = plane - n * pc.c;
+  uint xb = pc.x_off + n * pc.x_ns + c * pc.x_cs, wb = pc.w_off + n * pc.w_ns + c * pc.w_cs;
+  float v[REDUCE_K];
+  for (uint k = 0u; k < REDUCE_K; ++k) {
+    uint e = j + k * pc.chunks;
+    float t = 0.0;
+    if (e < pc.hw) {
+      float a = X[xb + e];
+      if (pc.mode == 0u) t = a;
+      else if (pc.mode == 1u) t = a * W[wb + e];
+      else if (pc.mode == 2u) t = a * a;
+      else t = (floatBitsToUint(a) & 0x7f800000u) == 0x7f800000u ? 1.0 : 0.0;
+    }
+    v[k] = t;
+  }
+  REDUCE_TREE(v)
+  P[pc.p_off + plane * pc.chunks + j] = v[0];
+}
