@@ -1,0 +1,27 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// y[n,c,i,j] (+)= x[n,c, clamp(i + oy, 0, hi - 1), clamp(j + ox, 0, wi - 1)]: a window of x
+// at offset (oy, ox), the border replicated wherever the window leaves x. Covers copy
+// (same size, offset 0), crop (a window inside x) and replicate padding (a window
+// reaching past x's right and bottom). gl_GlobalInvocationID.x: pixel of y, .y: plane.
+#include "common.glsl"
+layout(local_size_x = 256) in;
+TENSOR_BUFFER_RO(0, X)
+TENSOR_BUFFER(1, Y)
+layout(push_constant) uniform PC {
+  uint x_off, x_cs, x_ns, y_off, y_cs, y_ns;
+  uint c, hi, wi, ho, wo;
+  int oy, ox;
+  uint accumulate;
+} pc;
+void main() {
+  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  if (p >= pc.ho * pc.wo) return;
+  uint n = plane / pc.c, c = plane - n * pc.c;
+  uint i = p / pc.wo, j = p - i * pc.wo;
+  uint si = uint(clamp(int(i) + pc.oy, 0, int(pc.hi) - 1));
+  uint sj = uint(clamp(int(j) + pc.ox, 0, int(pc.wi) - 1));
+  float v = X[pc.x_off + n * pc.x_ns + c * pc.x_cs + si * pc.wi + sj];
+  uint yi = pc.y_off + n * pc.y_ns + c * pc.y_cs + p;
+  Y[yi] = pc.accumulate != 0u ? Y[yi] + v : v;
+}

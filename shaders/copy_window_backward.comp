@@ -1,0 +1,43 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Backward of copy_window.comp, as a gather: dx[n,c,i,j] (+)= sum of dy[n,c,r,s] over the
+// window pixels (r, s) that read (i, j), i.e. clamp(r + oy, 0, hi - 1) == i and
+// clamp(s + ox, 0, wi - 1) == j. Interior pixels have at most one such (r, s); edge pixels
+// of a replicate padding collect the whole replicated run (summed in a fixed order, row
+// by row); pixels outside a crop get 0. The host bounds the run (<= 50,000 iterations).
+// gl_GlobalInvocationID.x: pixel of dx, .y: plane.
+#include "common.glsl"
+layout(local_size_x = 256) in;
+TENSOR_BUFFER_RO(0, DY)
+TENSOR_BUFFER(1, DX)
+layout(push_constant) uniform PC {
+  uint dy_off, dy_cs, dy_ns, dx_off, dx_cs, dx_ns;
+  uint c, hi, wi, ho, wo;
+  int oy, ox;
+  uint accumulate;
+} pc;
+// The window indices r in [lo, hi] with clamp(r + o, 0, in - 1) == i.
+void run(int i, int o, int in_size, int out_size, out int lo, out int hi) {
+  lo = i == 0 ? 0 : i - o;
+  hi = i == in_size - 1 ? out_size - 1 : i - o;
+  lo = max(lo, 0);
+  hi = min(hi, out_size - 1);
+}
+void main() {
+  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  if (p >= pc.hi * pc.wi) return;
+  uint n = plane / pc.c, c = plane - n * pc.c;
+  uint i = p / pc.wi, j = p - i * pc.wi;
+  int r0, r1, s0, s1;
+  run(int(i), pc.oy, int(pc.hi), int(pc.ho), r0, r1);
+  run(int(j), pc.ox, int(pc.wi), int(pc.wo), s0, s1);
+  uint base = pc.dy_off + n * pc.dy_ns + c * pc.dy_cs;
+  float acc = 0.0;
+  for (int r = r0; r <= r1; ++r) {
+    float row = 0.0;
+    for (int s = s0; s <= s1; ++s) row += DY[base + uint(r) * pc.wo + uint(s)];
+    acc += row;
+  }
+  uint di = pc.dx_off + n * pc.dx_ns + c * pc.dx_cs + p;
+  DX[di] = pc.accumulate != 0u ? DX[di] + acc : acc;
+}
