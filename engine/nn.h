@@ -47,3 +47,17 @@ Value zeros(Graph& g, Shape s, Value y = {});
 Value warp(Graph& g, Value x, Value flow);
 
 }  // namespace occ::nn
+
+namespace occ::nn {
+
+// Boundary dilated warp (SPEC §4): y = S(raw, p0 + p + flow(p)) and the validity mask
+// (1 where the position lies inside the raw frame). Gradient to flow only.
+struct BdwResult {
+  Value warped, valid;
+};
+BdwResult bdw(Graph& g, Value raw, Value flow, Value p0);
+// 1-element sum / mean of all elements.
+Value sum(Graph& g, Value x);
+Value mean(Graph& g, Value x);
+
+}  // namespace occ::nn
