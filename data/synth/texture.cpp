@@ -49,20 +49,22 @@ Texture Texture::random(Rng& rng, double scale) {
     t.c1[c] = float(rng.uniform(0.05, 0.95));
     t.c2[c] = float(rng.uniform(0.05, 0.95));
   }
-  t.base_wavelength = scale * rng.uniform(0.15, 0.5);
-  // Octaves down to a ~3 px wavelength.
-  t.octaves = std::clamp(int(std::log2(t.base_wavelength / 3.0)) + 1, 1, 6);
+  // Never below 6 px, so even small shapes' textures stay resolvable by bilinear warping.
+  t.base_wavelength = std::max(6.0, scale * rng.uniform(0.15, 0.5));
+  // Octaves down to a ~5 px wavelength: finer detail is not reproduced by bilinear
+  // warping, so the ground truth would no longer explain the frames.
+  t.octaves = std::clamp(int(std::log2(t.base_wavelength / 5.0)) + 1, 1, 6);
   t.persistence = rng.uniform(0.4, 0.7);
   double ga = rng.uniform(0, 2 * M_PI), gm = rng.uniform(0, 1.0) / scale;
   t.grad[0] = gm * std::cos(ga);
   t.grad[1] = gm * std::sin(ga);
   if (rng.bernoulli(0.5)) {
-    double sa = rng.uniform(0, 2 * M_PI), wl = rng.uniform(6, std::max(8.0, scale * 0.3));
+    double sa = rng.uniform(0, 2 * M_PI), wl = rng.uniform(10, std::max(12.0, scale * 0.3));
     t.stripe_k[0] = 2 * M_PI / wl * std::cos(sa);
     t.stripe_k[1] = 2 * M_PI / wl * std::sin(sa);
     t.stripe_phase = rng.uniform(0, 2 * M_PI);
     t.stripe_amp = rng.uniform(0.1, 0.35);
-    t.stripe_sharp = rng.uniform(1, 3);
+    t.stripe_sharp = rng.uniform(1, 2);
   }
   t.seed = uint32_t(rng.next());
   return t;
@@ -71,7 +73,7 @@ Texture Texture::random(Rng& rng, double scale) {
 void Texture::eval(double x, double y, float rgb[3]) const {
   const double n1 = fbm(x, y, *this, 1), n2 = fbm(x, y, *this, 2);
   double g = grad[0] * x + grad[1] * y;
-  g -= std::floor(g);  // wraps: the gradient gives smooth ramps with occasional edges
+  g = std::fabs(g - 2 * std::floor(g / 2) - 1);  // triangle wave: long ramps, no jumps
   double stripe = 0;
   if (stripe_amp > 0)
     stripe = stripe_amp *

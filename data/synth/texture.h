@@ -1,7 +1,7 @@
 #pragma once
 // Procedural, band-limited colour textures defined in a layer's own coordinates, so a
 // moving layer carries its texture with it exactly. Multi-scale value noise, a colour
-// gradient and soft stripes (edges); the finest octave stays above ~3 px so bilinear
+// gradient and soft stripes (edges); the finest octave stays at ~5 px or more so bilinear
 // warping of the rendered frame reconstructs it well.
 #include <cstdint>
 
