@@ -182,6 +182,19 @@ OCCFLOW_CONFORMANCE_SUITE(reduce) {
     double sq = ref::sum_squares({x});
     run.record("sum_squares", "forward", shape, scaled_error(got[2], sq, sq), tol);
     run.record("all_finite", "forward", shape, got[3] == 1.0f ? 0.0 : 1.0, 0.0);
+    // The broadcast backward over the same length: past 65,535 workgroups of 256 in the
+    // full suite, so the dispatch folds into x and z (engine/ops/grid.h).
+    {
+      Tensor g = run.input(ref::RefTensor(Shape{1, 1, 1, 1}, 0.75));
+      Tensor dx = run.output(big);
+      Recorder rb(ctx);
+      ops::sum_backward(rb, g, dx, false);
+      rb.run();
+      std::vector<float> d = run.read(dx);
+      double e = 0;
+      for (float v : d) e = std::max(e, std::isfinite(v) ? std::abs(v - 0.75) : 1e30);
+      run.record("sum", "backward", big.str() + " folded grid", e, 0.0);
+    }
     bool same = std::memcmp(got.data(), again.data(), 4 * got.size()) == 0 &&
                 std::memcmp(&got[0], &third, 4) == 0;
     run.record("sum", "determinism", shape + " replay+rerecord", same ? 0.0 : 1.0, 0.0);

@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Backward of avgpool_forward.comp: dx[n,c,i,j] (+)= 0.25 * dy[n,c,i/2,j/2], and 0 on an
 // odd last row or column that the forward dropped. One invocation per dx element (a
-// gather: deterministic). gl_GlobalInvocationID.x: input pixel, .y: plane n * c + c.
+// gather: deterministic). gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): input pixel, .y: plane n * c + c.
 #include "common.glsl"
 layout(local_size_x = 256) in;
 TENSOR_BUFFER_RO(0, DY)
@@ -13,7 +13,8 @@ layout(push_constant) uniform PC {
   uint accumulate;
 } pc;
 void main() {
-  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  uint p = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
+  uint plane = gl_GlobalInvocationID.y;
   if (p >= pc.hi * pc.wi) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
   uint i = p / pc.wi, j = p - i * pc.wi;

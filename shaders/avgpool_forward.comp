@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // 2x2 average pooling, stride 2: y[n,c,i,j] = 0.25 * (x[2i,2j] + x[2i,2j+1] + x[2i+1,2j] +
 // x[2i+1,2j+1]); y is floor(h/2) x floor(w/2) (an odd last row or column is dropped, as
-// avg_pool2d(2) does). gl_GlobalInvocationID.x: output pixel, .y: plane n * c + c.
+// avg_pool2d(2) does). gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): output pixel, .y: plane n * c + c.
 #include "common.glsl"
 layout(local_size_x = 256) in;
 TENSOR_BUFFER_RO(0, X)
@@ -12,7 +12,8 @@ layout(push_constant) uniform PC {
   uint c, wi, hi, ho, wo;
 } pc;
 void main() {
-  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  uint p = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
+  uint plane = gl_GlobalInvocationID.y;
   if (p >= pc.ho * pc.wo) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
   uint i = p / pc.wo, j = p - i * pc.wo;

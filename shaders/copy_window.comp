@@ -3,7 +3,7 @@
 // y[n,c,i,j] (+)= x[n,c, clamp(i + oy, 0, hi - 1), clamp(j + ox, 0, wi - 1)]: a window of x
 // at offset (oy, ox), the border replicated wherever the window leaves x. Covers copy
 // (same size, offset 0), crop (a window inside x) and replicate padding (a window
-// reaching past x's right and bottom). gl_GlobalInvocationID.x: pixel of y, .y: plane.
+// reaching past x's right and bottom). gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): pixel of y, .y: plane.
 #include "common.glsl"
 layout(local_size_x = 256) in;
 TENSOR_BUFFER_RO(0, X)
@@ -15,7 +15,8 @@ layout(push_constant) uniform PC {
   uint accumulate;
 } pc;
 void main() {
-  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  uint p = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
+  uint plane = gl_GlobalInvocationID.y;
   if (p >= pc.ho * pc.wo) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
   uint i = p / pc.wo, j = p - i * pc.wo;

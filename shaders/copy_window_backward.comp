@@ -5,7 +5,7 @@
 // clamp(s + ox, 0, wi - 1) == j. Interior pixels have at most one such (r, s); edge pixels
 // of a replicate padding collect the whole replicated run (summed in a fixed order, row
 // by row); pixels outside a crop get 0. The host bounds the run (<= 50,000 iterations).
-// gl_GlobalInvocationID.x: pixel of dx, .y: plane.
+// gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): pixel of dx, .y: plane.
 #include "common.glsl"
 layout(local_size_x = 256) in;
 TENSOR_BUFFER_RO(0, DY)
@@ -24,7 +24,8 @@ void run(int i, int o, int in_size, int out_size, out int lo, out int hi) {
   hi = min(hi, out_size - 1);
 }
 void main() {
-  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  uint p = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
+  uint plane = gl_GlobalInvocationID.y;
   if (p >= pc.hi * pc.wi) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
   uint i = p / pc.wi, j = p - i * pc.wi;

@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Backward of the sum / mean / weighted-sum reductions: dx[n,c,p] (+)= scale * g[0]
 // (* w[n,c,p] when weighted; w's channel stride is 0 for a 1-channel w broadcast).
-// gl_GlobalInvocationID.x: pixel, .y: plane n * c + c.
+// gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): pixel, .y: plane n * c + c.
 #include "common.glsl"
 layout(local_size_x = 256) in;
 TENSOR_BUFFER_RO(0, G)
@@ -14,7 +14,8 @@ layout(push_constant) uniform PC {
   float scale;
 } pc;
 void main() {
-  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  uint p = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
+  uint plane = gl_GlobalInvocationID.y;
   if (p >= pc.hw) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
   float v = pc.scale * G[pc.g_off];

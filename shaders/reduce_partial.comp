@@ -6,7 +6,7 @@
 // Consecutive invocations read consecutive elements. Mode 0: x; 1: x * w (w's channel
 // stride is 0 for a 1-channel w broadcast over x's channels); 2: x * x; 3: 1 where x is
 // not finite (Inf or NaN, tested on the bits), else 0.
-// gl_GlobalInvocationID.x: j < chunks = ceil(hw / REDUCE_K), .y: plane q.
+// gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): j < chunks = ceil(hw / REDUCE_K), .y: plane q.
 #include "common.glsl"
 #include "reduce_common.glsl"
 layout(local_size_x = 256) in;
@@ -18,7 +18,8 @@ layout(push_constant) uniform PC {
   uint c, hw, chunks, p_off, mode;
 } pc;
 void main() {
-  uint j = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  uint j = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
+  uint plane = gl_GlobalInvocationID.y;
   if (j >= pc.chunks) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
   uint xb = pc.x_off + n * pc.x_ns + c * pc.x_cs, wb = pc.w_off + n * pc.w_ns + c * pc.w_cs;

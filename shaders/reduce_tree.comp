@@ -12,7 +12,7 @@ layout(push_constant) uniform PC {
   uint p_off, m, stride;
 } pc;
 void main() {
-  uint j = gl_GlobalInvocationID.x;
+  uint j = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
   if (j >= pc.stride) return;
   float v[REDUCE_K];
   for (uint k = 0u; k < REDUCE_K; ++k) {

@@ -6,7 +6,7 @@
 // [oy_lo, oy_hi] x [ox_lo, ox_hi] found from the inverse of the (monotone) source position,
 // widened by one on each side against rounding; resize_weight() is exactly the forward's
 // weight, 0 outside the footprint. The host bounds the window (<= 50,000 iterations).
-// gl_GlobalInvocationID.x: input pixel, .y: plane n * c + c.
+// gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): input pixel, .y: plane n * c + c.
 #include "common.glsl"
 #include "resize_axis.glsl"
 layout(local_size_x = 256) in;
@@ -31,7 +31,8 @@ void window(uint i, float ratio, uint in_size, uint out_size, out uint lo, out u
 }
 
 void main() {
-  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  uint p = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
+  uint plane = gl_GlobalInvocationID.y;
   if (p >= pc.hi * pc.wi) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
   uint iy = p / pc.wi, ix = p - iy * pc.wi;

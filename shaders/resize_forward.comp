@@ -3,7 +3,7 @@
 // Bilinear resize with half-pixel centres: y[n,c,oy,ox] = blend of x around
 // (max(0, (oy + 0.5) * ratio_y - 0.5), max(0, (ox + 0.5) * ratio_x - 0.5)), times a
 // per-channel value scale (flow mode: channel 0 by scale0, channel 1 by scale1; else 1).
-// gl_GlobalInvocationID.x: output pixel, .y: plane n * c + c.
+// gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): output pixel, .y: plane n * c + c.
 #include "common.glsl"
 #include "resize_axis.glsl"
 layout(local_size_x = 256) in;
@@ -15,7 +15,8 @@ layout(push_constant) uniform PC {
   float ratio_y, ratio_x, scale0, scale1;
 } pc;
 void main() {
-  uint p = gl_GlobalInvocationID.x, plane = gl_GlobalInvocationID.y;
+  uint p = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
+  uint plane = gl_GlobalInvocationID.y;
   if (p >= pc.ho * pc.wo) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
   uint oy = p / pc.wo, ox = p - oy * pc.wo;

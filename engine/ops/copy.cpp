@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "engine/kernel.h"
+#include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
 
 namespace occ::ops {
@@ -62,8 +63,8 @@ void window_fwd(Recorder& rec, const char* op, const Tensor& x, const Tensor& y,
   Context& ctx = rec.context();
   WindowPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), y0, x0, accumulate);
   const Kernel& k = ctx.kernels().get("copy_window", 2);
-  rec.dispatch(k, {in(x), out(y)}, pc, groups(uint64_t(y.shape().hw()), 256),
-               uint32_t(y.n() * y.c()));
+  FoldedGroups fg = folded_groups(uint64_t(y.shape().hw()), 256);
+  rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
 
 void window_bwd(Recorder& rec, const char* op, const Tensor& dy, const Tensor& dx, int y0, int x0,
@@ -78,8 +79,8 @@ void window_bwd(Recorder& rec, const char* op, const Tensor& dy, const Tensor& d
   Context& ctx = rec.context();
   WindowPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), y0, x0, accumulate);
   const Kernel& k = ctx.kernels().get("copy_window_backward", 2);
-  rec.dispatch(k, {in(dy), out(dx)}, pc, groups(uint64_t(dx.shape().hw()), 256),
-               uint32_t(dx.n() * dx.c()));
+  FoldedGroups fg = folded_groups(uint64_t(dx.shape().hw()), 256);
+  rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 
 void check_crop(const char* op, Shape big, Shape small, int y0, int x0) {

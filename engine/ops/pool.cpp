@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include "engine/kernel.h"
+#include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
 
 namespace occ::ops {
@@ -36,8 +37,8 @@ void avgpool2x2(Recorder& rec, const Tensor& x, const Tensor& y) {
   Context& ctx = rec.context();
   PoolPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), false);
   const Kernel& k = ctx.kernels().get("avgpool_forward", 2);
-  rec.dispatch(k, {in(x), out(y)}, pc, groups(uint64_t(y.shape().hw()), 256),
-               uint32_t(y.n() * y.c()));
+  FoldedGroups fg = folded_groups(uint64_t(y.shape().hw()), 256);
+  rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
 
 void avgpool2x2_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool accumulate) {
@@ -45,8 +46,8 @@ void avgpool2x2_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool
   Context& ctx = rec.context();
   PoolPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), accumulate);
   const Kernel& k = ctx.kernels().get("avgpool_backward", 2);
-  rec.dispatch(k, {in(dy), out(dx)}, pc, groups(uint64_t(dx.shape().hw()), 256),
-               uint32_t(dx.n() * dx.c()));
+  FoldedGroups fg = folded_groups(uint64_t(dx.shape().hw()), 256);
+  rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 
 }  // namespace occ::ops

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include "engine/kernel.h"
+#include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
 
 namespace occ::ops {
@@ -73,8 +74,8 @@ void first_pass(Recorder& rec, const char* op, const Tensor& x, const Tensor* w,
                bind_offset(ctx, slice),
                mode};
   const Kernel& k = ctx.kernels().get("reduce_partial", 3);
-  rec.dispatch(k, {in(x), in(w ? *w : x), out(slice)}, pc, groups(uint64_t(chunks), 256),
-               uint32_t(L.planes));
+  FoldedGroups fg = folded_groups(uint64_t(chunks), 256);
+  rec.dispatch(k, {in(x), in(w ? *w : x), out(slice)}, pc, fg.x, uint32_t(L.planes), fg.z);
 }
 
 // Elements [off, off + count) of the (contiguous) scratch as a view.
@@ -102,7 +103,8 @@ void finish(Recorder& rec, std::vector<Chain>& chains) {
       if (ch.m <= kK) continue;
       int64_t stride = ceil_div(ch.m, kK);
       TreePC pc{bind_offset(ctx, ch.slice), uint32_t(ch.m), uint32_t(stride)};
-      rec.dispatch(tree, {out(ch.slice)}, pc, groups(uint64_t(stride), 256));
+      FoldedGroups fg = folded_groups(uint64_t(stride), 256);
+      rec.dispatch(tree, {out(ch.slice)}, pc, fg.x, 1, fg.z);
       ch.m = stride;
       more = true;
     }
@@ -180,8 +182,8 @@ void backward(Recorder& rec, const char* op, const Tensor& g, const Tensor* w, c
                 accumulate ? 1u : 0u,
                 scale};
   const Kernel& k = ctx.kernels().get("reduce_backward", 3);
-  rec.dispatch(k, {in(g), in(w ? *w : g), out(dx)}, pc, groups(uint64_t(dx.shape().hw()), 256),
-               uint32_t(dx.n() * dx.c()));
+  FoldedGroups fg = folded_groups(uint64_t(dx.shape().hw()), 256);
+  rec.dispatch(k, {in(g), in(w ? *w : g), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 
 void check_weight(const char* op, const Tensor& x, const Tensor& w) {

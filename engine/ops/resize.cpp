@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "engine/kernel.h"
+#include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
 
 namespace occ::ops {
@@ -76,8 +77,8 @@ void resize(Recorder& rec, const Tensor& x, const Tensor& y, bool flow, ResizeSc
   Context& ctx = rec.context();
   ResizePC pc = make_pc(ctx, x, y, x.shape(), y.shape(), g, flow, false);
   const Kernel& k = ctx.kernels().get("resize_forward", 2);
-  rec.dispatch(k, {in(x), out(y)}, pc, groups(uint64_t(y.shape().hw()), 256),
-               uint32_t(y.n() * y.c()));
+  FoldedGroups fg = folded_groups(uint64_t(y.shape().hw()), 256);
+  rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
 
 void resize_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool accumulate, bool flow,
@@ -91,8 +92,8 @@ void resize_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool acc
   Context& ctx = rec.context();
   ResizePC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), g, flow, accumulate);
   const Kernel& k = ctx.kernels().get("resize_backward", 2);
-  rec.dispatch(k, {in(dy), out(dx)}, pc, groups(uint64_t(dx.shape().hw()), 256),
-               uint32_t(dx.n() * dx.c()));
+  FoldedGroups fg = folded_groups(uint64_t(dx.shape().hw()), 256);
+  rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 
 }  // namespace occ::ops
