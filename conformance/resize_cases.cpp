@@ -58,11 +58,12 @@ std::vector<Case> cases(bool quick) {
       {{1, 2, 13, 11}, 13, 11, {}, true},         // same size: copy
       {{1, 1, 2, 3}, 64, 96, {32, 32}, false},    // large factor: long gather windows
       {{1, 1, 1, 1}, 64, 64, {64, 64}, false},    // the largest factor
+      {{1, 2, 2, 3}, 128, 192, {64, 64}, false},  // windows too long for 8 pixels an invocation
       {{1, 2, 2, 2}, 7, 9, {2, 2}, true},         // output past the up2 size: edge replicated
       {{4, 2, 10, 10}, 40, 40, {4, 4}, true},     // up4, batch 4
   };
   if (!quick) return all;
-  return {all[0], all[2], all[3], all[4], all[6], all[8], all[12]};
+  return {all[0], all[2], all[3], all[4], all[6], all[8], all[13]};
 }
 
 double factor(const ops::ResizeScale& s, bool y, int in, int out) {

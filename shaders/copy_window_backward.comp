@@ -3,11 +3,14 @@
 // Backward of copy_window.comp, as a gather: dx[n,c,i,j] (+)= sum of dy[n,c,r,s] over the
 // window pixels (r, s) that read (i, j), i.e. clamp(r + oy, 0, hi - 1) == i and
 // clamp(s + ox, 0, wi - 1) == j. Interior pixels have at most one such (r, s); edge pixels
-// of a replicate padding collect the whole replicated run (summed in a fixed order, row
-// by row); pixels outside a crop get 0. The host bounds the run (<= 50,000 iterations).
-// gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): pixel of dx, .y: plane.
+// of a replicate padding collect the whole replicated run (summed in a fixed order: each
+// row's run, then the rows); pixels outside a crop get 0. Each invocation does PER
+// consecutive pixels of one row (specialization constant; the host picks 1 where long runs
+// would bring an invocation near the loop limit). gl_GlobalInvocationID.x (+ .z, folded:
+// engine/ops/grid.h): row segment of dx, .y: plane n * c + c.
 #include "common.glsl"
 layout(local_size_x = 256) in;
+layout(constant_id = 0) const uint PER = 8u;
 TENSOR_BUFFER_RO(0, DY)
 TENSOR_BUFFER(1, DX)
 layout(push_constant) uniform PC {
@@ -24,21 +27,27 @@ void run(int i, int o, int in_size, int out_size, out int lo, out int hi) {
   hi = min(hi, out_size - 1);
 }
 void main() {
+  uint q = (pc.wi + PER - 1u) / PER;
   uint p = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
   uint plane = gl_GlobalInvocationID.y;
-  if (p >= pc.hi * pc.wi) return;
+  if (p >= pc.hi * q) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
-  uint i = p / pc.wi, j = p - i * pc.wi;
-  int r0, r1, s0, s1;
+  uint i = p / q, j0 = (p - i * q) * PER;
+  int r0, r1;
   run(int(i), pc.oy, int(pc.hi), int(pc.ho), r0, r1);
-  run(int(j), pc.ox, int(pc.wi), int(pc.wo), s0, s1);
   uint base = pc.dy_off + n * pc.dy_ns + c * pc.dy_cs;
-  float acc = 0.0;
-  for (int r = r0; r <= r1; ++r) {
-    float row = 0.0;
-    for (int s = s0; s <= s1; ++s) row += DY[base + uint(r) * pc.wo + uint(s)];
-    acc += row;
+  uint db = pc.dx_off + n * pc.dx_ns + c * pc.dx_cs + i * pc.wi;
+  for (uint k = 0u; k < PER; ++k) {
+    uint j = j0 + k;
+    if (j >= pc.wi) break;
+    int s0, s1;
+    run(int(j), pc.ox, int(pc.wi), int(pc.wo), s0, s1);
+    float acc = 0.0;
+    for (int r = r0; r <= r1; ++r) {
+      float row = 0.0;
+      for (int s = s0; s <= s1; ++s) row += DY[base + uint(r) * pc.wo + uint(s)];
+      acc += row;
+    }
+    DX[db + j] = pc.accumulate != 0u ? DX[db + j] + acc : acc;
   }
-  uint di = pc.dx_off + n * pc.dx_ns + c * pc.dx_cs + p;
-  DX[di] = pc.accumulate != 0u ? DX[di] + acc : acc;
 }

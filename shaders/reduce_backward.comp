@@ -1,10 +1,13 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Backward of the sum / mean / weighted-sum reductions: dx[n,c,p] (+)= scale * g[0]
-// (* w[n,c,p] when weighted; w's channel stride is 0 for a 1-channel w broadcast).
-// gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): pixel, .y: plane n * c + c.
+// (* w[n,c,p] when weighted; w's channel stride is 0 for a 1-channel w broadcast). Each
+// invocation writes PER consecutive elements of a plane.
+// gl_GlobalInvocationID.x (+ .z, folded: engine/ops/grid.h): segment of PER elements of
+// the plane (hw = h * w), .y: plane n * c + c.
 #include "common.glsl"
 layout(local_size_x = 256) in;
+const uint PER = 8u;  // engine/ops/reduce.cpp: kPer
 TENSOR_BUFFER_RO(0, G)
 TENSOR_BUFFER_RO(1, W)
 TENSOR_BUFFER(2, DX)
@@ -14,12 +17,16 @@ layout(push_constant) uniform PC {
   float scale;
 } pc;
 void main() {
-  uint p = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
+  uint p0 = (gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u) * PER;
   uint plane = gl_GlobalInvocationID.y;
-  if (p >= pc.hw) return;
+  if (p0 >= pc.hw) return;
   uint n = plane / pc.c, c = plane - n * pc.c;
-  float v = pc.scale * G[pc.g_off];
-  if (pc.weighted != 0u) v *= W[pc.w_off + n * pc.w_ns + c * pc.w_cs + p];
-  uint di = pc.dx_off + n * pc.dx_ns + c * pc.dx_cs + p;
-  DX[di] = pc.accumulate != 0u ? DX[di] + v : v;
+  float g = pc.scale * G[pc.g_off];
+  uint wb = pc.w_off + n * pc.w_ns + c * pc.w_cs, db = pc.dx_off + n * pc.dx_ns + c * pc.dx_cs;
+  for (uint k = 0u; k < PER; ++k) {
+    uint p = p0 + k;
+    if (p >= pc.hw) break;
+    float v = pc.weighted != 0u ? g * W[wb + p] : g;
+    DX[db + p] = pc.accumulate != 0u ? DX[db + p] + v : v;
+  }
 }

@@ -11,6 +11,7 @@
 namespace occ::ops {
 namespace {
 
+constexpr uint32_t kPer = 8;             // pixels per invocation: PER in the shaders
 constexpr int64_t kMaxRunIters = 50000;  // lavapipe's loop limit is 65,535
 
 struct WindowPC {
@@ -63,7 +64,7 @@ void window_fwd(Recorder& rec, const char* op, const Tensor& x, const Tensor& y,
   Context& ctx = rec.context();
   WindowPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), y0, x0, accumulate);
   const Kernel& k = ctx.kernels().get("copy_window", 2);
-  FoldedGroups fg = folded_groups(uint64_t(y.shape().hw()), 256);
+  FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
 
@@ -73,13 +74,15 @@ void window_bwd(Recorder& rec, const char* op, const Tensor& dy, const Tensor& d
   if (dx.numel() == 0) return;
   require(dy.numel() > 0, op, "an empty gradient for a non-empty input");
   int64_t iters = longest_run(dx.h(), dy.h(), y0) * (longest_run(dx.w(), dy.w(), x0) + 1);
+  // PER pixels an invocation unless their runs together would approach the loop limit.
+  uint32_t per = iters * kPer <= kMaxRunIters ? kPer : 1;
   require(iters <= kMaxRunIters, op,
           fmt::format("a replicated run of {} iterations per pixel ({} -> {}) exceeds {}", iters,
                       dx.shape().str(), dy.shape().str(), kMaxRunIters));
   Context& ctx = rec.context();
   WindowPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), y0, x0, accumulate);
-  const Kernel& k = ctx.kernels().get("copy_window_backward", 2);
-  FoldedGroups fg = folded_groups(uint64_t(dx.shape().hw()), 256);
+  const Kernel& k = ctx.kernels().get("copy_window_backward", 2, {int32_t(per)});
+  FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + per - 1) / per), 256);
   rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 

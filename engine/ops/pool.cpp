@@ -9,6 +9,8 @@
 namespace occ::ops {
 namespace {
 
+constexpr uint32_t kPer = 8;  // pixels per invocation: PER in the shaders
+
 struct PoolPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t c, wi, hi, ho, wo;
@@ -37,7 +39,7 @@ void avgpool2x2(Recorder& rec, const Tensor& x, const Tensor& y) {
   Context& ctx = rec.context();
   PoolPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), false);
   const Kernel& k = ctx.kernels().get("avgpool_forward", 2);
-  FoldedGroups fg = folded_groups(uint64_t(y.shape().hw()), 256);
+  FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
 
@@ -46,7 +48,7 @@ void avgpool2x2_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool
   Context& ctx = rec.context();
   PoolPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), accumulate);
   const Kernel& k = ctx.kernels().get("avgpool_backward", 2);
-  FoldedGroups fg = folded_groups(uint64_t(dx.shape().hw()), 256);
+  FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 

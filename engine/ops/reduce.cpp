@@ -9,7 +9,8 @@
 namespace occ::ops {
 namespace {
 
-constexpr int64_t kK = 16;  // REDUCE_K in shaders/reduce_common.glsl
+constexpr int64_t kK = 16;    // REDUCE_K in shaders/reduce_common.glsl
+constexpr uint64_t kPer = 8;  // elements per invocation of reduce_backward.comp (PER)
 
 enum Mode : uint32_t { kSum = 0, kWeighted = 1, kSquares = 2, kNonFinite = 3 };
 
@@ -182,7 +183,7 @@ void backward(Recorder& rec, const char* op, const Tensor& g, const Tensor* w, c
                 accumulate ? 1u : 0u,
                 scale};
   const Kernel& k = ctx.kernels().get("reduce_backward", 3);
-  FoldedGroups fg = folded_groups(uint64_t(dx.shape().hw()), 256);
+  FoldedGroups fg = folded_groups((uint64_t(dx.shape().hw()) + kPer - 1) / kPer, 256);
   rec.dispatch(k, {in(g), in(w ? *w : g), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 

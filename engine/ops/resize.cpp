@@ -19,7 +19,8 @@ struct ResizePC {
   uint32_t accumulate;
 };
 
-constexpr double kMaxFactor = 64;           // backward window bound (see check_window)
+constexpr uint32_t kPer = 8;       // outputs (inputs, backward) per invocation: PER in the shaders
+constexpr double kMaxFactor = 64;  // backward window bound (see check_window)
 constexpr int64_t kMaxWindowIters = 50000;  // lavapipe's loop limit is 65,535
 
 struct Geometry {
@@ -77,7 +78,7 @@ void resize(Recorder& rec, const Tensor& x, const Tensor& y, bool flow, ResizeSc
   Context& ctx = rec.context();
   ResizePC pc = make_pc(ctx, x, y, x.shape(), y.shape(), g, flow, false);
   const Kernel& k = ctx.kernels().get("resize_forward", 2);
-  FoldedGroups fg = folded_groups(uint64_t(y.shape().hw()), 256);
+  FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
 
@@ -86,13 +87,15 @@ void resize_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool acc
   const char* op = "resize_backward";
   Geometry g = geometry(op, dx.shape(), dy.shape(), flow, scale);
   int64_t iters = window_len(dx.h(), dy.h(), g.fy) * (window_len(dx.w(), dy.w(), g.fx) + 1);
+  // PER pixels an invocation unless their windows together would approach the loop limit.
+  uint32_t per = iters * kPer <= kMaxWindowIters ? kPer : 1;
   require(iters <= kMaxWindowIters, op,
           fmt::format("a gather window of {} iterations per pixel ({} -> {}) exceeds {}", iters,
                       dx.shape().str(), dy.shape().str(), kMaxWindowIters));
   Context& ctx = rec.context();
   ResizePC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), g, flow, accumulate);
-  const Kernel& k = ctx.kernels().get("resize_backward", 2);
-  FoldedGroups fg = folded_groups(uint64_t(dx.shape().hw()), 256);
+  const Kernel& k = ctx.kernels().get("resize_backward", 2, {int32_t(per)});
+  FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + per - 1) / per), 256);
   rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 
