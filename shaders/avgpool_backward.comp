@@ -8,12 +8,12 @@
 #include "common.glsl"
 layout(local_size_x = 256) in;
 const uint PER = 8u;  // engine/ops/pool.cpp: kPer
+layout(constant_id = 0) const bool ACCUMULATE = false;  // dx += instead of dx =
 TENSOR_BUFFER_RO(0, DY)
 TENSOR_BUFFER(1, DX)
 layout(push_constant) uniform PC {
   uint dy_off, dy_cs, dy_ns, dx_off, dx_cs, dx_ns;
   uint c, wi, hi, ho, wo;
-  uint accumulate;
 } pc;
 void main() {
   uint q = (pc.wi + PER - 1u) / PER;
@@ -31,6 +31,6 @@ void main() {
     if (j >= pc.wi) break;
     uint oj = j >> 1u;
     float g = row_in && oj < pc.wo ? 0.25 * DY[gb + oj] : 0.0;
-    DX[db + j] = pc.accumulate != 0u ? DX[db + j] + g : g;
+    DX[db + j] = ACCUMULATE ? DX[db + j] + g : g;
   }
 }

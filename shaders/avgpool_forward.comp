@@ -13,7 +13,6 @@ TENSOR_BUFFER_WO(1, Y)
 layout(push_constant) uniform PC {
   uint x_off, x_cs, x_ns, y_off, y_cs, y_ns;
   uint c, wi, hi, ho, wo;
-  uint accumulate;
 } pc;
 void main() {
   uint q = (pc.wo + PER - 1u) / PER;

@@ -10,13 +10,13 @@
 #include "common.glsl"
 layout(local_size_x = 256) in;
 const uint PER = 8u;  // engine/ops/copy.cpp: kPer
+layout(constant_id = 0) const bool ACCUMULATE = false;  // y += instead of y =
 TENSOR_BUFFER_RO(0, X)
 TENSOR_BUFFER(1, Y)
 layout(push_constant) uniform PC {
   uint x_off, x_cs, x_ns, y_off, y_cs, y_ns;
   uint c, hi, wi, ho, wo;
   int oy, ox;
-  uint accumulate;
 } pc;
 void main() {
   uint q = (pc.wo + PER - 1u) / PER;
@@ -32,6 +32,6 @@ void main() {
     uint j = j0 + k;
     if (j >= pc.wo) break;
     float v = X[xb + uint(clamp(int(j) + pc.ox, 0, int(pc.wi) - 1))];
-    Y[yb + j] = pc.accumulate != 0u ? Y[yb + j] + v : v;
+    Y[yb + j] = ACCUMULATE ? Y[yb + j] + v : v;
   }
 }

@@ -11,13 +11,13 @@
 #include "common.glsl"
 layout(local_size_x = 256) in;
 layout(constant_id = 0) const uint PER = 8u;
+layout(constant_id = 1) const bool ACCUMULATE = false;  // dx += instead of dx =
 TENSOR_BUFFER_RO(0, DY)
 TENSOR_BUFFER(1, DX)
 layout(push_constant) uniform PC {
   uint dy_off, dy_cs, dy_ns, dx_off, dx_cs, dx_ns;
   uint c, hi, wi, ho, wo;
   int oy, ox;
-  uint accumulate;
 } pc;
 // The window indices r in [lo, hi] with clamp(r + o, 0, in - 1) == i.
 void run(int i, int o, int in_size, int out_size, out int lo, out int hi) {
@@ -48,6 +48,6 @@ void main() {
       for (int s = s0; s <= s1; ++s) row += DY[base + uint(r) * pc.wo + uint(s)];
       acc += row;
     }
-    DX[db + j] = pc.accumulate != 0u ? DX[db + j] + acc : acc;
+    DX[db + j] = ACCUMULATE ? DX[db + j] + acc : acc;
   }
 }

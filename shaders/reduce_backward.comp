@@ -1,5 +1,6 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 // Backward of the sum / mean / weighted-sum reductions: dx[n,c,p] (+)= scale * g[0]
 // (* w[n,c,p] when weighted; w's channel stride is 0 for a 1-channel w broadcast). Each
 // invocation writes PER consecutive elements of a plane.
@@ -8,12 +9,14 @@
 #include "common.glsl"
 layout(local_size_x = 256) in;
 const uint PER = 8u;  // engine/ops/reduce.cpp: kPer
+layout(constant_id = 0) const bool WEIGHTED = false;
+layout(constant_id = 1) const bool ACCUMULATE = false;  // dx += instead of dx =
 TENSOR_BUFFER_RO(0, G)
 TENSOR_BUFFER_RO(1, W)
 TENSOR_BUFFER(2, DX)
 layout(push_constant) uniform PC {
   uint g_off, w_off, w_cs, w_ns, dx_off, dx_cs, dx_ns;
-  uint c, hw, weighted, accumulate;
+  uint c, hw;
   float scale;
 } pc;
 void main() {
@@ -23,10 +26,11 @@ void main() {
   uint n = plane / pc.c, c = plane - n * pc.c;
   float g = pc.scale * G[pc.g_off];
   uint wb = pc.w_off + n * pc.w_ns + c * pc.w_cs, db = pc.dx_off + n * pc.dx_ns + c * pc.dx_cs;
-  for (uint k = 0u; k < PER; ++k) {
+  [[unroll]] for (uint k = 0u; k < PER; ++k) {
     uint p = p0 + k;
-    if (p >= pc.hw) break;
-    float v = pc.weighted != 0u ? g * W[wb + p] : g;
-    DX[db + p] = pc.accumulate != 0u ? DX[db + p] + v : v;
+    if (p < pc.hw) {
+      float v = WEIGHTED ? g * W[wb + p] : g;
+      DX[db + p] = ACCUMULATE ? DX[db + p] + v : v;
+    }
   }
 }

@@ -1,8 +1,8 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // The last pass of a reduction: one invocation sums the m <= REDUCE_K remaining partials
-// (pairwise tree) and writes the scalar: mode 0: out = scale * sum; mode 1 (all-finite
-// flag over non-finite counts): out = sum == 0 ? 1 : 0.
+// (the same pairwise tree) and writes the scalar: mode 0: out = scale * sum; mode 1
+// (all-finite flag over non-finite counts): out = sum == 0 ? 1 : 0.
 #include "common.glsl"
 #include "reduce_common.glsl"
 layout(local_size_x = 1) in;
@@ -12,9 +12,12 @@ layout(push_constant) uniform PC {
   uint p_off, m, out_off, mode;
   float scale;
 } pc;
+float term(uint e) {
+  float v = P[pc.p_off + min(e, pc.m - 1u)];
+  return e < pc.m ? v : 0.0;
+}
 void main() {
-  float v[REDUCE_K];
-  for (uint k = 0u; k < REDUCE_K; ++k) v[k] = k < pc.m ? P[pc.p_off + k] : 0.0;
-  REDUCE_TREE(v)
-  OUT[pc.out_off] = pc.mode == 1u ? (v[0] == 0.0 ? 1.0 : 0.0) : pc.scale * v[0];
+  uint zero = 0u, one = 1u;
+  REDUCE_TREE16(term, zero, one, v)
+  OUT[pc.out_off] = pc.mode == 1u ? (v == 0.0 ? 1.0 : 0.0) : pc.scale * v;
 }

@@ -15,13 +15,13 @@
 #include "resize_axis.glsl"
 layout(local_size_x = 256) in;
 layout(constant_id = 0) const uint PER = 8u;
+layout(constant_id = 1) const bool ACCUMULATE = false;  // dx += instead of dx =
 TENSOR_BUFFER_RO(0, DY)
 TENSOR_BUFFER(1, DX)
 layout(push_constant) uniform PC {
   uint dy_off, dy_cs, dy_ns, dx_off, dx_cs, dx_ns;
   uint c, hi, wi, ho, wo;
   float ratio_y, ratio_x, scale0, scale1;
-  uint accumulate;
 } pc;
 
 // Outputs o whose taps can include input i: i0(o) in [i - 1, i] (or any o past the end
@@ -63,6 +63,6 @@ void main() {
       }
       acc += wy * row;
     }
-    DX[db + ix] = pc.accumulate != 0u ? DX[db + ix] + s * acc : s * acc;
+    DX[db + ix] = ACCUMULATE ? DX[db + ix] + s * acc : s * acc;
   }
 }

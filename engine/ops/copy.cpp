@@ -18,7 +18,6 @@ struct WindowPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t c, hi, wi, ho, wo;
   int32_t oy, ox;
-  uint32_t accumulate;
 };
 
 void check(const char* op, Shape in, Shape out) {
@@ -36,7 +35,7 @@ int64_t longest_run(int in, int out, int o) {
 }
 
 WindowPC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape out, int y0,
-                 int x0, bool accumulate) {
+                 int x0) {
   auto va = view_pc(ctx, a), vb = view_pc(ctx, b);
   return {va.off,
           va.cs,
@@ -50,8 +49,7 @@ WindowPC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape
           uint32_t(out.h),
           uint32_t(out.w),
           y0,
-          x0,
-          accumulate ? 1u : 0u};
+          x0};
 }
 
 void window_fwd(Recorder& rec, const char* op, const Tensor& x, const Tensor& y, int y0, int x0,
@@ -62,8 +60,8 @@ void window_fwd(Recorder& rec, const char* op, const Tensor& x, const Tensor& y,
     return;
   }
   Context& ctx = rec.context();
-  WindowPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), y0, x0, accumulate);
-  const Kernel& k = ctx.kernels().get("copy_window", 2);
+  WindowPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), y0, x0);
+  const Kernel& k = ctx.kernels().get("copy_window", 2, {accumulate ? 1 : 0});
   FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
@@ -80,8 +78,9 @@ void window_bwd(Recorder& rec, const char* op, const Tensor& dy, const Tensor& d
           fmt::format("a replicated run of {} iterations per pixel ({} -> {}) exceeds {}", iters,
                       dx.shape().str(), dy.shape().str(), kMaxRunIters));
   Context& ctx = rec.context();
-  WindowPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), y0, x0, accumulate);
-  const Kernel& k = ctx.kernels().get("copy_window_backward", 2, {int32_t(per)});
+  WindowPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), y0, x0);
+  const Kernel& k =
+      ctx.kernels().get("copy_window_backward", 2, {int32_t(per), accumulate ? 1 : 0});
   FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + per - 1) / per), 256);
   rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }

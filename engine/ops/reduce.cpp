@@ -16,7 +16,7 @@ enum Mode : uint32_t { kSum = 0, kWeighted = 1, kSquares = 2, kNonFinite = 3 };
 
 struct PartialPC {
   uint32_t x_off, x_cs, x_ns, w_off, w_cs, w_ns;
-  uint32_t c, hw, chunks, p_off, mode;
+  uint32_t c, hw, chunks, p_off;
 };
 struct TreePC {
   uint32_t p_off, m, stride;
@@ -27,7 +27,7 @@ struct FinalPC {
 };
 struct BackwardPC {
   uint32_t g_off, w_off, w_cs, w_ns, dx_off, dx_cs, dx_ns;
-  uint32_t c, hw, weighted, accumulate;
+  uint32_t c, hw;
   float scale;
 };
 
@@ -72,9 +72,8 @@ void first_pass(Recorder& rec, const char* op, const Tensor& x, const Tensor* w,
                flat ? 1u : uint32_t(x.c()),
                uint32_t(L.hw),
                uint32_t(chunks),
-               bind_offset(ctx, slice),
-               mode};
-  const Kernel& k = ctx.kernels().get("reduce_partial", 3);
+               bind_offset(ctx, slice)};
+  const Kernel& k = ctx.kernels().get("reduce_partial", 3, {int32_t(mode)});
   FoldedGroups fg = folded_groups(uint64_t(chunks), 256);
   rec.dispatch(k, {in(x), in(w ? *w : x), out(slice)}, pc, fg.x, uint32_t(L.planes), fg.z);
 }
@@ -170,19 +169,10 @@ void backward(Recorder& rec, const char* op, const Tensor& g, const Tensor* w, c
   auto vd = view_pc(ctx, dx);
   ViewPC vw = w ? view_pc(ctx, *w) : vd;
   if (w && w->c() == 1) vw.cs = 0;
-  BackwardPC pc{bind_offset(ctx, g),
-                vw.off,
-                vw.cs,
-                vw.ns,
-                vd.off,
-                vd.cs,
-                vd.ns,
-                uint32_t(dx.c()),
-                uint32_t(dx.shape().hw()),
-                w ? 1u : 0u,
-                accumulate ? 1u : 0u,
-                scale};
-  const Kernel& k = ctx.kernels().get("reduce_backward", 3);
+  BackwardPC pc{
+      bind_offset(ctx, g),       vw.off, vw.cs, vw.ns, vd.off, vd.cs, vd.ns, uint32_t(dx.c()),
+      uint32_t(dx.shape().hw()), scale};
+  const Kernel& k = ctx.kernels().get("reduce_backward", 3, {w ? 1 : 0, accumulate ? 1 : 0});
   FoldedGroups fg = folded_groups((uint64_t(dx.shape().hw()) + kPer - 1) / kPer, 256);
   rec.dispatch(k, {in(g), in(w ? *w : g), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }

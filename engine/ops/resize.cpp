@@ -16,11 +16,10 @@ struct ResizePC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t c, hi, wi, ho, wo;
   float ratio_y, ratio_x, scale0, scale1;
-  uint32_t accumulate;
 };
 
 constexpr uint32_t kPer = 8;       // outputs (inputs, backward) per invocation: PER in the shaders
-constexpr double kMaxFactor = 64;  // backward window bound (see check_window)
+constexpr double kMaxFactor = 64;  // backward window bound (see window_len)
 constexpr int64_t kMaxWindowIters = 50000;  // lavapipe's loop limit is 65,535
 
 struct Geometry {
@@ -51,7 +50,7 @@ int64_t window_len(int in, int out, double factor) {
 }
 
 ResizePC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape out, Geometry g,
-                 bool flow, bool accumulate) {
+                 bool flow) {
   auto va = view_pc(ctx, a), vb = view_pc(ctx, b);
   return {va.off,
           va.cs,
@@ -67,8 +66,7 @@ ResizePC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape
           float(1 / g.fy),
           float(1 / g.fx),
           flow ? float(g.fx) : 1.0f,
-          flow ? float(g.fy) : 1.0f,
-          accumulate ? 1u : 0u};
+          flow ? float(g.fy) : 1.0f};
 }
 
 }  // namespace
@@ -76,7 +74,7 @@ ResizePC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape
 void resize(Recorder& rec, const Tensor& x, const Tensor& y, bool flow, ResizeScale scale) {
   Geometry g = geometry("resize", x.shape(), y.shape(), flow, scale);
   Context& ctx = rec.context();
-  ResizePC pc = make_pc(ctx, x, y, x.shape(), y.shape(), g, flow, false);
+  ResizePC pc = make_pc(ctx, x, y, x.shape(), y.shape(), g, flow);
   const Kernel& k = ctx.kernels().get("resize_forward", 2);
   FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
@@ -93,8 +91,8 @@ void resize_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool acc
           fmt::format("a gather window of {} iterations per pixel ({} -> {}) exceeds {}", iters,
                       dx.shape().str(), dy.shape().str(), kMaxWindowIters));
   Context& ctx = rec.context();
-  ResizePC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), g, flow, accumulate);
-  const Kernel& k = ctx.kernels().get("resize_backward", 2, {int32_t(per)});
+  ResizePC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), g, flow);
+  const Kernel& k = ctx.kernels().get("resize_backward", 2, {int32_t(per), accumulate ? 1 : 0});
   FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + per - 1) / per), 256);
   rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
