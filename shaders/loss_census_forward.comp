@@ -1,0 +1,83 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Census L_c forward + per-workgroup partial sums (SPEC §5). For pixel p of sample n:
+//   grey = 255 (0.2989 R + 0.5870 G + 0.1140 B), zero outside the image;
+//   t_o = d_o / sqrt(0.81 + d_o^2), d_o = grey(p + o) - grey(p), o in the 7x7 window;
+//   dist = sum_o (t_o - t~_o)^2 / (0.1 + (t_o - t~_o)^2), e = psi(dist)
+//   w = wa'(p) * wb(p) * border(p), border = 0 within 3 pixels of the image border.
+// Sums w*e and w per workgroup and direction (as loss_psi_forward.comp) and saves, for the
+// backward gather, S(n, 0) = w * psi'(dist), S(n, 1) = grey of A, S(n, 2) = grey of B.
+#include "common.glsl"
+#include "loss_common.glsl"
+layout(local_size_x = 64) in;
+TENSOR_BUFFER_RO(0, A)
+TENSOR_BUFFER_RO(1, B)
+TENSOR_BUFFER_RO(2, WA)
+TENSOR_BUFFER_RO(3, WB)
+TENSOR_BUFFER_WO(4, P)
+TENSOR_BUFFER_WO(5, S)
+layout(push_constant) uniform PC {
+  uint a_off, a_cs, a_ns, b_off, b_cs, b_ns;
+  uint wa_off, wa_ns, wb_off, wb_ns, p_off;
+  uint s_off, s_cs, s_ns;
+  uint half_n, h, w, groups, per_inv, flags;
+} pc;
+shared vec2 red[64];
+
+float grey_a(uint n, int x, int y) {
+  if (x < 0 || y < 0 || x >= int(pc.w) || y >= int(pc.h)) return 0.0;
+  uint o = pc.a_off + n * pc.a_ns + uint(y) * pc.w + uint(x);
+  return 255.0 * (0.2989 * A[o] + 0.5870 * A[o + pc.a_cs] + 0.1140 * A[o + 2u * pc.a_cs]);
+}
+float grey_b(uint n, int x, int y) {
+  if (x < 0 || y < 0 || x >= int(pc.w) || y >= int(pc.h)) return 0.0;
+  uint o = pc.b_off + n * pc.b_ns + uint(y) * pc.w + uint(x);
+  return 255.0 * (0.2989 * B[o] + 0.5870 * B[o + pc.b_cs] + 0.1140 * B[o + 2u * pc.b_cs]);
+}
+
+void main() {
+  uint l = gl_LocalInvocationID.x, g = gl_WorkGroupID.x, dir = gl_WorkGroupID.y;
+  uint hw = pc.h * pc.w;
+  uint total = pc.half_n * hw;
+  vec2 s = vec2(0.0);
+  for (uint k = 0u; k < pc.per_inv; ++k) {
+    uint i = (g * pc.per_inv + k) * 64u + l;
+    if (i >= total) break;
+    uint n = dir * pc.half_n + i / hw, p = i % hw;
+    int x = int(p % pc.w), y = int(p / pc.w);
+    float w = (x >= 3 && y >= 3 && x + 3 < int(pc.w) && y + 3 < int(pc.h)) ? 1.0 : 0.0;
+    if ((pc.flags & LOSS_HAS_WA) != 0u) {
+      float m = WA[pc.wa_off + n * pc.wa_ns + p];
+      w *= (pc.flags & LOSS_COMPLEMENT_WA) != 0u ? 1.0 - m : m;
+    }
+    if ((pc.flags & LOSS_HAS_WB) != 0u) w *= WB[pc.wb_off + n * pc.wb_ns + p];
+    float ga = grey_a(n, x, y), gb = grey_b(n, x, y);
+    float coeff = 0.0;
+    if (w != 0.0) {
+      float dist = 0.0;
+      for (int oy = -3; oy <= 3; ++oy)
+        for (int ox = -3; ox <= 3; ++ox) {
+          float da = grey_a(n, x + ox, y + oy) - ga, db = grey_b(n, x + ox, y + oy) - gb;
+          float t = da / sqrt(0.81 + da * da) - db / sqrt(0.81 + db * db);
+          dist += t * t / (0.1 + t * t);
+        }
+      s += vec2(w * loss_psi(dist), w);
+      coeff = w * loss_psi_grad(dist);
+    }
+    uint so = pc.s_off + n * pc.s_ns + p;
+    S[so] = coeff;
+    S[so + pc.s_cs] = ga;
+    S[so + 2u * pc.s_cs] = gb;
+  }
+  red[l] = s;
+  barrier();
+  for (uint h = 32u; h > 0u; h >>= 1) {
+    if (l < h) red[l] += red[l + h];
+    barrier();
+  }
+  if (l == 0u) {
+    uint o = pc.p_off + (dir * pc.groups + g) * 2u;
+    P[o] = red[0].x;
+    P[o + 1u] = red[0].y;
+  }
+}

@@ -1,0 +1,43 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Smoothness L_s forward + per-workgroup partial sums: over the elements (n, c, p) of
+// direction dir (samples dir*N .. dir*N + N - 1, both channels), sums |F(x+1) - F(x)|
+// (x < W-1) and |F(y+1) - F(y)| (y < H-1) into P[(dir * groups + g) * 2 + {0, 1}].
+// loss_finalize.comp (mode 1) divides by the element counts N*2*H*(W-1) and N*2*(H-1)*W.
+#include "common.glsl"
+#include "loss_common.glsl"
+layout(local_size_x = 64) in;
+TENSOR_BUFFER_RO(0, F)
+TENSOR_BUFFER_WO(1, P)
+layout(push_constant) uniform PC {
+  uint f_off, f_cs, f_ns, p_off;
+  uint half_n, c, h, w, groups, per_inv;
+} pc;
+shared vec2 red[64];
+void main() {
+  uint l = gl_LocalInvocationID.x, g = gl_WorkGroupID.x, dir = gl_WorkGroupID.y;
+  uint hw = pc.h * pc.w, per_n = pc.c * hw;
+  uint total = pc.half_n * per_n;
+  vec2 s = vec2(0.0);
+  for (uint k = 0u; k < pc.per_inv; ++k) {
+    uint i = (g * pc.per_inv + k) * 64u + l;
+    if (i >= total) break;
+    uint nl = i / per_n, r = i - nl * per_n, c = r / hw, p = r - c * hw;
+    uint x = p % pc.w, y = p / pc.w;
+    uint o = pc.f_off + (dir * pc.half_n + nl) * pc.f_ns + c * pc.f_cs + p;
+    float v = F[o];
+    if (x + 1u < pc.w) s.x += abs(F[o + 1u] - v);
+    if (y + 1u < pc.h) s.y += abs(F[o + pc.w] - v);
+  }
+  red[l] = s;
+  barrier();
+  for (uint h = 32u; h > 0u; h >>= 1) {
+    if (l < h) red[l] += red[l + h];
+    barrier();
+  }
+  if (l == 0u) {
+    uint o = pc.p_off + (dir * pc.groups + g) * 2u;
+    P[o] = red[0].x;
+    P[o + 1u] = red[0].y;
+  }
+}
