@@ -6,7 +6,11 @@
 //   dist = sum_o (t_o - t~_o)^2 / (0.1 + (t_o - t~_o)^2), e = psi(dist)
 //   w = wa'(p) * wb(p) * border(p), border = 0 within 3 pixels of the image border.
 // Sums w*e and w per workgroup and direction (as loss_psi_forward.comp) and saves, for the
-// backward gather, S(n, 0) = w * psi'(dist), S(n, 1) = grey of A, S(n, 2) = grey of B.
+// backward gather, S(n, 0) = w * psi'(dist) (2N x 1 x H x W).
+// d_o is computed from the RGB differences, 255 k . (RGB(p + o) - RGB(p)): subtracting nearby
+// floats is exact, so d keeps float32 relative precision even where d is small (a difference
+// of two rounded greys near 128 would carry ~1e-5 absolute error, which the steep soft
+// Hamming derivative turns into ~1e-4 relative gradient error).
 #include "common.glsl"
 #include "loss_common.glsl"
 layout(local_size_x = 64) in;
@@ -19,20 +23,21 @@ TENSOR_BUFFER_WO(5, S)
 layout(push_constant) uniform PC {
   uint a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint wa_off, wa_ns, wb_off, wb_ns, p_off;
-  uint s_off, s_cs, s_ns;
+  uint s_off, s_ns;
   uint half_n, h, w, groups, per_inv, flags;
 } pc;
 shared vec2 red[64];
 
-float grey_a(uint n, int x, int y) {
-  if (x < 0 || y < 0 || x >= int(pc.w) || y >= int(pc.h)) return 0.0;
+const vec3 kGrey = vec3(255.0 * 0.2989, 255.0 * 0.5870, 255.0 * 0.1140);
+vec3 rgb_a(uint n, int x, int y) {  // zero outside the image
+  if (x < 0 || y < 0 || x >= int(pc.w) || y >= int(pc.h)) return vec3(0.0);
   uint o = pc.a_off + n * pc.a_ns + uint(y) * pc.w + uint(x);
-  return 255.0 * (0.2989 * A[o] + 0.5870 * A[o + pc.a_cs] + 0.1140 * A[o + 2u * pc.a_cs]);
+  return vec3(A[o], A[o + pc.a_cs], A[o + 2u * pc.a_cs]);
 }
-float grey_b(uint n, int x, int y) {
-  if (x < 0 || y < 0 || x >= int(pc.w) || y >= int(pc.h)) return 0.0;
+vec3 rgb_b(uint n, int x, int y) {
+  if (x < 0 || y < 0 || x >= int(pc.w) || y >= int(pc.h)) return vec3(0.0);
   uint o = pc.b_off + n * pc.b_ns + uint(y) * pc.w + uint(x);
-  return 255.0 * (0.2989 * B[o] + 0.5870 * B[o + pc.b_cs] + 0.1140 * B[o + 2u * pc.b_cs]);
+  return vec3(B[o], B[o + pc.b_cs], B[o + 2u * pc.b_cs]);
 }
 
 void main() {
@@ -51,23 +56,21 @@ void main() {
       w *= (pc.flags & LOSS_COMPLEMENT_WA) != 0u ? 1.0 - m : m;
     }
     if ((pc.flags & LOSS_HAS_WB) != 0u) w *= WB[pc.wb_off + n * pc.wb_ns + p];
-    float ga = grey_a(n, x, y), gb = grey_b(n, x, y);
     float coeff = 0.0;
     if (w != 0.0) {
+      vec3 ca = rgb_a(n, x, y), cb = rgb_b(n, x, y);
       float dist = 0.0;
       for (int oy = -3; oy <= 3; ++oy)
         for (int ox = -3; ox <= 3; ++ox) {
-          float da = grey_a(n, x + ox, y + oy) - ga, db = grey_b(n, x + ox, y + oy) - gb;
+          float da = dot(kGrey, rgb_a(n, x + ox, y + oy) - ca);
+          float db = dot(kGrey, rgb_b(n, x + ox, y + oy) - cb);
           float t = da / sqrt(0.81 + da * da) - db / sqrt(0.81 + db * db);
           dist += t * t / (0.1 + t * t);
         }
       s += vec2(w * loss_psi(dist), w);
       coeff = w * loss_psi_grad(dist);
     }
-    uint so = pc.s_off + n * pc.s_ns + p;
-    S[so] = coeff;
-    S[so + pc.s_cs] = ga;
-    S[so + 2u * pc.s_cs] = gb;
+    S[pc.s_off + n * pc.s_ns + p] = coeff;
   }
   red[l] = s;
   barrier();

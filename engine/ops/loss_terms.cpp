@@ -215,13 +215,13 @@ Shape census_partials(Shape image) {
   return Shape{1, 1, 1, int(4 * groups_per_dir(per_dir, kCensusPerInv))};
 }
 Shape census_saved_shape(Shape image) {
-  return Shape{image.n, 3, image.h, image.w};
+  return Shape{image.n, 1, image.h, image.w};
 }
 
 struct CensusForwardPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t wa_off, wa_ns, wb_off, wb_ns, p_off;
-  uint32_t s_off, s_cs, s_ns;
+  uint32_t s_off, s_ns;
   uint32_t half_n, h, w, groups, per_inv, flags;
 };
 
@@ -258,7 +258,6 @@ void census_forward(Recorder& rec, const Tensor& a, const Tensor& b, const LossW
                      vwb.ns,
                      bind_offset(ctx, partials),
                      vs.off,
-                     vs.cs,
                      vs.ns,
                      uint32_t(half_batch),
                      uint32_t(s.h),
@@ -272,20 +271,25 @@ void census_forward(Recorder& rec, const Tensor& a, const Tensor& b, const LossW
 }
 
 struct CensusBackwardPC {
-  uint32_t s_off, s_cs, s_ns, norm_off, gloss_off;
+  uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
+  uint32_t s_off, s_ns, norm_off, gloss_off;
   uint32_t ga_off, ga_cs, ga_ns, gb_off, gb_cs, gb_ns;
   uint32_t half_n, h, w, flags;
 };
 
-void census_backward(Recorder& rec, const Tensor& saved, int half_batch, const Tensor& norm,
-                     const Tensor& grad_loss, const Tensor& grad_a, bool accumulate_a,
-                     const Tensor& grad_b, bool accumulate_b) {
+void census_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Tensor& saved,
+                     int half_batch, const Tensor& norm, const Tensor& grad_loss,
+                     const Tensor& grad_a, bool accumulate_a, const Tensor& grad_b,
+                     bool accumulate_b) {
   const char* op = "census_backward";
-  const Shape& ss = saved.shape();
-  check_halves(op, saved, half_batch);
-  require(ss.c == 3, op, fmt::format("saved {} must have 3 channels", ss.str()));
-  check_same(op, grad_a, ss, "grad_a");
-  check_same(op, grad_b, ss, "grad_b");
+  const Shape& s = a.shape();
+  check_halves(op, a, half_batch);
+  require(s.c == 3, op, fmt::format("images {} must have 3 channels (RGB)", s.str()));
+  check_same(op, b, s, "second image");
+  require(saved.defined(), op, "saved must be given");
+  check_same(op, saved, census_saved_shape(s), "saved");
+  check_same(op, grad_a, s, "grad_a");
+  check_same(op, grad_b, s, "grad_b");
   check_scalar(op, norm, 2, "norm");
   check_scalar(op, grad_loss, 1, "grad_loss");
   if (!grad_a.defined() && !grad_b.defined()) return;
@@ -294,9 +298,15 @@ void census_backward(Recorder& rec, const Tensor& saved, int half_batch, const T
   const Tensor& gb = grad_b.defined() ? grad_b : grad_a;
   uint32_t flags = (grad_a.defined() ? 1u : 0u) | (grad_b.defined() ? 2u : 0u) |
                    (accumulate_a ? 4u : 0u) | (accumulate_b ? 8u : 0u);
-  auto vs = view_pc(ctx, saved), vga = view_pc(ctx, ga), vgb = view_pc(ctx, gb);
-  CensusBackwardPC pc{vs.off,
-                      vs.cs,
+  auto va = view_pc(ctx, a), vb = view_pc(ctx, b), vs = view_pc(ctx, saved);
+  auto vga = view_pc(ctx, ga), vgb = view_pc(ctx, gb);
+  CensusBackwardPC pc{va.off,
+                      va.cs,
+                      va.ns,
+                      vb.off,
+                      vb.cs,
+                      vb.ns,
+                      vs.off,
                       vs.ns,
                       bind_offset(ctx, norm),
                       bind_offset(ctx, grad_loss),
@@ -307,12 +317,12 @@ void census_backward(Recorder& rec, const Tensor& saved, int half_batch, const T
                       vgb.cs,
                       vgb.ns,
                       uint32_t(half_batch),
-                      uint32_t(ss.h),
-                      uint32_t(ss.w),
+                      uint32_t(s.h),
+                      uint32_t(s.w),
                       flags};
-  rec.dispatch(ctx.kernels().get("loss_census_backward", 5),
-               {in(saved), in(norm), in(grad_loss), out(ga), out(gb)}, pc,
-               groups(uint64_t(ss.n) * ss.hw(), kLocal));
+  rec.dispatch(ctx.kernels().get("loss_census_backward", 7),
+               {in(a), in(b), in(saved), in(norm), in(grad_loss), out(ga), out(gb)}, pc,
+               groups(uint64_t(s.n) * s.hw(), kLocal));
 }
 
 // ---------------------------------------------------------------- smoothness

@@ -43,16 +43,17 @@ void psi_loss_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Lo
                        bool accumulate_b);
 
 // ---- census (L_c): 7x7 census on grey 0..255, soft Hamming, psi, 3-pixel border
-// a, b: 2N x 3 x H x W (RGB). `saved` (2N x 3 x H x W, census_saved_shape) is written by the
-// forward and read by the backward: w psi'(dist), grey(a), grey(b).
+// a, b: 2N x 3 x H x W (RGB). `saved` (2N x 1 x H x W, census_saved_shape) is written by the
+// forward and read by the backward: the per-pixel coefficient w psi'(dist).
 Shape census_partials(Shape image);
 Shape census_saved_shape(Shape image);
 void census_forward(Recorder& rec, const Tensor& a, const Tensor& b, const LossWeights& w,
                     int half_batch, const Tensor& partials, const Tensor& saved, const Tensor& loss,
                     const Tensor& norm);
-void census_backward(Recorder& rec, const Tensor& saved, int half_batch, const Tensor& norm,
-                     const Tensor& grad_loss, const Tensor& grad_a, bool accumulate_a,
-                     const Tensor& grad_b, bool accumulate_b);
+void census_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Tensor& saved,
+                     int half_batch, const Tensor& norm, const Tensor& grad_loss,
+                     const Tensor& grad_a, bool accumulate_a, const Tensor& grad_b,
+                     bool accumulate_b);
 
 // ---- smoothness (L_s): mean |dx V| + mean |dy V| per direction, forward differences.
 // The means divide by the number of difference elements of one direction:
