@@ -1,0 +1,132 @@
+// occflow render: the offline flow renderer (docs/RENDER.md). FLOW (.flo or KITTI 16-bit
+// PNG) -> the Middlebury colour coding (a compute shader on --device), optionally with a
+// colour-wheel legend, sparse arrows, an end-point-error map against --gt and a panel.
+#include <fmt/format.h>
+
+#include <filesystem>
+#include <optional>
+
+#include "data/image_io.h"
+#include "data/metrics.h"
+#include "engine/context.h"
+#include "tools/commands.h"
+#include "viz/render.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Opts {
+  std::string flow, out, device, gt, error_out, panel_img, panel_out, occ;
+  float max_flow = 0;
+  bool robust = false, legend = false;
+  double percentile = 99.0;
+  int arrows = 0;
+} g;
+
+fs::path with_suffix(const fs::path& out, const std::string& suffix) {
+  return out.parent_path() / (out.stem().string() + suffix + out.extension().string());
+}
+
+int run_render() {
+  using namespace occ;
+  data::FlowField flow = viz::read_flow_file(g.flow);
+  std::optional<data::FlowField> gt;
+  if (!g.gt.empty()) {
+    gt = viz::read_flow_file(g.gt);
+    if (gt->w != flow.w || gt->h != flow.h)
+      throw std::invalid_argument(fmt::format("{} is {}x{} but the ground truth {} is {}x{}",
+                                              g.flow, flow.w, flow.h, g.gt, gt->w, gt->h));
+  }
+  // One normalisation for flow and ground truth, so their colours compare; taken from the
+  // ground truth when there is one.
+  float max_flow =
+      g.max_flow > 0 ? g.max_flow : viz::auto_max_flow(gt ? *gt : flow, g.robust, g.percentile);
+
+  ContextOptions co;
+  co.device = g.device;
+  co.quiet = true;
+  Context ctx(co);
+
+  auto decorate = [&](cv::Mat img, const data::FlowField& f) {
+    if (g.arrows > 0) viz::draw_arrows(img, f, g.arrows);
+    if (g.legend) viz::add_legend(ctx, img, max_flow);
+    return img;
+  };
+  cv::Mat flow_img = decorate(viz::colorize(ctx, flow, max_flow), flow);
+  viz::write_bgr(g.out, flow_img);
+  fmt::print("wrote {} ({}x{}, max_flow {:.4g} px{}, {} of {} pixels valid, device {})\n", g.out,
+             flow.w, flow.h, max_flow,
+             g.max_flow > 0 ? ""
+             : g.robust     ? fmt::format(", {:g}th percentile", g.percentile)
+                            : ", largest magnitude",
+             flow.count_valid(), size_t(flow.w) * flow.h, ctx.info().name);
+
+  cv::Mat gt_img, err_img;
+  if (gt) {
+    data::FlowMetrics m = data::evaluate_flow(flow, *gt);
+    err_img = viz::epe_map(flow, *gt);
+    fs::path err_out = g.error_out.empty() ? with_suffix(g.out, "_epe") : fs::path(g.error_out);
+    viz::write_bgr(err_out, err_img);
+    fmt::print("EPE {:.4f} px over {} valid ground-truth pixels (Fl-all {:.2f} %)\n", m.epe,
+               m.n_valid, m.fl_all);
+    fmt::print("wrote {} (end-point error, log2 bins 0.1875 .. 48 px)\n", err_out.string());
+    gt_img = decorate(viz::colorize(ctx, *gt, max_flow), *gt);
+  }
+  if (!g.panel_img.empty()) {
+    data::Image frame = data::read_image(g.panel_img);
+    if (frame.w != flow.w || frame.h != flow.h)
+      throw std::invalid_argument(fmt::format("{} is {}x{} but the flow is {}x{}", g.panel_img,
+                                              frame.w, frame.h, flow.w, flow.h));
+    std::vector<std::pair<std::string, cv::Mat>> tiles = {{"frame", viz::image_bgr(frame)},
+                                                          {"flow", flow_img}};
+    if (gt) {
+      tiles.push_back({"ground truth", gt_img});
+      tiles.push_back({"end-point error", err_img});
+    }
+    if (!g.occ.empty()) {
+      data::Mask occ = data::read_mask(g.occ);
+      if (occ.w != flow.w || occ.h != flow.h)
+        throw std::invalid_argument(
+            fmt::format("{} is {}x{} but the flow is {}x{}", g.occ, occ.w, occ.h, flow.w, flow.h));
+      tiles.push_back({"occlusion", viz::mask_bgr(occ)});
+    }
+    fs::path panel_out = g.panel_out.empty() ? with_suffix(g.out, "_panel") : fs::path(g.panel_out);
+    cv::Mat p = viz::panel(tiles);
+    viz::write_bgr(panel_out, p);
+    fmt::print("wrote {} ({}x{}, {} tiles)\n", panel_out.string(), p.cols, p.rows, tiles.size());
+  }
+  return 0;
+}
+
+occ::tools::Registration reg(
+    [](CLI::App& app) {
+      auto* s = app.add_subcommand(
+          "render", "Colour-code a flow field (.flo or KITTI PNG) with the Middlebury wheel");
+      s->add_option("flow", g.flow, "Flow file: .flo or KITTI 16-bit .png")->required();
+      s->add_option("-o,--out", g.out, "Output image (.png)")->required();
+      s->add_option("--max-flow", g.max_flow,
+                    "Normalise by this magnitude in px (default: automatic)")
+          ->check(CLI::Range(1e-6, 1e30));
+      s->add_flag("--robust", g.robust,
+                  "Automatic normalisation by a percentile of the valid magnitudes, not the max");
+      s->add_option("--percentile", g.percentile, "Percentile for --robust (default 99)")
+          ->check(CLI::Range(0.0, 100.0));
+      s->add_flag("--legend", g.legend, "Add a colour-wheel inset (bottom right)");
+      s->add_option("--arrows", g.arrows, "Overlay an arrow every N pixels")
+          ->check(CLI::PositiveNumber);
+      s->add_option("--gt", g.gt, "Ground truth (.flo or KITTI .png): error map and EPE");
+      s->add_option("--error-out", g.error_out, "Error map output (default OUT_epe.png)")
+          ->needs("--gt");
+      s->add_option("--panel", g.panel_img,
+                    "Frame 1: write a panel frame | flow | gt | error | occlusion");
+      s->add_option("--panel-out", g.panel_out, "Panel output (default OUT_panel.png)")
+          ->needs("--panel");
+      s->add_option("--occ", g.occ, "Occlusion mask (1 / 255 = occluded) for the panel")
+          ->needs("--panel");
+      s->add_option("--device", g.device, "Device index or name substring");
+      return s;
+    },
+    run_render);
+
+}  // namespace
