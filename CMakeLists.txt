@@ -54,6 +54,8 @@ occflow_layer(occflow_data data ${OpenCV_LIBS} nlohmann_json::nlohmann_json fmt:
 occflow_layer(occflow_net net occflow_engine nlohmann_json::nlohmann_json)
 occflow_layer(occflow_loss loss occflow_net)
 occflow_layer(occflow_viz viz occflow_engine occflow_data)
+# The flow_color conformance suite runs viz's op.
+target_link_libraries(occflow_conformance PUBLIC occflow_viz)
 
 # Conformance suites register themselves statically: link the whole archive.
 set(OCCFLOW_ALL_LAYERS occflow_engine occflow_reference
