@@ -5,18 +5,19 @@
 #include <algorithm>
 
 #include "engine/kernel.h"
+#include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
 
 namespace occ::ops {
 namespace {
 
+constexpr uint32_t kPer = 8;             // pixels per invocation: PER in the shaders
 constexpr int64_t kMaxRunIters = 50000;  // lavapipe's loop limit is 65,535
 
 struct WindowPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t c, hi, wi, ho, wo;
   int32_t oy, ox;
-  uint32_t accumulate;
 };
 
 void check(const char* op, Shape in, Shape out) {
@@ -34,7 +35,7 @@ int64_t longest_run(int in, int out, int o) {
 }
 
 WindowPC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape out, int y0,
-                 int x0, bool accumulate) {
+                 int x0) {
   auto va = view_pc(ctx, a), vb = view_pc(ctx, b);
   return {va.off,
           va.cs,
@@ -48,8 +49,7 @@ WindowPC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape
           uint32_t(out.h),
           uint32_t(out.w),
           y0,
-          x0,
-          accumulate ? 1u : 0u};
+          x0};
 }
 
 void window_fwd(Recorder& rec, const char* op, const Tensor& x, const Tensor& y, int y0, int x0,
@@ -60,10 +60,10 @@ void window_fwd(Recorder& rec, const char* op, const Tensor& x, const Tensor& y,
     return;
   }
   Context& ctx = rec.context();
-  WindowPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), y0, x0, accumulate);
-  const Kernel& k = ctx.kernels().get("copy_window", 2);
-  rec.dispatch(k, {in(x), out(y)}, pc, groups(uint64_t(y.shape().hw()), 256),
-               uint32_t(y.n() * y.c()));
+  WindowPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), y0, x0);
+  const Kernel& k = ctx.kernels().get("copy_window", 2, {accumulate ? 1 : 0});
+  FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
+  rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
 
 void window_bwd(Recorder& rec, const char* op, const Tensor& dy, const Tensor& dx, int y0, int x0,
@@ -72,14 +72,17 @@ void window_bwd(Recorder& rec, const char* op, const Tensor& dy, const Tensor& d
   if (dx.numel() == 0) return;
   require(dy.numel() > 0, op, "an empty gradient for a non-empty input");
   int64_t iters = longest_run(dx.h(), dy.h(), y0) * (longest_run(dx.w(), dy.w(), x0) + 1);
+  // PER pixels an invocation unless their runs together would approach the loop limit.
+  uint32_t per = iters * kPer <= kMaxRunIters ? kPer : 1;
   require(iters <= kMaxRunIters, op,
           fmt::format("a replicated run of {} iterations per pixel ({} -> {}) exceeds {}", iters,
                       dx.shape().str(), dy.shape().str(), kMaxRunIters));
   Context& ctx = rec.context();
-  WindowPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), y0, x0, accumulate);
-  const Kernel& k = ctx.kernels().get("copy_window_backward", 2);
-  rec.dispatch(k, {in(dy), out(dx)}, pc, groups(uint64_t(dx.shape().hw()), 256),
-               uint32_t(dx.n() * dx.c()));
+  WindowPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), y0, x0);
+  const Kernel& k =
+      ctx.kernels().get("copy_window_backward", 2, {int32_t(per), accumulate ? 1 : 0});
+  FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + per - 1) / per), 256);
+  rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 
 void check_crop(const char* op, Shape big, Shape small, int y0, int x0) {

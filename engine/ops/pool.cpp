@@ -3,15 +3,17 @@
 #include <fmt/format.h>
 
 #include "engine/kernel.h"
+#include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
 
 namespace occ::ops {
 namespace {
 
+constexpr uint32_t kPer = 8;  // pixels per invocation: PER in the shaders
+
 struct PoolPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t c, wi, hi, ho, wo;
-  uint32_t accumulate;
 };
 
 void check(const char* op, Shape in, Shape out) {
@@ -21,12 +23,10 @@ void check(const char* op, Shape in, Shape out) {
   require(int64_t(in.n) * in.c <= 65535, op, "more than 65,535 planes (n * c)");
 }
 
-PoolPC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape out,
-               bool accumulate) {
+PoolPC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape out) {
   auto va = view_pc(ctx, a), vb = view_pc(ctx, b);
-  return {va.off,         va.cs,           va.ns,           vb.off,
-          vb.cs,          vb.ns,           uint32_t(in.c),  uint32_t(in.w),
-          uint32_t(in.h), uint32_t(out.h), uint32_t(out.w), accumulate ? 1u : 0u};
+  return {va.off,         va.cs,          va.ns,          vb.off,          vb.cs,          vb.ns,
+          uint32_t(in.c), uint32_t(in.w), uint32_t(in.h), uint32_t(out.h), uint32_t(out.w)};
 }
 
 }  // namespace
@@ -34,19 +34,19 @@ PoolPC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape o
 void avgpool2x2(Recorder& rec, const Tensor& x, const Tensor& y) {
   check("avgpool2x2", x.shape(), y.shape());
   Context& ctx = rec.context();
-  PoolPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), false);
+  PoolPC pc = make_pc(ctx, x, y, x.shape(), y.shape());
   const Kernel& k = ctx.kernels().get("avgpool_forward", 2);
-  rec.dispatch(k, {in(x), out(y)}, pc, groups(uint64_t(y.shape().hw()), 256),
-               uint32_t(y.n() * y.c()));
+  FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
+  rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
 
 void avgpool2x2_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool accumulate) {
   check("avgpool2x2_backward", dx.shape(), dy.shape());
   Context& ctx = rec.context();
-  PoolPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), accumulate);
-  const Kernel& k = ctx.kernels().get("avgpool_backward", 2);
-  rec.dispatch(k, {in(dy), out(dx)}, pc, groups(uint64_t(dx.shape().hw()), 256),
-               uint32_t(dx.n() * dx.c()));
+  PoolPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape());
+  const Kernel& k = ctx.kernels().get("avgpool_backward", 2, {accumulate ? 1 : 0});
+  FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + kPer - 1) / kPer), 256);
+  rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 
 }  // namespace occ::ops

@@ -3,18 +3,20 @@
 #include <fmt/format.h>
 
 #include "engine/kernel.h"
+#include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
 
 namespace occ::ops {
 namespace {
 
-constexpr int64_t kK = 16;  // REDUCE_K in shaders/reduce_common.glsl
+constexpr int64_t kK = 16;    // REDUCE_K in shaders/reduce_common.glsl
+constexpr uint64_t kPer = 8;  // elements per invocation of reduce_backward.comp (PER)
 
 enum Mode : uint32_t { kSum = 0, kWeighted = 1, kSquares = 2, kNonFinite = 3 };
 
 struct PartialPC {
   uint32_t x_off, x_cs, x_ns, w_off, w_cs, w_ns;
-  uint32_t c, hw, chunks, p_off, mode;
+  uint32_t c, hw, chunks, p_off;
 };
 struct TreePC {
   uint32_t p_off, m, stride;
@@ -25,7 +27,7 @@ struct FinalPC {
 };
 struct BackwardPC {
   uint32_t g_off, w_off, w_cs, w_ns, dx_off, dx_cs, dx_ns;
-  uint32_t c, hw, weighted, accumulate;
+  uint32_t c, hw;
   float scale;
 };
 
@@ -70,11 +72,10 @@ void first_pass(Recorder& rec, const char* op, const Tensor& x, const Tensor* w,
                flat ? 1u : uint32_t(x.c()),
                uint32_t(L.hw),
                uint32_t(chunks),
-               bind_offset(ctx, slice),
-               mode};
-  const Kernel& k = ctx.kernels().get("reduce_partial", 3);
-  rec.dispatch(k, {in(x), in(w ? *w : x), out(slice)}, pc, groups(uint64_t(chunks), 256),
-               uint32_t(L.planes));
+               bind_offset(ctx, slice)};
+  const Kernel& k = ctx.kernels().get("reduce_partial", 3, {int32_t(mode)});
+  FoldedGroups fg = folded_groups(uint64_t(chunks), 256);
+  rec.dispatch(k, {in(x), in(w ? *w : x), out(slice)}, pc, fg.x, uint32_t(L.planes), fg.z);
 }
 
 // Elements [off, off + count) of the (contiguous) scratch as a view.
@@ -102,7 +103,8 @@ void finish(Recorder& rec, std::vector<Chain>& chains) {
       if (ch.m <= kK) continue;
       int64_t stride = ceil_div(ch.m, kK);
       TreePC pc{bind_offset(ctx, ch.slice), uint32_t(ch.m), uint32_t(stride)};
-      rec.dispatch(tree, {out(ch.slice)}, pc, groups(uint64_t(stride), 256));
+      FoldedGroups fg = folded_groups(uint64_t(stride), 256);
+      rec.dispatch(tree, {out(ch.slice)}, pc, fg.x, 1, fg.z);
       ch.m = stride;
       more = true;
     }
@@ -167,21 +169,12 @@ void backward(Recorder& rec, const char* op, const Tensor& g, const Tensor* w, c
   auto vd = view_pc(ctx, dx);
   ViewPC vw = w ? view_pc(ctx, *w) : vd;
   if (w && w->c() == 1) vw.cs = 0;
-  BackwardPC pc{bind_offset(ctx, g),
-                vw.off,
-                vw.cs,
-                vw.ns,
-                vd.off,
-                vd.cs,
-                vd.ns,
-                uint32_t(dx.c()),
-                uint32_t(dx.shape().hw()),
-                w ? 1u : 0u,
-                accumulate ? 1u : 0u,
-                scale};
-  const Kernel& k = ctx.kernels().get("reduce_backward", 3);
-  rec.dispatch(k, {in(g), in(w ? *w : g), out(dx)}, pc, groups(uint64_t(dx.shape().hw()), 256),
-               uint32_t(dx.n() * dx.c()));
+  BackwardPC pc{
+      bind_offset(ctx, g),       vw.off, vw.cs, vw.ns, vd.off, vd.cs, vd.ns, uint32_t(dx.c()),
+      uint32_t(dx.shape().hw()), scale};
+  const Kernel& k = ctx.kernels().get("reduce_backward", 3, {w ? 1 : 0, accumulate ? 1 : 0});
+  FoldedGroups fg = folded_groups((uint64_t(dx.shape().hw()) + kPer - 1) / kPer, 256);
+  rec.dispatch(k, {in(g), in(w ? *w : g), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 
 void check_weight(const char* op, const Tensor& x, const Tensor& w) {

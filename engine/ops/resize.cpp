@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "engine/kernel.h"
+#include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
 
 namespace occ::ops {
@@ -15,10 +16,10 @@ struct ResizePC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t c, hi, wi, ho, wo;
   float ratio_y, ratio_x, scale0, scale1;
-  uint32_t accumulate;
 };
 
-constexpr double kMaxFactor = 64;           // backward window bound (see check_window)
+constexpr uint32_t kPer = 8;       // outputs (inputs, backward) per invocation: PER in the shaders
+constexpr double kMaxFactor = 64;  // backward window bound (see window_len)
 constexpr int64_t kMaxWindowIters = 50000;  // lavapipe's loop limit is 65,535
 
 struct Geometry {
@@ -49,7 +50,7 @@ int64_t window_len(int in, int out, double factor) {
 }
 
 ResizePC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape out, Geometry g,
-                 bool flow, bool accumulate) {
+                 bool flow) {
   auto va = view_pc(ctx, a), vb = view_pc(ctx, b);
   return {va.off,
           va.cs,
@@ -65,8 +66,7 @@ ResizePC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape
           float(1 / g.fy),
           float(1 / g.fx),
           flow ? float(g.fx) : 1.0f,
-          flow ? float(g.fy) : 1.0f,
-          accumulate ? 1u : 0u};
+          flow ? float(g.fy) : 1.0f};
 }
 
 }  // namespace
@@ -74,10 +74,10 @@ ResizePC make_pc(Context& ctx, const Tensor& a, const Tensor& b, Shape in, Shape
 void resize(Recorder& rec, const Tensor& x, const Tensor& y, bool flow, ResizeScale scale) {
   Geometry g = geometry("resize", x.shape(), y.shape(), flow, scale);
   Context& ctx = rec.context();
-  ResizePC pc = make_pc(ctx, x, y, x.shape(), y.shape(), g, flow, false);
+  ResizePC pc = make_pc(ctx, x, y, x.shape(), y.shape(), g, flow);
   const Kernel& k = ctx.kernels().get("resize_forward", 2);
-  rec.dispatch(k, {in(x), out(y)}, pc, groups(uint64_t(y.shape().hw()), 256),
-               uint32_t(y.n() * y.c()));
+  FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
+  rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
 
 void resize_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool accumulate, bool flow,
@@ -85,14 +85,16 @@ void resize_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool acc
   const char* op = "resize_backward";
   Geometry g = geometry(op, dx.shape(), dy.shape(), flow, scale);
   int64_t iters = window_len(dx.h(), dy.h(), g.fy) * (window_len(dx.w(), dy.w(), g.fx) + 1);
+  // PER pixels an invocation unless their windows together would approach the loop limit.
+  uint32_t per = iters * kPer <= kMaxWindowIters ? kPer : 1;
   require(iters <= kMaxWindowIters, op,
           fmt::format("a gather window of {} iterations per pixel ({} -> {}) exceeds {}", iters,
                       dx.shape().str(), dy.shape().str(), kMaxWindowIters));
   Context& ctx = rec.context();
-  ResizePC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), g, flow, accumulate);
-  const Kernel& k = ctx.kernels().get("resize_backward", 2);
-  rec.dispatch(k, {in(dy), out(dx)}, pc, groups(uint64_t(dx.shape().hw()), 256),
-               uint32_t(dx.n() * dx.c()));
+  ResizePC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), g, flow);
+  const Kernel& k = ctx.kernels().get("resize_backward", 2, {int32_t(per), accumulate ? 1 : 0});
+  FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + per - 1) / per), 256);
+  rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }
 
 }  // namespace occ::ops
