@@ -105,13 +105,16 @@ occ::tools::Registration reg(
           "render", "Colour-code a flow field (.flo or KITTI PNG) with the Middlebury wheel");
       s->add_option("flow", g.flow, "Flow file: .flo or KITTI 16-bit .png")->required();
       s->add_option("-o,--out", g.out, "Output image (.png)")->required();
-      s->add_option("--max-flow", g.max_flow,
-                    "Normalise by this magnitude in px (default: automatic)")
-          ->check(CLI::Range(1e-6, 1e30));
-      s->add_flag("--robust", g.robust,
-                  "Automatic normalisation by a percentile of the valid magnitudes, not the max");
+      auto* mf = s->add_option("--max-flow", g.max_flow,
+                               "Normalise by this magnitude in px (default: automatic)")
+                     ->check(CLI::Range(1e-6, 1e30));
+      auto* rb = s->add_flag(
+          "--robust", g.robust,
+          "Automatic normalisation by a percentile of the valid magnitudes, not the max");
+      rb->excludes(mf);
       s->add_option("--percentile", g.percentile, "Percentile for --robust (default 99)")
-          ->check(CLI::Range(0.0, 100.0));
+          ->check(CLI::Range(0.0, 100.0))
+          ->needs(rb);
       s->add_flag("--legend", g.legend, "Add a colour-wheel inset (bottom right)");
       s->add_option("--arrows", g.arrows, "Overlay an arrow every N pixels")
           ->check(CLI::PositiveNumber);

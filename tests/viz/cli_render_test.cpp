@@ -78,7 +78,7 @@ TEST_F(RenderCli, WritesAPngOfTheFlowSize) {
 TEST_F(RenderCli, GroundTruthGivesEpeZeroAndAFullPanel) {
   Result r = run_cli(q(dir / "flow.flo") + " -o " + q(dir / "out.png") + " --gt " +
                          q(dir / "flow.flo") + " --panel " + q(dir / "frame.png") + " --occ " +
-                         q(dir / "occ.png") + " --max-flow 4 --robust",
+                         q(dir / "occ.png") + " --robust --percentile 90",
                      dir);
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("EPE 0.0000 px"), std::string::npos) << r.out;
