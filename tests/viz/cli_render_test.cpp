@@ -91,6 +91,15 @@ TEST_F(RenderCli, GroundTruthGivesEpeZeroAndAFullPanel) {
   EXPECT_EQ(p.rows, 64);
 }
 
+TEST_F(RenderCli, ZeroFlowEpeAgainstSintelMatchesTheDataReadme) {
+  OCCFLOW_REQUIRE_DATA("sintel/training/flow/alley_1/frame_0002.flo");
+  data::write_flo(dir / "zero.flo", data::FlowField(1024, 436));
+  fs::path gt = testing::shared_data_dir() / "sintel/training/flow/alley_1/frame_0002.flo";
+  Result r = run_cli(q(dir / "zero.flo") + " -o " + q(dir / "z.png") + " --gt " + q(gt), dir);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("EPE 2.9831 px over 446464"), std::string::npos) << r.out;
+}
+
 TEST_F(RenderCli, KittiPngInput) {
   data::FlowField f(40, 30);
   for (size_t i = 0; i < f.valid.size(); ++i) {
