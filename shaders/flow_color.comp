@@ -82,16 +82,11 @@ void main() {
     }
     int z = 0;
     for (int k = 0; k < 28; ++k) {
-      int dx = Y >> k, dy = X >> k;
-      if (Y > 0) {
-        X += dx;
-        Y -= dy;
-        z += ATAN_T[k];
-      } else {
-        X -= dx;
-        Y += dy;
-        z -= ATAN_T[k];
-      }
+      // Branch-free: s = +1 rotates clockwise (y > 0), -1 counter-clockwise.
+      int s = Y > 0 ? 1 : -1, dx = Y >> k, dy = X >> k;
+      X += s * dx;
+      Y -= s * dy;
+      z += s * ATAN_T[k];
     }
     int a = off + clamp(z, zlo, zhi);           // atan2(-v, -u) / pi * 2^30, in [-2^30, 2^30]
     uint fk = (uint(a + HALF_TURN) >> 6) * 27u;  // (a + 1) / 2 * 54, units 2^-24
