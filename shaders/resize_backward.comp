@@ -3,9 +3,8 @@
 // Backward of resize_forward.comp to its input, as a gather (deterministic, no atomics):
 // dx[n,c,iy,ix] (+)= scale_c * sum over the output pixels (oy, ox) whose blend reads
 // (iy, ix) of wy(oy, iy) * wx(ox, ix) * dy[n,c,oy,ox] (row sums over ox, then over oy).
-// Those outputs form a window [oy_lo, oy_hi] x [ox_lo, ox_hi] found from the inverse of the
-// (monotone) source position, widened by one on each side against rounding;
-// resize_weight() is exactly the forward's weight, 0 outside the footprint. Each
+// Those outputs form a window [oy_lo, oy_hi] x [ox_lo, ox_hi] (window() below);
+// resize_weight() is exactly the forward's weight. Each
 // invocation does PER consecutive pixels of one row of dx (specialization constant; the
 // host picks 1 where the windows would bring an invocation near the loop limit, and
 // bounds the total below 50,000 iterations).
@@ -24,15 +23,25 @@ layout(push_constant) uniform PC {
   float ratio_y, ratio_x, scale0, scale1;
 } pc;
 
-// Outputs o whose taps can include input i: i0(o) in [i - 1, i] (or any o past the end
-// when i is the last index, where taps clamp).
+// The outputs o whose blend reads input i: i0(o) is nondecreasing in o, so they are the
+// run from the first o with s(o) > i - 1 to the last with s(o) < i + 1 (all the rest when
+// i is the last index, where taps clamp). The real-valued bounds give the run up to float
+// rounding (an error of at most one index at these sizes); one check at each end against
+// the forward's own taps makes it exact (an o whose weight on i is 0 may be in or out).
+bool reads(int o, uint i, float ratio, uint in_size) {
+  return resize_weight(uint(o), i, ratio, in_size) != 0.0;
+}
 void window(uint i, float ratio, uint in_size, uint out_size, out uint lo, out uint hi) {
-  float a = (float(i) - 0.5) / ratio - 0.5;
-  float b = (float(i) + 1.5) / ratio - 0.5;
-  int l = int(floor(a)) - 1;
-  int h = i + 1u >= in_size ? int(out_size) - 1 : int(ceil(b)) + 1;
-  lo = uint(max(l, 0));
-  hi = uint(min(h, int(out_size) - 1));
+  int last = int(out_size) - 1;
+  int l = clamp(int(floor((float(i) - 0.5) / ratio - 0.5)) + 1, 0, last);
+  if (l > 0 && reads(l - 1, i, ratio, in_size)) --l;
+  int h = last;
+  if (i + 1u < in_size) {
+    h = clamp(int(ceil((float(i) + 1.5) / ratio - 0.5)) - 1, 0, last);
+    if (h < last && reads(h + 1, i, ratio, in_size)) ++h;
+  }
+  lo = uint(l);
+  hi = uint(h);
 }
 
 void main() {

@@ -41,7 +41,8 @@ Geometry geometry(const char* op, Shape in, Shape out, bool flow, ResizeScale sc
 }
 
 // Longest output window one input pixel gathers along an axis (resize_backward.comp's
-// window(): about 2 * factor + 4, or the whole clamped tail past the input's end).
+// window(): about 2 * factor + 1, bounded here by 2 * factor + 5, or the whole clamped tail
+// past the input's end).
 int64_t window_len(int in, int out, double factor) {
   double ratio = 1 / factor;
   int64_t inner = int64_t(std::ceil(2 * factor)) + 5;
