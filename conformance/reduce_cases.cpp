@@ -75,7 +75,7 @@ OCCFLOW_CONFORMANCE_SUITE(reduce) {
              tm = run.input(m, pad);
       Tensor outs = run.output(Shape{6, 1, 1, 1});
       Tensor per = run.output(Shape{s.n, 1, 1, 1});
-      Tensor scratch = scratch_for(ops::reduce_scratch_size(std::vector<Tensor>{tx, tx2}));
+      Tensor scratch = scratch_for(ops::reduce_scratch_size(std::vector<Tensor>{tx, tx2, tx}));
       Recorder rec(ctx);
       ops::sum(rec, tx, outs.batch(0, 1), scratch);
       ops::mean(rec, tx, outs.batch(1, 1), scratch);
@@ -83,6 +83,10 @@ OCCFLOW_CONFORMANCE_SUITE(reduce) {
       ops::weighted_sum(rec, tx, tm, outs.batch(3, 1), scratch);
       ops::sum_squares(rec, {tx, tx2}, outs.batch(4, 1), scratch);
       ops::all_finite(rec, {tx, tx2}, outs.batch(5, 1), scratch);
+      // The losses' normalised form, with a same-shape weight and with a broadcast mask.
+      Tensor wm = run.output(Shape{2, 1, 1, 1}), wsums = run.output(Shape{2, 1, 1, 1});
+      ops::weighted_mean(rec, tx, tw, wm.batch(0, 1), wsums.batch(0, 1), scratch);
+      ops::weighted_mean(rec, tx, tm, wm.batch(1, 1), wsums.batch(1, 1), scratch);
       ops::sum_per_sample(rec, tx, per, scratch);
       rec.run();
       std::vector<float> got = run.read(outs), got_per = run.read(per);
@@ -99,6 +103,24 @@ OCCFLOW_CONFORMANCE_SUITE(reduce) {
                  scaled_error(got[4], ref::sum_squares({x, x2}), ref::sum_squares({x, x2})),
                  tree_tol(n + x2.s.numel()));
       run.record("all_finite", "forward", shape, got[5] == 1.0f ? 0.0 : 1.0, 0.0);
+      {
+        // num / (den + eps): the numerator's and the (non-negative) denominator's tree
+        // errors add, plus the eps addition and the division.
+        std::vector<float> gm = run.read(wm), gs = run.read(wsums);
+        const ref::RefTensor* ws[2] = {&w, &m};
+        for (int i = 0; i < 2; ++i) {
+          const ref::RefTensor& wt = *ws[i];
+          double den = ref::sum(wt) + 1e-6;
+          double tol_m = tree_tol(n) + tree_tol(wt.s.numel());
+          std::string tag = shape + (i ? " mask" : " w");
+          run.record(
+              "weighted_mean", "forward", tag,
+              scaled_error(gm[i], ref::weighted_mean(x, wt, 1e-6), ref::weighted_sum(ax, wt) / den),
+              tol_m);
+          run.record("weighted_mean", "forward", tag + " wsum",
+                     scaled_error(gs[i], ref::sum(wt), ref::sum(wt)), tree_tol(wt.s.numel()));
+        }
+      }
       std::vector<double> want_per = ref::sum_per_sample(x), abs_per = ref::sum_per_sample(ax);
       double e = 0;
       for (int i = 0; i < s.n; ++i)
@@ -127,6 +149,10 @@ OCCFLOW_CONFORMANCE_SUITE(reduce) {
            [&](const ref::RefTensor& t) { return g * ref::weighted_sum(t, w); }, &tw},
           {"weighted_sum", ref::weighted_sum_backward(g, m, s),
            [&](const ref::RefTensor& t) { return g * ref::weighted_sum(t, m); }, &tm},
+          {"weighted_mean", ref::weighted_mean_backward(g, w, s, 1e-6),
+           [&](const ref::RefTensor& t) { return g * ref::weighted_mean(t, w, 1e-6); }, &tw},
+          {"weighted_mean", ref::weighted_mean_backward(g, m, s, 1e-6),
+           [&](const ref::RefTensor& t) { return g * ref::weighted_mean(t, m, 1e-6); }, &tm},
       };
       for (size_t b = 0; b < bs.size(); ++b) {
         auto fd = ref::finite_difference(
@@ -136,19 +162,23 @@ OCCFLOW_CONFORMANCE_SUITE(reduce) {
               return bs[b].f(t);
             },
             x.d, 1e-6, 50);
-        std::string tag = bshape + (b == 2 ? " w" : b == 3 ? " mask" : "");
+        std::string tag = bshape + (b >= 2 ? (b % 2 ? " mask" : " w") : "");
         run.record(bs[b].op, "ref fd", tag, ref::fd_error(bs[b].want.d, fd), 1e-6);
         Tensor tdx = acc ? run.input(d0, pad) : run.output(s, pad);
         Recorder rb(ctx);
         if (b == 0) ops::sum_backward(rb, tg, tdx, acc);
         if (b == 1) ops::mean_backward(rb, tg, tdx, acc);
-        if (b >= 2) ops::weighted_sum_backward(rb, tg, *bs[b].w, tdx, acc);
+        if (b == 2 || b == 3) ops::weighted_sum_backward(rb, tg, *bs[b].w, tdx, acc);
+        // weighted_mean's backward takes the sum(w) its forward left (wsums, from above).
+        if (b >= 4) ops::weighted_mean_backward(rb, tg, *bs[b].w, wsums.batch(b - 4, 1), tdx, acc);
         rb.run();
         ref::RefTensor want = bs[b].want;
         if (acc)
           for (size_t i = 0; i < want.d.size(); ++i) want.d[i] += d0.d[i];
-        // One or two float roundings (g * w, the accumulate add, 1 / n).
-        run.record(bs[b].op, "backward", tag, ref::rel_error(run.read(tdx), want.d), 1e-6);
+        // One or two float roundings (g * w, the accumulate add, 1 / n); weighted_mean's
+        // also carry the error of the reduced sum(w) and a division.
+        double tol_b = b >= 4 ? tree_tol(bs[b].w == &tm ? m.s.numel() : n) + 1e-7 : 1e-6;
+        run.record(bs[b].op, "backward", tag, ref::rel_error(run.read(tdx), want.d), tol_b);
       }
     }
   }

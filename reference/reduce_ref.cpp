@@ -30,6 +30,10 @@ double weighted_sum(const RefTensor& x, const RefTensor& w) {
   return s;
 }
 
+double weighted_mean(const RefTensor& x, const RefTensor& w, double eps) {
+  return weighted_sum(x, w) / (sum(w) + eps);
+}
+
 std::vector<double> sum_per_sample(const RefTensor& x) {
   std::vector<double> s(size_t(x.s.n), 0.0);
   for (int n = 0; n < x.s.n; ++n)
@@ -68,6 +72,10 @@ RefTensor weighted_sum_backward(double g, const RefTensor& w, Shape s) {
       for (int y = 0; y < s.h; ++y)
         for (int i = 0; i < s.w; ++i) dx.at(n, c, y, i) = g * weight(w, n, c, y, i);
   return dx;
+}
+
+RefTensor weighted_mean_backward(double g, const RefTensor& w, Shape s, double eps) {
+  return weighted_sum_backward(g / (sum(w) + eps), w, s);
 }
 
 }  // namespace occ::ref

@@ -27,8 +27,12 @@ struct FinalPC {
 };
 struct BackwardPC {
   uint32_t g_off, w_off, w_cs, w_ns, dx_off, dx_cs, dx_ns;
-  uint32_t c, hw;
-  float scale;
+  uint32_t c, hw, d_off;
+  float scale, eps;
+};
+struct RatioPC {
+  uint32_t d_off, out_off;
+  float eps;
 };
 
 int64_t ceil_div(int64_t a, int64_t b) {
@@ -162,19 +166,30 @@ void reduce_list(Recorder& rec, const char* op, const std::vector<Tensor>& xs, M
 }
 
 void backward(Recorder& rec, const char* op, const Tensor& g, const Tensor* w, const Tensor& dx,
-              float scale, bool accumulate) {
+              float scale, bool accumulate, const Tensor* wsum = nullptr, float eps = 0) {
   check_scalar(op, g, "the gradient g");
   require(int64_t(dx.n()) * dx.c() <= 65535, op, "more than 65,535 planes (n * c)");
   Context& ctx = rec.context();
   auto vd = view_pc(ctx, dx);
   ViewPC vw = w ? view_pc(ctx, *w) : vd;
   if (w && w->c() == 1) vw.cs = 0;
-  BackwardPC pc{
-      bind_offset(ctx, g),       vw.off, vw.cs, vw.ns, vd.off, vd.cs, vd.ns, uint32_t(dx.c()),
-      uint32_t(dx.shape().hw()), scale};
-  const Kernel& k = ctx.kernels().get("reduce_backward", 3, {w ? 1 : 0, accumulate ? 1 : 0});
+  BackwardPC pc{bind_offset(ctx, g),
+                vw.off,
+                vw.cs,
+                vw.ns,
+                vd.off,
+                vd.cs,
+                vd.ns,
+                uint32_t(dx.c()),
+                uint32_t(dx.shape().hw()),
+                wsum ? bind_offset(ctx, *wsum) : 0u,
+                scale,
+                eps};
+  const Kernel& k =
+      ctx.kernels().get("reduce_backward", 4, {w ? 1 : 0, accumulate ? 1 : 0, wsum ? 1 : 0});
   FoldedGroups fg = folded_groups((uint64_t(dx.shape().hw()) + kPer - 1) / kPer, 256);
-  rec.dispatch(k, {in(g), in(w ? *w : g), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
+  rec.dispatch(k, {in(g), in(w ? *w : g), out(dx), in(wsum ? *wsum : g)}, pc, fg.x,
+               uint32_t(dx.n() * dx.c()), fg.z);
 }
 
 void check_weight(const char* op, const Tensor& x, const Tensor& w) {
@@ -208,6 +223,25 @@ void weighted_sum(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor&
                   const Tensor& scratch) {
   check_weight("weighted_sum", x, w);
   reduce_one(rec, "weighted_sum", x, &w, kWeighted, out, scratch, 1.0f);
+}
+
+void weighted_mean(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor& out,
+                   const Tensor& wsum, const Tensor& scratch, float eps) {
+  const char* op = "weighted_mean";
+  check_weight(op, x, w);
+  check_scalar(op, out, "out");
+  check_scalar(op, wsum, "wsum");
+  require(x.numel() > 0, op, "empty input");
+  int64_t mx = layout(x, &w).partials(), mw = layout(w, nullptr).partials();
+  check_scratch(op, scratch, mx + mw);
+  Tensor sx = scratch_slice(scratch, 0, mx), sw = scratch_slice(scratch, mx, mw);
+  first_pass(rec, op, x, &w, kWeighted, sx);
+  first_pass(rec, op, w, nullptr, kSum, sw);
+  std::vector<Chain> chains{{sx, mx, out, 0u, 1.0f}, {sw, mw, wsum, 0u, 1.0f}};
+  finish(rec, chains);
+  Context& ctx = rec.context();
+  RatioPC pc{bind_offset(ctx, wsum), bind_offset(ctx, out), eps};
+  rec.dispatch(ctx.kernels().get("reduce_ratio", 2), {in(wsum), occ::out(out)}, pc, 1);
 }
 
 void sum_per_sample(Recorder& rec, const Tensor& x, const Tensor& out, const Tensor& scratch) {
@@ -253,6 +287,13 @@ void weighted_sum_backward(Recorder& rec, const Tensor& g, const Tensor& w, cons
                            bool accumulate) {
   check_weight("weighted_sum_backward", dx, w);
   backward(rec, "weighted_sum_backward", g, &w, dx, 1.0f, accumulate);
+}
+
+void weighted_mean_backward(Recorder& rec, const Tensor& g, const Tensor& w, const Tensor& wsum,
+                            const Tensor& dx, bool accumulate, float eps) {
+  check_weight("weighted_mean_backward", dx, w);
+  check_scalar("weighted_mean_backward", wsum, "wsum");
+  backward(rec, "weighted_mean_backward", g, &w, dx, 1.0f, accumulate, &wsum, eps);
 }
 
 }  // namespace occ::ops

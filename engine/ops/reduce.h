@@ -34,6 +34,11 @@ void mean(Recorder& rec, const Tensor& x, const Tensor& out, const Tensor& scrat
 // the losses' sum(m * e); their normaliser sum(m) + 1e-6 is sum(m) plus the constant).
 void weighted_sum(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor& out,
                   const Tensor& scratch);
+// out = sum(x * w) / (sum(w) + eps), the losses' normalised terms (SPEC §5:
+// sum(m * e) / (sum m + 1e-6)), with w as in weighted_sum and sum(w) over w's own elements;
+// wsum (1 element) receives sum(w) for the backward. Scratch: reduce_scratch_size({x, w}).
+void weighted_mean(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor& out,
+                   const Tensor& wsum, const Tensor& scratch, float eps = 1e-6f);
 // out[n] = sum of sample n of x; out is N x 1 x 1 x 1 (contiguous).
 void sum_per_sample(Recorder& rec, const Tensor& x, const Tensor& out, const Tensor& scratch);
 // out = sum over every tensor of every element squared (Adam's global gradient norm^2).
@@ -51,5 +56,8 @@ void mean_backward(Recorder& rec, const Tensor& g, const Tensor& dx, bool accumu
 // none).
 void weighted_sum_backward(Recorder& rec, const Tensor& g, const Tensor& w, const Tensor& dx,
                            bool accumulate);
+// dx (+)= g[0] * w / (wsum[0] + eps), wsum as weighted_mean wrote it (w gets no gradient).
+void weighted_mean_backward(Recorder& rec, const Tensor& g, const Tensor& w, const Tensor& wsum,
+                            const Tensor& dx, bool accumulate, float eps = 1e-6f);
 
 }  // namespace occ::ops
