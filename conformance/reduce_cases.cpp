@@ -15,6 +15,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <string>
 #include <vector>
@@ -49,10 +50,6 @@ ref::RefTensor abs_of(const ref::RefTensor& x) {
   for (double& v : a.d) v = std::abs(v);
   return a;
 }
-
-struct Scalars {
-  Tensor t;  // N x 1 x 1 x 1, poisoned
-};
 
 }  // namespace
 
