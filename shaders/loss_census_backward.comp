@@ -3,11 +3,15 @@
 // Census L_c backward as a gather (deterministic, no atomics), one invocation per pixel q.
 // With the saved coefficient c = w psi'(dist) (loss_census_forward.comp), f(u) = u^2 / (0.1 +
 // u^2), f'(u) = 0.2 u / (0.1 + u^2)^2, t(d) = d / sqrt(0.81 + d^2), t'(d) = 0.81 / (0.81 +
-// d^2)^1.5 and u = t(dA) - t(dB): grey(q) enters its own window (d_o(q) = g(q + o) - g(q),
-// derivative -1) and the window of every p = q - o (d_o(p) = g(q) - g(p), derivative +1):
-//   dL/dgB(q) = s sum_{o != 0} [ c(q) f'(u_o(q)) t'(dB_o(q)) - c(q-o) f'(u_o(q-o)) t'(dB_o(q-o)) ]
-//   dL/dgA(q) = -(the same with t'(dA) in place of t'(dB))
-// with s = gL / norm[dir]; then dL/dRGB = 255 (0.2989, 0.5870, 0.1140) dL/dgrey. The d_o are
+// d^2)^1.5: grey(q) enters its own window (d_o'(q) = g(q + o') - g(q), derivative -1) and the
+// window of every p = q - o (d_o(p) = g(q) - g(p), derivative +1). The pair (q, p = q - o)
+// appears in both: as q's offset o' = -o and as p's offset o, with d_{-o}(q) = -d_o(p) and
+// t, f' odd, t' even, so both terms share one evaluation of U = u_o(p) = t(DA) - t(DB),
+// DA = gA(q) - gA(p), DB likewise:
+//   dL/dgA(q) = s sum_o (c(q) + c(q - o)) f'(U) t'(DA)
+//   dL/dgB(q) = -s sum_o (c(q) + c(q - o)) f'(U) t'(DB)
+// with s = gL / norm[dir] and zero padding (c = 0 and RGB = 0 outside); then
+// dL/dRGB = 255 (0.2989, 0.5870, 0.1140) dL/dgrey. o = 0 gives U = 0, f'(0) = 0. The d are
 // recomputed from RGB differences exactly as in the forward.
 // Flags: bit0 write GA, bit1 write GB, bit2/3 accumulate into GA/GB.
 #include "common.glsl"
@@ -27,27 +31,11 @@ layout(push_constant) uniform PC {
 } pc;
 
 const vec3 kGrey = vec3(255.0 * 0.2989, 255.0 * 0.5870, 255.0 * 0.1140);
-bool outside(int x, int y) { return x < 0 || y < 0 || x >= int(pc.w) || y >= int(pc.h); }
-vec3 rgb_a(uint n, int x, int y) {  // zero outside the image
-  if (outside(x, y)) return vec3(0.0);
-  uint o = pc.a_off + n * pc.a_ns + uint(y) * pc.w + uint(x);
-  return vec3(A[o], A[o + pc.a_cs], A[o + 2u * pc.a_cs]);
-}
-vec3 rgb_b(uint n, int x, int y) {
-  if (outside(x, y)) return vec3(0.0);
-  uint o = pc.b_off + n * pc.b_ns + uint(y) * pc.w + uint(x);
-  return vec3(B[o], B[o + pc.b_cs], B[o + 2u * pc.b_cs]);
-}
-float coeff(uint n, int x, int y) {
-  return outside(x, y) ? 0.0 : S[pc.s_off + n * pc.s_ns + uint(y) * pc.w + uint(x)];
-}
+vec3 rgb_a_at(uint o) { return vec3(A[o], A[o + pc.a_cs], A[o + 2u * pc.a_cs]); }
+vec3 rgb_b_at(uint o) { return vec3(B[o], B[o + pc.b_cs], B[o + 2u * pc.b_cs]); }
 float fprime(float u) {
   float q = 0.1 + u * u;
   return 0.2 * u / (q * q);
-}
-float tprime(float d) {
-  float q = 0.81 + d * d;
-  return 0.81 / (q * sqrt(q));
 }
 
 void main() {
@@ -57,27 +45,26 @@ void main() {
   uint n = i / hw, p = i - n * hw;
   int x = int(p % pc.w), y = int(p / pc.w);
   uint dir = n / pc.half_n;
-  float cq = coeff(n, x, y);
-  vec3 aq = rgb_a(n, x, y), bq = rgb_b(n, x, y);
+  float cq = S[pc.s_off + n * pc.s_ns + p];
+  vec3 aq = rgb_a_at(pc.a_off + n * pc.a_ns + p), bq = rgb_b_at(pc.b_off + n * pc.b_ns + p);
   float acc_a = 0.0, acc_b = 0.0;
+  // One branch-free loop: a tap outside the image reads the centre (a safe address) and
+  // is replaced by zero (zero padding: RGB = 0, c = 0).
+  uint ia = pc.a_off + n * pc.a_ns + p, ib = pc.b_off + n * pc.b_ns + p;
+  uint is = pc.s_off + n * pc.s_ns + p;
   for (int oy = -3; oy <= 3; ++oy)
     for (int ox = -3; ox <= 3; ++ox) {
-      if (ox == 0 && oy == 0) continue;
-      if (cq != 0.0) {  // q's own window: r = q + o
-        float da = dot(kGrey, rgb_a(n, x + ox, y + oy) - aq);
-        float db = dot(kGrey, rgb_b(n, x + ox, y + oy) - bq);
-        float k = cq * fprime(da / sqrt(0.81 + da * da) - db / sqrt(0.81 + db * db));
-        acc_a -= k * tprime(da);
-        acc_b += k * tprime(db);
-      }
-      float cp = coeff(n, x - ox, y - oy);
-      if (cp != 0.0) {  // the window of p = q - o, where q is p's neighbour o (p is inside)
-        float da = dot(kGrey, aq - rgb_a(n, x - ox, y - oy));
-        float db = dot(kGrey, bq - rgb_b(n, x - ox, y - oy));
-        float k = cp * fprime(da / sqrt(0.81 + da * da) - db / sqrt(0.81 + db * db));
-        acc_a += k * tprime(da);
-        acc_b -= k * tprime(db);
-      }
+      bool inside = uint(x - ox) < pc.w && uint(y - oy) < pc.h;
+      int d = inside ? oy * int(pc.w) + ox : 0;
+      float cp = S[uint(int(is) - d)];
+      vec3 pa = rgb_a_at(uint(int(ia) - d)), pb = rgb_b_at(uint(int(ib) - d));
+      float k = cq + (inside ? cp : 0.0);
+      float da = dot(kGrey, aq - (inside ? pa : vec3(0.0)));
+      float db = dot(kGrey, bq - (inside ? pb : vec3(0.0)));
+      float ra = inversesqrt(0.81 + da * da), rb = inversesqrt(0.81 + db * db);
+      float kf = k * fprime(da * ra - db * rb);
+      acc_a += kf * (0.81 * ra * ra * ra);
+      acc_b -= kf * (0.81 * rb * rb * rb);
     }
   float s = GLOSS[pc.gloss_off] / NORM[pc.norm_off + dir];
   if ((pc.flags & 1u) != 0u) {

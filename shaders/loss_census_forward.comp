@@ -29,16 +29,11 @@ layout(push_constant) uniform PC {
 shared vec2 red[64];
 
 const vec3 kGrey = vec3(255.0 * 0.2989, 255.0 * 0.5870, 255.0 * 0.1140);
-vec3 rgb_a(uint n, int x, int y) {  // zero outside the image
-  if (x < 0 || y < 0 || x >= int(pc.w) || y >= int(pc.h)) return vec3(0.0);
-  uint o = pc.a_off + n * pc.a_ns + uint(y) * pc.w + uint(x);
-  return vec3(A[o], A[o + pc.a_cs], A[o + 2u * pc.a_cs]);
-}
-vec3 rgb_b(uint n, int x, int y) {
-  if (x < 0 || y < 0 || x >= int(pc.w) || y >= int(pc.h)) return vec3(0.0);
-  uint o = pc.b_off + n * pc.b_ns + uint(y) * pc.w + uint(x);
-  return vec3(B[o], B[o + pc.b_cs], B[o + 2u * pc.b_cs]);
-}
+// Only pixels with w != 0 evaluate the window, and those are >= 3 pixels from every edge
+// (the border mask), so the 7x7 taps need no bounds check: zero padding never applies to
+// a weighted pixel.
+vec3 rgb_a(uint o) { return vec3(A[o], A[o + pc.a_cs], A[o + 2u * pc.a_cs]); }
+vec3 rgb_b(uint o) { return vec3(B[o], B[o + pc.b_cs], B[o + 2u * pc.b_cs]); }
 
 void main() {
   uint l = gl_LocalInvocationID.x, g = gl_WorkGroupID.x, dir = gl_WorkGroupID.y;
@@ -58,13 +53,15 @@ void main() {
     if ((pc.flags & LOSS_HAS_WB) != 0u) w *= WB[pc.wb_off + n * pc.wb_ns + p];
     float coeff = 0.0;
     if (w != 0.0) {
-      vec3 ca = rgb_a(n, x, y), cb = rgb_b(n, x, y);
+      uint ia = pc.a_off + n * pc.a_ns + p, ib = pc.b_off + n * pc.b_ns + p;
+      vec3 ca = rgb_a(ia), cb = rgb_b(ib);
       float dist = 0.0;
       for (int oy = -3; oy <= 3; ++oy)
         for (int ox = -3; ox <= 3; ++ox) {
-          float da = dot(kGrey, rgb_a(n, x + ox, y + oy) - ca);
-          float db = dot(kGrey, rgb_b(n, x + ox, y + oy) - cb);
-          float t = da / sqrt(0.81 + da * da) - db / sqrt(0.81 + db * db);
+          int d = oy * int(pc.w) + ox;
+          float da = dot(kGrey, rgb_a(uint(int(ia) + d)) - ca);
+          float db = dot(kGrey, rgb_b(uint(int(ib) + d)) - cb);
+          float t = da * inversesqrt(0.81 + da * da) - db * inversesqrt(0.81 + db * db);
           dist += t * t / (0.1 + t * t);
         }
       s += vec2(w * loss_psi(dist), w);
