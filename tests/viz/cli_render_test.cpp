@@ -78,7 +78,7 @@ TEST_F(RenderCli, WritesAPngOfTheFlowSize) {
 TEST_F(RenderCli, GroundTruthGivesEpeZeroAndAFullPanel) {
   Result r = run_cli(q(dir / "flow.flo") + " -o " + q(dir / "out.png") + " --gt " +
                          q(dir / "flow.flo") + " --panel " + q(dir / "frame.png") + " --occ " +
-                         q(dir / "occ.png") + " --max-flow 4 --robust",
+                         q(dir / "occ.png") + " --robust --percentile 90",
                      dir);
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("EPE 0.0000 px"), std::string::npos) << r.out;
@@ -89,6 +89,15 @@ TEST_F(RenderCli, GroundTruthGivesEpeZeroAndAFullPanel) {
   ASSERT_FALSE(p.empty());
   EXPECT_EQ(p.cols, 5 * 96 + 4 * 4);  // frame, flow, gt, error, occlusion
   EXPECT_EQ(p.rows, 64);
+}
+
+TEST_F(RenderCli, ZeroFlowEpeAgainstSintelMatchesTheDataReadme) {
+  OCCFLOW_REQUIRE_DATA("sintel/training/flow/alley_1/frame_0002.flo");
+  data::write_flo(dir / "zero.flo", data::FlowField(1024, 436));
+  fs::path gt = testing::shared_data_dir() / "sintel/training/flow/alley_1/frame_0002.flo";
+  Result r = run_cli(q(dir / "zero.flo") + " -o " + q(dir / "z.png") + " --gt " + q(gt), dir);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("EPE 2.9831 px over 446464"), std::string::npos) << r.out;
 }
 
 TEST_F(RenderCli, KittiPngInput) {
