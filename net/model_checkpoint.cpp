@@ -1,0 +1,61 @@
+#include "net/model_checkpoint.h"
+
+#include <fmt/format.h>
+
+namespace occ::net {
+namespace {
+
+CheckpointInfo info_from(const std::map<std::string, std::string>& meta,
+                         const std::filesystem::path& path) {
+  CheckpointInfo info;
+  info.metadata = meta;
+  auto it = meta.find("config");
+  if (it == meta.end())
+    throw FileError(fmt::format("{}: no model config in the metadata (not an occflow checkpoint?)",
+                                path.string()));
+  try {
+    nlohmann::json j = nlohmann::json::parse(it->second);
+    if (auto p = meta.find("preset"); p != meta.end() && !j.contains("preset"))
+      j["preset"] = p->second;
+    info.config = ModelConfig::from_json(j);
+  } catch (const std::exception& e) {
+    throw FileError(fmt::format("{}: invalid model config: {}", path.string(), e.what()));
+  }
+  if (auto s = meta.find("step"); s != meta.end()) {
+    try {
+      info.step = std::stoll(s->second);
+    } catch (...) {
+      throw FileError(
+          fmt::format("{}: metadata step '{}' is not a number", path.string(), s->second));
+    }
+  }
+  if (auto s = meta.find("stage"); s != meta.end()) info.stage = s->second;
+  return info;
+}
+
+}  // namespace
+
+void save_model_checkpoint(const std::filesystem::path& path, Graph& g, const ModelConfig& cfg,
+                           std::map<std::string, std::string> extra, bool with_optimizer) {
+  nlohmann::json j = cfg.to_json();
+  j["preset"] = cfg.preset;
+  extra["config"] = j.dump();
+  extra["preset"] = cfg.preset;
+  extra["format"] = "occflow-checkpoint-1";
+  save_checkpoint(path, g, extra, with_optimizer);
+}
+
+CheckpointInfo read_checkpoint_info(const std::filesystem::path& path) {
+  StFile f = read_safetensors(path);
+  return info_from(f.metadata, path);
+}
+
+CheckpointInfo load_model_checkpoint(const std::filesystem::path& path, Graph& g,
+                                     bool with_optimizer) {
+  StFile f = read_safetensors(path);
+  CheckpointInfo info = info_from(f.metadata, path);
+  load_into(f, path, g, with_optimizer);
+  return info;
+}
+
+}  // namespace occ::net
