@@ -5,7 +5,7 @@
 //   target b: dB(c, q) = (1/C) sum_j g(j, q - d_j) A(c, q - d_j)
 // with g = dY (times LReLU'(y) = y > 0 ? 1 : 0.1 when pc.lrelu), and terms whose pixel
 // p + d_j (resp. q - d_j) leaves the map dropped. One invocation: PX consecutive pixels of
-// a row times CB channels of one target (gl_GlobalInvocationID.z = n * targets + t). Per
+// a row times CB channels of one target (a specialization constant; one dispatch each). Per
 // displacement row it loads the PX x (2R+1) gradients once and then, per channel, one span
 // of PX + 2R feature values. Loop work per invocation: (2R+1) * CB iterations (inner loops
 // unrolled), far below the 65,535 limit.
@@ -14,10 +14,11 @@ layout(local_size_x = 64) in;
 layout(constant_id = 0) const int R = 4;
 layout(constant_id = 1) const int PX = 4;
 layout(constant_id = 2) const int CB = 4;
+layout(constant_id = 3) const int TARGET = 0;  // 0: gradient by A, 1: by B
 const int D = 2 * R + 1;
 const int SPAN = PX + 2 * R;
-TENSOR_BUFFER_RO(0, G)   // dY
-TENSOR_BUFFER_RO(1, Y)   // forward output (for LReLU'); any tensor when !lrelu
+TENSOR_BUFFER_RO(0, G)  // dY
+TENSOR_BUFFER_RO(1, Y)  // forward output (for LReLU'); any tensor when !lrelu
 TENSOR_BUFFER_RO(2, FA)
 TENSOR_BUFFER_RO(3, FB)
 TENSOR_BUFFER(4, DA)
@@ -27,22 +28,19 @@ layout(push_constant) uniform PC {
   uint a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint da_off, da_cs, da_ns, db_off, db_cs, db_ns;
   uint c, h, w, lrelu, tiles_x;
-  uint targets;   // 1 or 2 targets per sample in z
-  uint first;     // target of z slot 0: 0 = a, 1 = b
-  uint acc_a, acc_b;
+  uint accumulate;
 } pc;
 
 void main() {
   const uint t = gl_GlobalInvocationID.x;
   const uint cblock = gl_GlobalInvocationID.y;
-  const uint n = gl_GlobalInvocationID.z / pc.targets;
-  const uint target = pc.first + (gl_GlobalInvocationID.z - n * pc.targets);
+  const uint n = gl_GlobalInvocationID.z;
   if (t >= pc.h * pc.tiles_x) return;
   const int W = int(pc.w), H = int(pc.h);
   const int py = int(t / pc.tiles_x);
   const int px0 = int(t - uint(py) * pc.tiles_x) * PX;
   const uint c0 = cblock * uint(CB);
-  const bool is_a = target == 0u;
+  const bool is_a = TARGET == 0;  // a compile-time constant: every array index folds
   const int sgn = is_a ? 1 : -1;
 
   // The other feature map: B for target a, A for target b.
@@ -67,51 +65,53 @@ void main() {
     const int ry = py + sgn * (row - R);  // row of the neighbour pixel r = p +- d
     if (ry < 0 || ry >= H) continue;
     // g[i][k] for pixel i of the tile and displacement (row, k); zero where r leaves the map.
+    // Target a: g at p = (py, px0 + i), r's column is span index i + k. Target b: g at
+    // r = (ry, px0 + i - k + R), span index i - k + 2R. Indices and validity come from the
+    // span tables, so after unrolling every array index is a constant.
     float g[PX][D];
-    for (int i = 0; i < PX; ++i)
-      for (int k = 0; k < D; ++k) {
-        const int rx = px0 + i + sgn * (k - R);
-        const bool ok = rx >= 0 && rx < W && px0 + i < W;
-        // The gradient lives at p for target a, at r = q - d for target b.
-        const int gx = clamp(is_a ? px0 + i : rx, 0, W - 1);
-        const int gy = is_a ? py : ry;
-        const uint j = uint(row * D + k);
-        const uint pix = uint(gy) * pc.w + uint(gx);
-        float gv = G[pc.g_off + n * pc.g_ns + j * pc.g_cs + pix];
-        if (pc.lrelu != 0u) gv *= lrelu_grad_from_output(Y[pc.y_off + n * pc.y_ns + j * pc.y_cs + pix]);
-        g[i][k] = ok ? gv : 0.0;
+    const uint grow = pc.g_off + n * pc.g_ns + uint(is_a ? py : ry) * pc.w;
+    const uint yrow = pc.y_off + n * pc.y_ns + uint(is_a ? py : ry) * pc.w;
+    for (int k = 0; k < D; ++k) {
+      const uint j = uint(row * D + k);
+      const uint gj = grow + j * pc.g_cs, yj = yrow + j * pc.y_cs;
+      for (int i = 0; i < PX; ++i) {
+        const int sp = is_a ? i + k : i - k + 2 * R;
+        const uint col = is_a ? uint(xs[R + i]) : uint(xs[sp]);
+        float gv = G[gj + col];
+        if (pc.lrelu != 0u) gv *= lrelu_grad_from_output(Y[yj + col]);
+        g[i][k] = oks[sp] && oks[R + i] ? gv : 0.0;
       }
+    }
     const uint fbase = f_off + n * f_ns + uint(ry) * pc.w;
     for (int cc = 0; cc < CB; ++cc) {
-      const uint c = c0 + uint(cc);
-      if (c >= pc.c) break;
+      // Channels past C (last block) recompute channel C-1; their sums are never stored.
+      // (No early break: loops that index register arrays must unroll completely.)
+      const uint c = min(c0 + uint(cc), pc.c - 1u);
       const uint fi = fbase + c * f_cs;
       float f[SPAN];
-      for (int s = 0; s < SPAN; ++s) f[s] = oks[s] ? (is_a ? FB[fi + uint(xs[s])] : FA[fi + uint(xs[s])]) : 0.0;
+      for (int s = 0; s < SPAN; ++s)
+        f[s] = oks[s] ? (is_a ? FB[fi + uint(xs[s])] : FA[fi + uint(xs[s])]) : 0.0;
+      // target a: column px0 + i + k - R = span index i + k; target b: i - k + 2R.
       for (int i = 0; i < PX; ++i)
-        for (int k = 0; k < D; ++k) {
-          // target a: column px0 + i + k - R = span index i + k; target b: i - k + 2R.
-          const int s = is_a ? i + k : i - k + 2 * R;
-          acc[i][cc] = fma(g[i][k], f[s], acc[i][cc]);
-        }
+        for (int k = 0; k < D; ++k)
+          acc[i][cc] = fma(g[i][k], f[is_a ? i + k : i - k + 2 * R], acc[i][cc]);
     }
   }
 
   const float inv_c = 1.0 / float(pc.c);
   for (int i = 0; i < PX; ++i) {
     const int px = px0 + i;
-    if (px >= W) break;
     for (int cc = 0; cc < CB; ++cc) {
       const uint c = c0 + uint(cc);
-      if (c >= pc.c) break;
+      if (px >= W || c >= pc.c) continue;
       const float v = acc[i][cc] * inv_c;
       const uint pix = uint(py) * pc.w + uint(px);
       if (is_a) {
         const uint o = pc.da_off + n * pc.da_ns + c * pc.da_cs + pix;
-        DA[o] = pc.acc_a != 0u ? DA[o] + v : v;
+        DA[o] = pc.accumulate != 0u ? DA[o] + v : v;
       } else {
         const uint o = pc.db_off + n * pc.db_ns + c * pc.db_cs + pix;
-        DB[o] = pc.acc_b != 0u ? DB[o] + v : v;
+        DB[o] = pc.accumulate != 0u ? DB[o] + v : v;
       }
     }
   }

@@ -62,7 +62,7 @@ void main() {
   const float inv_c = 1.0 / float(pc.c);
   for (int i = 0; i < PX; ++i) {
     int px = px0 + i;
-    if (px >= W) break;
+    if (px >= W) continue;
     uint yi = pc.y_off + n * pc.y_ns + (row * uint(D)) * pc.y_cs + uint(py) * pc.w + uint(px);
     for (int k = 0; k < D; ++k) {
       float v = acc[i][k] * inv_c;

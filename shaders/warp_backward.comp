@@ -62,8 +62,8 @@ void main() {
   const bool any_target = s00 || s10 || s01 || s11;
 
   const uint xhw = pc.xh * pc.xw;
-  const uint hdr = pc.acc_off + n * pc.c;                       // per-plane max words
-  uint ab = pc.acc_off + pc.n * pc.c + 2u * (n * pc.c * xhw);   // this sample's data words
+  const uint hdr = pc.acc_off + n * pc.c;                      // per-plane max words
+  uint ab = pc.acc_off + pc.n * pc.c + 2u * (n * pc.c * xhw);  // this sample's data words
   uint gb = pc.g_off + n * pc.g_ns + p;
   uint xb = pc.x_off + n * pc.x_ns;
   float du = 0.0, dv = 0.0;

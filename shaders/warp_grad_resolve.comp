@@ -26,7 +26,8 @@ void main() {
     v = uintBitsToFloat(0x7fc00000u);
   } else {
     const uint a = pc.acc_off + planes + 2u * i;
-    v = warp_scale(warp_fixed_to_float(ACC[a], ACC[a + 1u]), -warp_fixed_exponent(mbits, pc.log2_hw));
+    v = warp_scale(warp_fixed_to_float(ACC[a], ACC[a + 1u]),
+                   -warp_fixed_exponent(mbits, pc.log2_hw));
   }
   const uint o = pc.dx_off + n * pc.dx_ns + c * pc.dx_cs + q;
   DX[o] = pc.accumulate != 0u ? DX[o] + v : v;

@@ -10,7 +10,7 @@ namespace {
 
 // Pixels per invocation along x and channels per invocation (backward); see the shaders.
 constexpr int kPx = 4;
-constexpr int kCb = 4;
+constexpr int kCb = 8;
 
 struct ForwardPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns, y_off, y_cs, y_ns;
@@ -21,7 +21,7 @@ struct BackwardPC {
   uint32_t g_off, g_cs, g_ns, y_off, y_cs, y_ns;
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t da_off, da_cs, da_ns, db_off, db_cs, db_ns;
-  uint32_t c, h, w, lrelu, tiles_x, targets, first, acc_a, acc_b;
+  uint32_t c, h, w, lrelu, tiles_x, accumulate;
 };
 
 void check_features(const char* op, const Tensor& fa, const Tensor& fb, int radius) {
@@ -88,8 +88,6 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
   auto g = view_pc(ctx, dy), vy = view_pc(ctx, ty), a = view_pc(ctx, fa), b = view_pc(ctx, fb);
   auto da = view_pc(ctx, ta), db = view_pc(ctx, tb);
   const uint32_t tiles_x = uint32_t((fa.w() + kPx - 1) / kPx);
-  const uint32_t targets = (dfa.defined() ? 1u : 0u) + (dfb.defined() ? 1u : 0u);
-  const uint32_t acc = accumulate ? 1u : 0u;
   BackwardPC pc{g.off,
                 g.cs,
                 g.ns,
@@ -113,14 +111,15 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
                 uint32_t(fa.w()),
                 lrelu ? 1u : 0u,
                 tiles_x,
-                targets,
-                dfa.defined() ? 0u : 1u,
-                acc,
-                acc};
-  const Kernel& k = ctx.kernels().get("correlation_backward", 6, {radius, kPx, kCb});
-  rec.dispatch(k, {in(dy), in(ty), in(fa), in(fb), out(ta), out(tb)}, pc,
-               groups(uint64_t(fa.h()) * tiles_x, 64), uint32_t((fa.c() + kCb - 1) / kCb),
-               uint32_t(fa.n()) * targets);
+                accumulate ? 1u : 0u};
+  for (int target = 0; target < 2; ++target) {
+    if (!(target == 0 ? dfa : dfb).defined()) continue;
+    const Kernel& k = ctx.kernels().get("correlation_backward", 6, {radius, kPx, kCb, target});
+    rec.dispatch(k,
+                 {in(dy), in(ty), in(fa), in(fb), Access{ta, target == 0}, Access{tb, target == 1}},
+                 pc, groups(uint64_t(fa.h()) * tiles_x, 64), uint32_t((fa.c() + kCb - 1) / kCb),
+                 uint32_t(fa.n()));
+  }
 }
 
 }  // namespace occ::ops

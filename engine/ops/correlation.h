@@ -16,7 +16,7 @@ void correlation_forward(Recorder& rec, const Tensor& fa, const Tensor& fb, cons
 // Gradients of the loss by fa and fb from dy (the gradient by y). With `lrelu`, y is the
 // forward output and the derivative LReLU'(y) = y > 0 ? 1 : 0.1 is applied; without it y
 // may be undefined. dfa or dfb may be undefined to skip that gradient. `accumulate` adds
-// into dfa / dfb instead of overwriting. Both gradients are one dispatch.
+// into dfa / dfb instead of overwriting. One dispatch per gradient.
 void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& fa,
                           const Tensor& fb, const Tensor& dfa, const Tensor& dfb, int radius,
                           bool lrelu, bool accumulate);
