@@ -6,13 +6,12 @@
 #include <string>
 #include <vector>
 
+#include "loss/unsupervised.h"
 #include "net/config.h"
 
 namespace occ::train {
 
-struct Lambdas {
-  float photo = 1.0f, census = 0.01f, inpaint = 1.0f, smooth = 0.05f;
-};
+using Lambdas = loss::Lambdas;
 
 struct StageConfig {
   std::string name;

@@ -1,0 +1,71 @@
+#include "loss/unsupervised.h"
+
+#include <fmt/format.h>
+
+#include "engine/nn.h"
+#include "loss/census.h"
+#include "loss/inpainting.h"
+#include "loss/occlusion.h"
+#include "loss/photometric.h"
+#include "loss/smoothness.h"
+
+namespace occ::loss {
+
+LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossInputs& in,
+                            const Switches& sw, const Lambdas& lambdas, float alpha1,
+                            float alpha2) {
+  const Shape fs = g.shape(out.flow);
+  const int N = fs.n / 2;
+  if (!(g.shape(in.first) == Shape{fs.n, 3, fs.h, fs.w}))
+    throw std::invalid_argument(
+        fmt::format("loss: images {} do not match the flow {}", g.shape(in.first).str(), fs.str()));
+  g.segment("losses");
+  LossTerms t;
+  OcclusionMasks m = occlusion_masks(g, out.flow, alpha1, alpha2);
+  t.occ = m.occ;
+  t.occ_in_frame = m.occ_in_frame;
+  Value valid;
+  if (sw.bdw) {
+    nn::BdwResult r = nn::bdw(g, in.raw_second, out.flow, in.p0);
+    t.warped = r.warped;
+    valid = t.valid = r.valid;
+  } else {
+    t.warped = nn::warp(g, in.second, out.flow);
+  }
+  // Weights: (1 - M_Omega) * valid with exclusion on, valid alone with it off.
+  if (sw.exclude_occlusion) {
+    t.photo = photometric(g, in.first, t.warped, m.occ_in_frame, valid, N, true);
+    t.census = census(g, in.first, t.warped, m.occ_in_frame, valid, N, true);
+  } else {
+    t.photo = photometric(g, in.first, t.warped, valid, Value{}, N);
+    t.census = census(g, in.first, t.warped, valid, Value{}, N);
+  }
+  t.smooth = smoothness(g, out.flow, N);
+  Value total = nn::axpby(g, t.photo, lambdas.photo, t.census, lambdas.census, "loss.pc");
+  total = nn::axpby(g, total, 1.0f, t.smooth, lambdas.smooth, "loss.pcs");
+  if (sw.inpainting) {
+    // Every level that ran the refinement block, on the un-jittered image pyramid.
+    std::vector<Value> pyramid{in.first};
+    Value la;
+    for (const auto& lv : out.levels) {
+      if (!lv.A.valid()) continue;
+      int s = 0;
+      while ((fs.h >> s) > lv.h) ++s;
+      while (int(pyramid.size()) <= s) pyramid.push_back(nn::avgpool2x2(g, pyramid.back()));
+      Value img = pyramid[s];
+      Value q = inpainting_source(g, img, lv.M);
+      Value qw = nn::warp(g, q, lv.A);
+      Value term = masked_psi(g, img, qw, lv.M, N);
+      la = la.valid() ? nn::add(g, la, term) : term;
+    }
+    if (!la.valid())
+      throw std::invalid_argument(
+          "loss: the inpainting loss needs the refinement block (refine on)");
+    t.inpaint = la;
+    total = nn::axpby(g, total, 1.0f, la, lambdas.inpaint, "loss.total");
+  }
+  t.total = total;
+  return t;
+}
+
+}  // namespace occ::loss

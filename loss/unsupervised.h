@@ -1,0 +1,36 @@
+#pragma once
+// The total unsupervised loss of SPEC §5 on the network's outputs, with the ablation
+// switches of SPEC §6. Everything is batched as 2N: [forward direction; backward].
+#include "engine/graph.h"
+#include "net/model.h"
+
+namespace occ::loss {
+
+struct Switches {
+  bool bdw = true;                 // boundary dilated warp from the raw frames (SPEC §4)
+  bool exclude_occlusion = false;  // photometric/census weight (1 - M_Omega)
+  bool inpainting = false;         // L_a (needs the refinement block's outputs)
+};
+
+struct Lambdas {
+  float photo = 1.0f, census = 0.01f, inpaint = 1.0f, smooth = 0.05f;
+};
+
+struct LossInputs {
+  Value first;       // 2N x 3 x H x W: [I1; I2], un-jittered crops
+  Value second;      // 2N x 3 x H x W: [I2; I1] (the plain warp's source, bdw off)
+  Value raw_second;  // 2N x 3 x Hr x Wr: [raw2; raw1] (the BDW source)
+  Value p0;          // 2N x 2 x 1 x 1: the crop offset in the raw window, x then y
+};
+
+struct LossTerms {
+  Value photo, census, inpaint, smooth, total;  // [1] each; inpaint invalid when off
+  Value occ, occ_in_frame;                      // masks of the output flows, 2N x 1 x H x W
+  Value warped, valid;                          // I2~ (2N x 3) and its validity (bdw only)
+};
+
+LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossInputs& in,
+                            const Switches& sw, const Lambdas& lambdas, float alpha1 = 0.05f,
+                            float alpha2 = 0.5f);
+
+}  // namespace occ::loss

@@ -1,0 +1,228 @@
+// occflow bench train | infer: the median wall time of a whole training step (upload,
+// forward, losses, backward, Adam, read-back) or of one inference, after warm-up, with the
+// per-segment GPU time from timestamps. Random inputs; measures, asserts nothing.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <map>
+
+#include "engine/context.h"
+#include "net/model.h"
+#include "reference/ref_tensor.h"
+#include "tools/commands.h"
+#include "train/step_graph.h"
+
+namespace {
+
+struct BenchFlags {
+  std::string preset = "lite", size = "128x128", device, json, switches;
+  int batch = 4, warmup = 2, repeats = 5;
+} b;
+
+struct Timing {
+  double median_ms = 0, build_ms = 0, first_ms = 0;
+  std::map<std::string, std::vector<double>> segments;
+  std::vector<std::string> order;
+};
+
+void parse_size(int& h, int& w) {
+  if (std::sscanf(b.size.c_str(), "%dx%d", &h, &w) != 2 || h <= 0 || w <= 0 || h % 64 || w % 64)
+    throw std::runtime_error("--size must be HxW, multiples of 64");
+}
+
+occ::train::StageConfig stage_from_switches() {
+  occ::train::StageConfig s{"bench", 1, 1e-5f, true, true, true, true, {}};
+  std::string sw = b.switches;
+  size_t p = 0;
+  while (p < sw.size()) {
+    size_t c = sw.find(',', p);
+    std::string kv = sw.substr(p, c == std::string::npos ? std::string::npos : c - p);
+    auto eq = kv.find('=');
+    if (eq == std::string::npos) throw std::runtime_error("--switches: NAME=0|1, got " + kv);
+    std::string k = kv.substr(0, eq);
+    bool v = kv.substr(eq + 1) != "0";
+    if (k == "refine")
+      s.refine = v;
+    else if (k == "bdw")
+      s.bdw = v;
+    else if (k == "exclude_occlusion")
+      s.exclude_occlusion = v;
+    else if (k == "inpainting")
+      s.inpainting = v;
+    else
+      throw std::runtime_error("--switches: unknown switch " + k);
+    if (c == std::string::npos) break;
+    p = c + 1;
+  }
+  if (s.inpainting && !s.refine) s.inpainting = false;
+  return s;
+}
+
+void report(const occ::Context& ctx, const Timing& t, const char* what, int h, int w) {
+  fmt::print(
+      "device: {}\n{} {} batch {} {}x{}: median {:.1f} ms ({:.3f} steps/s); build {:.0f} ms, first "
+      "run {:.0f} ms\n",
+      ctx.info().name, what, b.preset, b.batch, h, w, t.median_ms, 1000.0 / t.median_ms, t.build_ms,
+      t.first_ms);
+  fmt::print("{:<28} {:>10}\n", "segment", "median ms");
+  nlohmann::json segs = nlohmann::json::array();
+  for (const auto& name : t.order) {
+    auto v = t.segments.at(name);
+    std::sort(v.begin(), v.end());
+    double m = v[v.size() / 2];
+    fmt::print("{:<28} {:>10.2f}\n", name, m);
+    segs.push_back({{"name", name}, {"median_ms", m}});
+  }
+  if (!b.json.empty()) {
+    std::ofstream f(b.json);
+    if (!f) throw std::runtime_error("cannot write " + b.json);
+    f << nlohmann::json{{"device", ctx.info().name},
+                        {"preset", b.preset},
+                        {"batch", b.batch},
+                        {"h", h},
+                        {"w", w},
+                        {"median_step_ms", t.median_ms},
+                        {"steps_per_s", 1000.0 / t.median_ms},
+                        {"segments", segs}}
+             .dump(2)
+      << "\n";
+  }
+}
+
+template <class Build, class Step, class Segs>
+Timing measure(Build build, Step step, Segs segs) {
+  using Clock = std::chrono::steady_clock;
+  Timing t;
+  auto t0 = Clock::now();
+  build();
+  auto t1 = Clock::now();
+  step();
+  auto t2 = Clock::now();
+  t.build_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+  t.first_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
+  for (int i = 1; i < b.warmup; ++i) step();
+  std::vector<double> ms;
+  for (int i = 0; i < std::max(1, b.repeats); ++i) {
+    auto a = Clock::now();
+    step();
+    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
+    for (const auto& s : segs()) {
+      if (!t.segments.count(s.name)) t.order.push_back(s.name);
+      t.segments[s.name].push_back(s.ms);
+    }
+  }
+  std::sort(ms.begin(), ms.end());
+  t.median_ms = ms[ms.size() / 2];
+  return t;
+}
+
+int run_bench_train() {
+  int h = 0, w = 0;
+  parse_size(h, w);
+  occ::ContextOptions co;
+  co.device = b.device;
+  occ::Context ctx(co);
+  occ::train::TrainConfig cfg = occ::train::TrainConfig::demo("/tmp");
+  cfg.model = occ::net::ModelConfig::preset_named(b.preset);
+  cfg.batch = b.batch;
+  cfg.crop_h = h;
+  cfg.crop_w = w;
+  occ::train::StageConfig stage = stage_from_switches();
+  const int rh = h + 2 * cfg.margin, rw = w + 2 * cfg.margin;
+  std::unique_ptr<occ::train::StepGraph> sg;
+  occ::data::TrainBatch batch;
+  batch.n = b.batch;
+  batch.h = h;
+  batch.w = w;
+  batch.rh = rh;
+  batch.rw = rw;
+  occ::ref::Rng rng(1);
+  auto fill = [&](std::vector<float>& v, size_t n) {
+    v.resize(n);
+    for (auto& x : v) x = float(rng.uniform(0, 1));
+  };
+  size_t img = size_t(b.batch) * 3 * h * w, raw = size_t(b.batch) * 3 * rh * rw;
+  fill(batch.img1, img);
+  fill(batch.img2, img);
+  fill(batch.raw1, raw);
+  fill(batch.raw2, raw);
+  batch.crop1 = batch.img1;
+  batch.crop2 = batch.img2;
+  batch.p0.assign(size_t(2) * b.batch, float(cfg.margin));
+  Timing t = measure(
+      [&] {
+        sg = std::make_unique<occ::train::StepGraph>(ctx, cfg, stage, rh, rw);
+        sg->model().initialize(sg->graph(), 1);
+      },
+      [&] {
+        sg->upload(batch);
+        sg->run(1e-5f);
+      },
+      [&] { return sg->graph().segment_times(); });
+  report(ctx, t, "train step", h, w);
+  return 0;
+}
+
+int run_bench_infer() {
+  int h = 0, w = 0;
+  parse_size(h, w);
+  occ::ContextOptions co;
+  co.device = b.device;
+  occ::Context ctx(co);
+  auto cfg = occ::net::ModelConfig::preset_named(b.preset);
+  std::unique_ptr<occ::Graph> g;
+  std::vector<float> in(size_t(2) * b.batch * 3 * h * w, 0.5f);
+  Timing t = measure(
+      [&] {
+        g = std::make_unique<occ::Graph>(ctx);
+        occ::net::OccInpFlow model(cfg);
+        occ::Value images = g->input("images", {2 * b.batch, 3, h, w});
+        model.declare(*g);
+        auto out = model.forward(*g, images, {true});
+        g->keep(out.flow, "flow");
+        g->compile();
+        model.initialize(*g, 1);
+      },
+      [&] {
+        g->upload("images", in);
+        g->run();
+        (void)g->read("flow");
+      },
+      [&] { return g->segment_times(); });
+  report(ctx, t, "inference", h, w);
+  return 0;
+}
+
+void common(CLI::App* s) {
+  s->add_option("--preset", b.preset, "paper | lite")->check(CLI::IsMember({"paper", "lite"}));
+  s->add_option("--batch", b.batch, "Image pairs per step");
+  s->add_option("--size", b.size, "HxW (multiples of 64)");
+  s->add_option("--device", b.device, "Vulkan device index or name substring");
+  s->add_option("--json", b.json, "Write the result as JSON");
+  s->add_option("--warmup", b.warmup, "Untimed runs first (the first compiles the pipelines)");
+  s->add_option("--repeats", b.repeats, "Timed runs (median reported)");
+}
+
+occ::tools::Registration reg_train(
+    [](CLI::App& app) {
+      auto* s = occ::tools::group(app, "bench", "Measure throughput")
+                    ->add_subcommand("train", "Median time of a whole training step");
+      common(s);
+      s->add_option("--switches", b.switches,
+                    "refine=1,bdw=1,exclude_occlusion=1,inpainting=1 (default: all on)");
+      return s;
+    },
+    run_bench_train);
+
+occ::tools::Registration reg_infer(
+    [](CLI::App& app) {
+      auto* s = occ::tools::group(app, "bench", "Measure throughput")
+                    ->add_subcommand("infer", "Median time of one inference (both directions)");
+      common(s);
+      return s;
+    },
+    run_bench_infer);
+
+}  // namespace

@@ -1,0 +1,216 @@
+// occflow train: the headless training run (train/trainer.h). Config from a JSON file,
+// the built-in defaults (the paper's three stages) or the demo preset, overridden by flags;
+// `--set path=value` reaches every field (e.g. --set stages.2.lr=2e-5).
+#include <fmt/format.h>
+
+#include <fstream>
+
+#include "tools/commands.h"
+#include "train/plot.h"
+#include "train/trainer.h"
+
+namespace {
+
+struct Flags {
+  std::string config, preset, out, device, crop, steps;
+  std::vector<std::string> datasets, sets;
+  std::string val;
+  int batch = 0, threads = -1, val_interval = -1, checkpoint_interval = -1;
+  int64_t seed = -1;
+  bool print_config = false, resume = false, quiet = false;
+  std::string dump_step;
+  int dump_at = -1, stop_after = -1;
+} f;
+
+occ::train::DatasetRef parse_dataset(const std::string& s) {
+  // kind:root[:split]
+  auto a = s.find(':');
+  if (a == std::string::npos)
+    throw std::runtime_error("--dataset must be KIND:ROOT[:SPLIT], got " + s);
+  occ::train::DatasetRef d;
+  d.kind = s.substr(0, a);
+  std::string rest = s.substr(a + 1);
+  auto b = rest.rfind(':');
+  if (b != std::string::npos && rest.find('/', b) == std::string::npos && b + 1 < rest.size()) {
+    d.root = rest.substr(0, b);
+    d.split = rest.substr(b + 1);
+  } else {
+    d.root = rest;
+  }
+  return d;
+}
+
+// Applies "a.b.0.c=value" to a JSON object (value parsed as JSON, else taken as a string).
+void apply_set(nlohmann::json& j, const std::string& kv) {
+  auto eq = kv.find('=');
+  if (eq == std::string::npos) throw std::runtime_error("--set needs PATH=VALUE, got " + kv);
+  std::string path = kv.substr(0, eq), val = kv.substr(eq + 1);
+  nlohmann::json v;
+  try {
+    v = nlohmann::json::parse(val);
+  } catch (...) {
+    v = val;
+  }
+  nlohmann::json* cur = &j;
+  size_t start = 0;
+  while (true) {
+    size_t dot = path.find('.', start);
+    std::string key =
+        path.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+    bool index = !key.empty() && key.find_first_not_of("0123456789") == std::string::npos;
+    nlohmann::json* next;
+    if (index) {
+      size_t i = std::stoul(key);
+      if (!cur->is_array() || i >= cur->size())
+        throw std::runtime_error(fmt::format("--set {}: index {} out of range", path, i));
+      next = &(*cur)[i];
+    } else {
+      if (!cur->is_object())
+        throw std::runtime_error(fmt::format("--set {}: '{}' is not an object", path, key));
+      next = &(*cur)[key];
+    }
+    if (dot == std::string::npos) {
+      *next = v;
+      return;
+    }
+    cur = next;
+    start = dot + 1;
+  }
+}
+
+occ::train::TrainConfig resolve() {
+  using occ::train::TrainConfig;
+  TrainConfig base = TrainConfig::defaults();
+  nlohmann::json j = base.to_json();
+  if (!f.config.empty()) {
+    std::ifstream in(f.config);
+    if (!in) throw std::runtime_error(f.config + ": cannot open the training config");
+    nlohmann::json user;
+    try {
+      in >> user;
+    } catch (const std::exception& e) {
+      throw std::runtime_error(f.config + ": not valid JSON (" + e.what() + ")");
+    }
+    if (!user.is_object())
+      throw std::runtime_error(f.config + ": the config must be a JSON object");
+    for (auto it = user.begin(); it != user.end(); ++it) j[it.key()] = it.value();
+  }
+  if (!f.preset.empty()) j["model"] = f.preset;
+  if (!f.datasets.empty()) {
+    j["train"] = nlohmann::json::array();
+    for (auto& d : f.datasets) {
+      auto r = parse_dataset(d);
+      j["train"].push_back(
+          {{"kind", r.kind}, {"root", r.root}, {"split", r.split}, {"max_pairs", 0}});
+    }
+  }
+  if (!f.val.empty()) {
+    if (f.val == "none") {
+      j["val"] = nullptr;
+    } else {
+      auto r = parse_dataset(f.val);
+      j["val"] = {{"kind", r.kind}, {"root", r.root}, {"split", r.split}, {"max_pairs", 0}};
+    }
+  }
+  if (!f.crop.empty()) {
+    int h = 0, w = 0;
+    if (std::sscanf(f.crop.c_str(), "%dx%d", &h, &w) != 2)
+      throw std::runtime_error("--crop must be HxW");
+    j["crop"] = {h, w};
+  }
+  if (f.batch > 0) j["batch"] = f.batch;
+  if (f.seed >= 0) j["seed"] = f.seed;
+  if (!f.out.empty()) j["out_dir"] = f.out;
+  if (!f.device.empty()) j["device"] = f.device;
+  if (f.threads >= 0) j["loader_threads"] = f.threads;
+  if (f.val_interval >= 0) j["val_interval"] = f.val_interval;
+  if (f.checkpoint_interval >= 0) j["checkpoint_interval"] = f.checkpoint_interval;
+  if (!f.steps.empty()) {
+    std::vector<int> s;
+    size_t p = 0;
+    while (p <= f.steps.size()) {
+      size_t c = f.steps.find(',', p);
+      s.push_back(std::stoi(f.steps.substr(p, c == std::string::npos ? std::string::npos : c - p)));
+      if (c == std::string::npos) break;
+      p = c + 1;
+    }
+    if (s.size() != j["stages"].size())
+      throw std::runtime_error(
+          fmt::format("--steps gives {} values for {} stages", s.size(), j["stages"].size()));
+    for (size_t i = 0; i < s.size(); ++i) j["stages"][i]["steps"] = s[i];
+  }
+  for (auto& kv : f.sets) apply_set(j, kv);
+  return TrainConfig::from_json(j, base);
+}
+
+int run_train() {
+  occ::train::TrainConfig cfg = resolve();
+  if (f.print_config) {
+    fmt::print("{}\n", cfg.to_json().dump(2));
+    return 0;
+  }
+  occ::train::TrainOptions o;
+  o.resume = f.resume;
+  o.dump_step_file = f.dump_step;
+  o.dump_at = f.dump_at;
+  o.stop_after = f.stop_after;
+  o.quiet = f.quiet;
+  auto s = occ::train::run_training(cfg, o);
+  try {
+    occ::train::plot_log(s.log, std::filesystem::path(cfg.out_dir) / "plot");
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "occflow: warning: no plots: {}\n", e.what());
+  }
+  if (s.interrupted) return s.signal ? 128 + s.signal : 0;
+  if (s.best_epe >= 0)
+    fmt::print("best validation EPE {:.3f} (zero-flow {:.3f}); checkpoint {}\n", s.best_epe,
+               s.zero_epe, s.best_checkpoint.string());
+  return 0;
+}
+
+occ::tools::Registration reg(
+    [](CLI::App& app) {
+      auto* s = app.add_subcommand("train", "Train OccInpFlow (unsupervised, three stages)");
+      s->add_option("--config", f.config, "Training config JSON (docs/TRAINING.md)");
+      s->add_option("--preset", f.preset, "Model preset: paper | lite");
+      s->add_option("--dataset", f.datasets, "Training set KIND:ROOT[:SPLIT] (repeatable)");
+      s->add_option("--val", f.val, "Validation set KIND:ROOT[:SPLIT], or none");
+      s->add_option("--crop", f.crop, "Crop HxW (multiples of 64)");
+      s->add_option("--batch", f.batch, "Batch size");
+      s->add_option("--seed", f.seed, "Seed");
+      s->add_option("--steps", f.steps, "Steps per stage, comma separated");
+      s->add_option("--out", f.out, "Output folder (checkpoints, log, plots)");
+      s->add_option("--device", f.device, "Vulkan device index or name substring");
+      s->add_option("--loader-threads", f.threads, "Background loader threads");
+      s->add_option("--val-interval", f.val_interval, "Validate every K steps (0: never)");
+      s->add_option("--checkpoint-interval", f.checkpoint_interval, "Checkpoint every K steps");
+      s->add_option("--set", f.sets, "Override any config field: PATH=VALUE (repeatable)");
+      s->add_flag("--print-config", f.print_config, "Print the resolved config and exit");
+      s->add_flag("--resume", f.resume, "Continue from OUT/checkpoints/last.safetensors");
+      s->add_option("--dump-step", f.dump_step, "Write a step dump (SPEC §8) to this file");
+      s->add_option("--dump-at", f.dump_at,
+                    "Global step of the dump (default: the first step run)");
+      s->add_option("--stop-after", f.stop_after, "Stop (with a checkpoint) after this many steps");
+      s->add_flag("--quiet", f.quiet, "No progress output");
+      return s;
+    },
+    run_train);
+
+std::string g_log, g_prefix;
+occ::tools::Registration plot_reg(
+    [](CLI::App& app) {
+      auto* s =
+          app.add_subcommand("plot", "PNG plots of a training log (loss terms, validation EPE)");
+      s->add_option("log", g_log, "log.jsonl of a run")->required();
+      s->add_option("-o,--out", g_prefix, "Output prefix (default: beside the log)");
+      return s;
+    },
+    [] {
+      std::filesystem::path prefix = g_prefix.empty()
+                                         ? std::filesystem::path(g_log).parent_path() / "plot"
+                                         : std::filesystem::path(g_prefix);
+      for (auto& p : occ::train::plot_log(g_log, prefix)) fmt::print("{}\n", p.string());
+      return 0;
+    });
+
+}  // namespace

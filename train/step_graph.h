@@ -1,0 +1,45 @@
+#pragma once
+// One stage's training step as a static graph: model forward on the jittered pair, the
+// unsupervised losses on the un-jittered crops and raw windows, backward, Adam. Built
+// once per stage (its switches change the graph), replayed every step.
+#include <memory>
+#include <string>
+
+#include "data/loader.h"
+#include "engine/graph.h"
+#include "loss/unsupervised.h"
+#include "net/model.h"
+#include "train/train_config.h"
+
+namespace occ::train {
+
+struct StepResult {
+  float photo = 0, census = 0, inpaint = 0, smooth = 0, total = 0;
+  bool finite = true;  // loss and every gradient finite (else the update was skipped)
+  double grad_norm = 0;
+};
+
+class StepGraph {
+ public:
+  StepGraph(Context& ctx, const TrainConfig& cfg, const StageConfig& stage, int raw_h, int raw_w);
+  Graph& graph() { return *g_; }
+  const net::OccInpFlow& model() const { return model_; }
+  const StageConfig& stage() const { return stage_; }
+  void upload(const data::TrainBatch& b);
+  StepResult run(float lr);
+  // The tensors a step dump needs, by graph name: "flow", "occ", "loss.*".
+  std::vector<float> read(const std::string& name) const { return g_->read(name); }
+
+ private:
+  TrainConfig cfg_;
+  StageConfig stage_;
+  net::OccInpFlow model_;
+  std::unique_ptr<Graph> g_;
+  int n_, h_, w_, rh_, rw_;
+  bool has_inpaint_ = false;
+};
+
+// Copies parameters and Adam moments (and the Adam step) by name between graphs.
+void copy_training_state(Graph& from, Graph& to);
+
+}  // namespace occ::train

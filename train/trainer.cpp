@@ -1,0 +1,267 @@
+#include "train/trainer.h"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+
+#include "data/loader.h"
+#include "engine/safetensors.h"
+#include "engine/transfer.h"
+#include "net/model_checkpoint.h"
+#include "train/checkpoints.h"
+#include "train/datasets.h"
+#include "train/run_log.h"
+#include "train/signals.h"
+#include "train/step_dump.h"
+#include "train/step_graph.h"
+#include "train/validator.h"
+
+namespace occ::train {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+std::string duration(double s) {
+  if (!std::isfinite(s) || s < 0) return "?";
+  int t = int(s + 0.5);
+  if (t >= 3600) return fmt::format("{}h{:02d}m", t / 3600, t / 60 % 60);
+  if (t >= 60) return fmt::format("{}m{:02d}s", t / 60, t % 60);
+  return fmt::format("{}s", t);
+}
+
+data::LoaderConfig loader_config(const TrainConfig& cfg) {
+  data::LoaderConfig lc;
+  lc.batch = cfg.batch;
+  lc.seed = cfg.seed;
+  lc.threads = cfg.loader_threads;
+  lc.augment.crop_h = cfg.crop_h;
+  lc.augment.crop_w = cfg.crop_w;
+  lc.augment.margin = cfg.margin;
+  lc.augment.hflip_prob = cfg.augment.hflip ? 0.5 : 0.0;
+  lc.augment.vflip_prob = cfg.augment.vflip ? 0.1 : 0.0;
+  lc.augment.swap_prob = cfg.augment.swap ? 0.5 : 0.0;
+  lc.augment.jitter.brightness = cfg.augment.brightness;
+  lc.augment.jitter.contrast = cfg.augment.contrast;
+  lc.augment.jitter.saturation = cfg.augment.saturation;
+  lc.augment.jitter.hue = cfg.augment.hue;
+  lc.augment.jitter.gamma = cfg.augment.gamma;
+  lc.augment.jitter_enabled = cfg.augment.brightness > 0 || cfg.augment.contrast > 0 ||
+                              cfg.augment.saturation > 0 || cfg.augment.hue > 0 ||
+                              cfg.augment.gamma > 0;
+  return lc;
+}
+
+std::map<std::string, std::string> checkpoint_meta(const TrainConfig& cfg, int step,
+                                                   int stage_index) {
+  return {{"step", std::to_string(step)},
+          {"stage", cfg.stages[stage_index].name},
+          {"stage_index", std::to_string(stage_index)},
+          {"rng", fmt::format("loader seed {} batch {}", cfg.seed, step)},
+          {"train_config", cfg.to_json().dump()}};
+}
+
+}  // namespace
+
+TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
+  cfg.validate();
+  TrainSummary sum;
+  fs::create_directories(cfg.out_dir);
+  CheckpointFolder ckpts(fs::path(cfg.out_dir) / "checkpoints", cfg.keep_last);
+  sum.log = fs::path(cfg.out_dir) / "log.jsonl";
+
+  int start = 0;
+  std::optional<net::CheckpointInfo> resume_info;
+  if (opt.resume) {
+    if (!fs::exists(ckpts.last()))
+      throw std::runtime_error(fmt::format("--resume: no checkpoint at {}", ckpts.last().string()));
+    resume_info = net::read_checkpoint_info(ckpts.last());
+    if (resume_info->config.to_json() != cfg.model.to_json())
+      throw std::runtime_error(
+          fmt::format("--resume: {} holds a different model configuration", ckpts.last().string()));
+    start = int(resume_info->step);
+  }
+  {
+    std::ofstream f(fs::path(cfg.out_dir) / "config.json");
+    f << cfg.to_json().dump(2) << "\n";
+  }
+  RunLog log(sum.log, opt.resume);
+
+  ContextOptions co;
+  co.device = cfg.device;
+  Context ctx(co);
+  auto train_set = open_training_set(cfg.train);
+  std::shared_ptr<const data::Dataset> val_set;
+  if (!cfg.val.kind.empty()) val_set = open_dataset_ref(cfg.val);
+  data::Loader loader(train_set, loader_config(cfg), uint64_t(start));
+  std::unique_ptr<Validator> validator;
+  if (val_set)
+    validator = std::make_unique<Validator>(ctx, cfg.model, val_set, cfg.alpha1, cfg.alpha2);
+
+  install_stop_handlers();
+  const int total = cfg.total_steps();
+  double best = 1e300;
+  int bad_in_row = 0, done_here = 0;
+  bool dumped = false;
+  const bool tty = isatty(2) && !opt.quiet;
+  std::unique_ptr<StepGraph> prev;
+  if (!opt.quiet)
+    fmt::print(stderr, "occflow: training {} on {} ({} pairs), {} steps, output {}\n",
+               cfg.model.preset, train_set->name(), train_set->size(), total, cfg.out_dir);
+  log.write({{"type", "start"},
+             {"step", start},
+             {"total_steps", total},
+             {"device", ctx.info().name},
+             {"train_pairs", train_set->size()},
+             {"resume", opt.resume}});
+
+  int global = start;
+  int stage_begin = 0;
+  for (size_t si = 0; si < cfg.stages.size(); ++si) {
+    const StageConfig& stage = cfg.stages[si];
+    const int stage_end = stage_begin + stage.steps;
+    if (global >= stage_end) {
+      stage_begin = stage_end;
+      continue;
+    }
+    auto sg = std::make_unique<StepGraph>(ctx, cfg, stage, loader.raw_h(), loader.raw_w());
+    if (prev) {
+      copy_training_state(prev->graph(), sg->graph());
+    } else if (resume_info) {
+      net::load_model_checkpoint(ckpts.last(), sg->graph(), true);
+    } else {
+      sg->model().initialize(sg->graph(), cfg.seed);
+    }
+    log.write({{"type", "stage"},
+               {"step", global},
+               {"stage", stage.name},
+               {"lr", stage.lr},
+               {"refine", stage.refine},
+               {"bdw", stage.bdw},
+               {"exclude_occlusion", stage.exclude_occlusion},
+               {"inpainting", stage.inpainting}});
+    auto save = [&](int step) {
+      net::save_model_checkpoint(ckpts.step_path(step), sg->graph(), cfg.model,
+                                 checkpoint_meta(cfg, step, int(si)));
+      ckpts.committed(step);
+      sum.last_checkpoint = ckpts.last();
+      log.write({{"type", "checkpoint"}, {"step", step}, {"path", ckpts.step_path(step).string()}});
+    };
+    auto t_stage = Clock::now();
+    int stage_steps_run = 0;
+    while (global < stage_end) {
+      if (stop_requested() || (opt.stop_after >= 0 && done_here >= opt.stop_after)) {
+        save(global);
+        sum.interrupted = true;
+        sum.signal = stop_signal();
+        sum.steps_done = global;
+        log.write({{"type", "stop"}, {"step", global}, {"signal", sum.signal}});
+        if (!opt.quiet)
+          fmt::print(stderr, "\noccflow: stopped at step {} ({}); resume with --resume\n", global,
+                     sum.signal ? "signal" : "step limit");
+        return sum;
+      }
+      data::TrainBatch batch = loader.next();
+      sg->upload(batch);
+      bool dump_now =
+          !opt.dump_step_file.empty() && !dumped && (opt.dump_at < 0 || opt.dump_at == global);
+      if (dump_now)
+        net::save_model_checkpoint(dump_checkpoint_path(opt.dump_step_file), sg->graph(), cfg.model,
+                                   checkpoint_meta(cfg, global, int(si)));
+      StepResult r = sg->run(stage.lr);
+      if (dump_now) {
+        write_step_dump(opt.dump_step_file, *sg, batch, cfg, stage, global);
+        dumped = true;
+        if (!opt.quiet) fmt::print(stderr, "\noccflow: wrote step dump {}\n", opt.dump_step_file);
+      }
+      ++global;
+      ++done_here;
+      ++stage_steps_run;
+      if (!r.finite) {
+        ++bad_in_row;
+        log.write({{"type", "skip"}, {"step", global}, {"reason", "non-finite loss or gradient"}});
+        fmt::print(
+            stderr,
+            "\noccflow: warning: step {} has a non-finite loss or gradient; update skipped\n",
+            global);
+        if (bad_in_row >= cfg.max_bad_steps)
+          throw std::runtime_error(fmt::format(
+              "{} non-finite steps in a row (at step {}); stopping. The last good checkpoint is {}",
+              bad_in_row, global,
+              sum.last_checkpoint.empty() ? "(none yet)" : sum.last_checkpoint.string()));
+        continue;
+      }
+      bad_in_row = 0;
+      double elapsed = std::chrono::duration<double>(Clock::now() - t_stage).count();
+      double rate = stage_steps_run / std::max(elapsed, 1e-9);
+      if (global % cfg.log_interval == 0 || global == stage_end) {
+        log.write({{"type", "train"},
+                   {"step", global},
+                   {"stage", stage.name},
+                   {"lr", stage.lr},
+                   {"loss", r.total},
+                   {"photo", r.photo},
+                   {"census", r.census},
+                   {"census_weighted", r.census * stage.lambdas.census},
+                   {"inpaint", r.inpaint},
+                   {"smooth", r.smooth},
+                   {"smooth_weighted", r.smooth * stage.lambdas.smooth},
+                   {"grad_norm", r.grad_norm},
+                   {"steps_per_s", rate}});
+      }
+      if (!opt.quiet && (tty || global % cfg.log_interval == 0 || global == stage_end)) {
+        double eta = (total - global) / std::max(rate, 1e-9);
+        fmt::print(stderr,
+                   "{}{} [{:>6}/{}] {:.2f} step/s ETA {} loss {:.4f} (photo {:.4f} census {:.3f} "
+                   "smooth {:.4f}{}){}",
+                   tty ? "\r" : "", stage.name, global, total, rate, duration(eta), r.total,
+                   r.photo, r.census, r.smooth,
+                   stage.inpainting ? fmt::format(" inpaint {:.4f}", r.inpaint) : std::string(),
+                   tty ? "   " : "\n");
+      }
+      bool saved = false;
+      if (validator && cfg.val_interval > 0 &&
+          (global % cfg.val_interval == 0 || global == total)) {
+        ValidationResult v = validator->run(sg->graph(), stage.refine);
+        sum.last_epe = v.metrics.epe;
+        sum.zero_epe = v.zero.epe;
+        nlohmann::json rec = {{"type", "val"},          {"step", global},
+                              {"pairs", v.pairs},       {"epe", v.metrics.epe},
+                              {"zero_epe", v.zero.epe}, {"seconds", v.seconds}};
+        if (v.metrics.has_occ) {
+          rec["epe_noc"] = v.metrics.epe_noc;
+          rec["epe_occ"] = v.metrics.epe_occ;
+        }
+        log.write(rec);
+        if (!opt.quiet)
+          fmt::print(stderr, "{}occflow: validation at step {}: EPE {:.3f} (zero flow {:.3f}){}\n",
+                     tty ? "\n" : "", global, v.metrics.epe, v.zero.epe,
+                     v.metrics.has_occ ? fmt::format(", noc {:.3f}, occ {:.3f}", v.metrics.epe_noc,
+                                                     v.metrics.epe_occ)
+                                       : std::string());
+        if (v.metrics.epe < best) {
+          best = v.metrics.epe;
+          sum.best_epe = best;
+          save(global);
+          saved = true;
+          ckpts.mark_best(global);
+          sum.best_checkpoint = ckpts.best();
+        }
+      }
+      if (!saved && ((cfg.checkpoint_interval > 0 && global % cfg.checkpoint_interval == 0) ||
+                     global == stage_end))
+        save(global);
+    }
+    stage_begin = stage_end;
+    prev = std::move(sg);
+  }
+  if (tty) fmt::print(stderr, "\n");
+  sum.steps_done = global;
+  log.write({{"type", "end"}, {"step", global}, {"best_epe", sum.best_epe}});
+  return sum;
+}
+
+}  // namespace occ::train

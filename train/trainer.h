@@ -1,0 +1,34 @@
+#pragma once
+// The headless training run: stages in order (each resuming the previous one's weights and
+// Adam state), a background loader, a live progress line, a JSONL log, validation every K
+// steps (best checkpoint kept), atomic checkpoints every K steps (last K kept), clean stop
+// on SIGINT/SIGTERM, non-finite steps skipped (too many in a row stop the run), --resume
+// continuing bit-identically, and an optional step dump.
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "engine/context.h"
+#include "train/train_config.h"
+
+namespace occ::train {
+
+struct TrainOptions {
+  bool resume = false;         // continue from out_dir/last.safetensors
+  std::string dump_step_file;  // write a step dump (SPEC §8) ...
+  int dump_at = -1;            // ... at this global step (-1: the first step run)
+  int stop_after = -1;         // stop (with a checkpoint) after this many steps (tests)
+  bool quiet = false;          // no progress line
+};
+
+struct TrainSummary {
+  int steps_done = 0;        // global step reached
+  bool interrupted = false;  // stopped by a signal or stop_after
+  int signal = 0;
+  double best_epe = -1, last_epe = -1, zero_epe = -1;
+  std::filesystem::path last_checkpoint, best_checkpoint, log;
+};
+
+TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt);
+
+}  // namespace occ::train
