@@ -135,9 +135,13 @@ void run_case(SuiteRun& run, const Case& c) {
   size_t scratch_n = ops::conv2d_grad_weight_scratch_floats(c.x, c.cout, c.p);
   Tensor scratch = run.output(Shape{1, 1, 1, int(scratch_n)});
 
+  Tensor fscratch =
+      run.output(Shape{1, 1, 1, int(ops::conv2d_forward_scratch_floats(c.x, c.cout, c.p))});
+  Tensor iscratch =
+      run.output(Shape{1, 1, 1, int(ops::conv2d_grad_input_scratch_floats(c.x, c.cout, c.p))});
   Recorder rec(ctx);
-  ops::conv2d_forward(rec, tx, tw, tb, ty, c.p);
-  ops::conv2d_grad_input(rec, tdy, tyf, tw, tdx, c.p, c.acc);
+  ops::conv2d_forward(rec, tx, tw, tb, ty, c.p, fscratch);
+  ops::conv2d_grad_input(rec, tdy, tyf, tw, tdx, c.p, c.acc, iscratch);
   ops::conv2d_grad_weight(rec, tdy, tyf, tx, tdw, tdb, c.p, c.acc, scratch);
   rec.run();
 

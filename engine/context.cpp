@@ -264,10 +264,17 @@ Context::Context(const ContextOptions& opts) {
   qci.queueFamilyIndex = queue_family_;
   qci.queueCount = 1;
   qci.pQueuePriorities = &prio;
+  // Optional features kernels may use when present (conv2d reads 32 bytes a load as
+  // u64vec4 where shaderInt64 exists).
+  VkPhysicalDeviceFeatures supported{}, enabled{};
+  vkGetPhysicalDeviceFeatures(physical_, &supported);
+  enabled.shaderInt64 = supported.shaderInt64;
+  shader_int64_ = supported.shaderInt64 == VK_TRUE;
   VkDeviceCreateInfo dci{};
   dci.sType = VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO;
   dci.queueCreateInfoCount = 1;
   dci.pQueueCreateInfos = &qci;
+  dci.pEnabledFeatures = &enabled;
   vk_check(vkCreateDevice(physical_, &dci, nullptr, &device_), "vkCreateDevice");
   vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
 

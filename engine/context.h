@@ -53,6 +53,8 @@ class Context {
   bool unified_memory() const { return unified_memory_; }
   double timestamp_period_ns() const { return timestamp_period_ns_; }
   bool timestamps_supported() const { return timestamps_; }
+  // shaderInt64 is enabled (64-bit integer types in shaders).
+  bool shader_int64() const { return shader_int64_; }
   VkPipelineCache pipeline_cache() const { return pipeline_cache_; }
   KernelCache& kernels() { return *kernels_; }
   VkCommandPool command_pool() const { return command_pool_; }
@@ -90,6 +92,7 @@ class Context {
   DeviceInfo info_;
   bool unified_memory_ = false;
   bool timestamps_ = false;
+  bool shader_int64_ = false;
   double timestamp_period_ns_ = 1.0;
   bool validation_ = false;
   std::atomic<uint64_t> validation_count_{0};

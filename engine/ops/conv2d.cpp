@@ -2,13 +2,19 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cstdlib>
+#include <vector>
+
 #include "engine/kernel.h"
 #include "engine/ops/op_util.h"
 
 namespace occ::ops {
 namespace {
 
-constexpr uint32_t kChunkPx = 4096;  // pixels per grad-weight partial sum (< 60,000 loops)
+constexpr uint32_t kChunkPx = 4096;
+// Scratch floats beyond the packed operands: room to align their two regions.
+constexpr size_t kSlack = 2 * 256 / 4;  // pixels per grad-weight partial sum (< 60,000 loops)
 
 void check_params(const char* op, const Conv2dParams& p) {
   require(p.k >= 1 && p.k % 2 == 1, op, fmt::format("kernel size {} must be odd", p.k));
@@ -36,8 +42,208 @@ uint32_t n_chunks(const Shape& y) {
 
 }  // namespace
 
+namespace {
+
+// Whether the device runs conv2d_conv.comp: a workgroup of 8 must be one subgroup with
+// shuffles in compute shaders, and 64-bit integers must be enabled (u64vec4 loads).
+// Other devices take the plain kernels.
+bool blocked_supported(Context& ctx) {
+  VkPhysicalDeviceSubgroupProperties sg{};
+  sg.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES;
+  VkPhysicalDeviceProperties2 pr{};
+  pr.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2;
+  pr.pNext = &sg;
+  vkGetPhysicalDeviceProperties2(ctx.physical(), &pr);
+  return ctx.shader_int64() && sg.subgroupSize >= 8 &&
+         (sg.supportedStages & VK_SHADER_STAGE_COMPUTE_BIT) &&
+         (sg.supportedOperations & VK_SUBGROUP_FEATURE_SHUFFLE_BIT);
+}
+
+int env_int(const char* name, int def) {
+  const char* e = std::getenv(name);
+  return e && *e ? std::atoi(e) : def;
+}
+
+// Geometry of one packed conv (conv2d_conv.comp): a stride-`stride` conv of a `cin`-channel
+// input (its source `up`-upsampled, zero-padded by `pad`) to `cout` channels of ho x wo.
+struct Packed {
+  int k, stride, dil, pad, up, P, M;
+  int n, cin, src_h, src_w, cout, ho, wo;
+  uint32_t ncb, nob, hp, wp, gx;
+  size_t weight_floats() const { return size_t(nob) * ncb * k * k * M * 8 * 8; }
+  size_t input_floats() const { return size_t(n) * ncb * hp * wp * 8; }
+  size_t floats() const { return weight_floats() + input_floats(); }
+};
+
+Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int src_w, int cout,
+            int ho, int wo, int P, int M) {
+  Packed g{};
+  g.k = k;
+  g.stride = stride;
+  g.dil = dil;
+  g.pad = dil * (k - 1) / 2;
+  g.up = up;
+  g.P = P;
+  g.M = M;
+  g.n = n;
+  g.cin = cin;
+  g.src_h = src_h;
+  g.src_w = src_w;
+  g.cout = cout;
+  g.ho = ho;
+  g.wo = wo;
+  g.ncb = uint32_t((cin + 7) / 8);
+  g.nob = uint32_t((cout + 8 * g.M - 1) / (8 * g.M));
+  // Invocations a row (as the shader maps them), rounded up to whole subgroups.
+  int n_inv = stride == 1 ? (wo + P * dil - 1) / (P * dil) * dil : (wo + P - 1) / P;
+  g.gx = uint32_t((n_inv + 7) / 8);
+  const int last = int(g.gx) * 8 - 1;
+  int max_col;
+  if (stride == 1)
+    max_col = (last / dil) * P * dil + last % dil + (P - 1 + k - 1) * dil;
+  else
+    max_col = stride * (last * P + P - 1) + (k - 1) * dil;
+  g.wp = uint32_t(max_col + 1);
+  g.hp = uint32_t((ho - 1) * stride + (k - 1) * dil + 1);
+  return g;
+}
+
+size_t align4(size_t v) {
+  return (v + 3) / 4 * 4;
+}
+
+// conv2d_pack_input.comp: src (times LReLU'(yact) when yact is given) into dst.
+void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tensor& dst, int n,
+                int c, int h, int w, uint32_t ncb, uint32_t hp, uint32_t wp, int pad, int up) {
+  Context& ctx = rec.context();
+  const bool lg = yact.defined();
+  const Tensor& yy = lg ? yact : src;
+  auto vs = view_pc(ctx, src), vy = view_pc(ctx, yy);
+  const uint32_t total = uint32_t(n) * ncb * hp * wp;
+  struct {
+    uint32_t s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off4;
+    uint32_t n, c, h, w, ncb, hp, wp, pad, up, lrelu_grad;
+  } pc{vs.off,
+       vs.cs,
+       vs.ns,
+       vy.off,
+       vy.cs,
+       vy.ns,
+       bind_offset(ctx, dst) / 4,
+       uint32_t(n),
+       uint32_t(c),
+       uint32_t(h),
+       uint32_t(w),
+       ncb,
+       hp,
+       wp,
+       uint32_t(pad),
+       uint32_t(up),
+       lg ? 1u : 0u};
+  const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3);
+  rec.dispatch(k, {in(src), in(yy), out(dst)}, pc, groups(total, 64));
+}
+
+// Carves 32-byte aligned regions of the given float counts out of a scratch tensor.
+std::vector<Tensor> carve(Context& ctx, const char* op, const Tensor& scratch,
+                          std::initializer_list<size_t> floats) {
+  size_t need = kSlack;
+  for (size_t f : floats) need += align4(f) + 8;
+  require(scratch.defined() && scratch.contiguous() && size_t(scratch.numel()) >= need, op,
+          fmt::format("scratch must be contiguous with >= {} floats", need));
+  const uint64_t a = std::max<uint64_t>(32, ctx.limits().minStorageBufferOffsetAlignment);
+  const uint64_t end = scratch.offset() + 4 * uint64_t(scratch.numel());
+  uint64_t at = scratch.offset();
+  std::vector<Tensor> out;
+  for (size_t f : floats) {
+    at = (at + a - 1) / a * a;
+    require(at + 4 * f <= end, op, "scratch too small for the alignment of its regions");
+    out.emplace_back(scratch.buffer(), at, Shape{1, 1, 1, int(std::max<size_t>(f, 1))});
+    at += 4 * align4(f);
+  }
+  return out;
+}
+
+// Packs w (transposed or not), packs src (times LReLU'(yact) when given), runs the conv.
+void run_packed(Recorder& rec, const char* op, const Packed& g, const Tensor& src,
+                const Tensor& yact, const Tensor& w, bool transpose, const Tensor& bias,
+                const Tensor& dst, bool lrelu, bool accumulate, const Tensor& scratch) {
+  Context& ctx = rec.context();
+  auto regions = carve(ctx, op, scratch, {g.weight_floats(), g.input_floats()});
+  const Tensor &pw = regions[0], &px = regions[1];
+  {
+    const uint32_t total = uint32_t(g.weight_floats());
+    struct {
+      uint32_t w_off, p_off, cout, cin, kk, m, ncb, transpose, total;
+    } pc{bind_offset(ctx, w),
+         bind_offset(ctx, pw),
+         uint32_t(g.cout),
+         uint32_t(g.cin),
+         uint32_t(g.k * g.k),
+         uint32_t(g.M),
+         g.ncb,
+         transpose ? 1u : 0u,
+         total};
+    const Kernel& k = ctx.kernels().get("conv2d_pack_weights", 2);
+    rec.dispatch(k, {in(w), out(pw)}, pc, groups(total, 64));
+  }
+  pack_input(rec, src, yact, px, g.n, g.cin, g.src_h, g.src_w, g.ncb, g.hp, g.wp, g.pad, g.up);
+  {
+    const bool hb = bias.defined();
+    const Tensor& bb = hb ? bias : pw;
+    auto vo = view_pc(ctx, dst);
+    struct {
+      uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
+      uint32_t ncb, hp, wp, cout, ho, wo;
+      uint32_t has_bias, lrelu, accumulate;
+    } pc{bind_offset(ctx, px) / 8,
+         bind_offset(ctx, pw) / 8,
+         bind_offset(ctx, bb),
+         vo.off,
+         vo.cs,
+         vo.ns,
+         g.ncb,
+         g.hp,
+         g.wp,
+         uint32_t(g.cout),
+         uint32_t(g.ho),
+         uint32_t(g.wo),
+         hb ? 1u : 0u,
+         lrelu ? 1u : 0u,
+         accumulate ? 1u : 0u};
+    const Kernel& k = ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M});
+    rec.dispatch(k, {in(px), in(pw), in(bb), out(dst)}, pc, g.gx, uint32_t(g.n * g.ho), g.nob);
+  }
+}
+
+// Tiles of the conv kernel: P pixels x 8 M channels a lane (measured best on lavapipe:
+// P = 3, M = 2; small cout takes M = 1).
+int conv_p() {
+  return env_int("OCCFLOW_CONV_P", 3);
+}
+int conv_m(int cout) {
+  return env_int("OCCFLOW_CONV_M", cout <= 8 ? 1 : 2);
+}
+
+Packed forward_plan(const Shape& x, int cout, const Conv2dParams& p) {
+  return plan(p.k, p.stride, p.dilation, 1, x.n, x.c, x.h, x.w, cout, p.out_size(x.h),
+              p.out_size(x.w), conv_p(), conv_m(cout));
+}
+
+// grad input = a stride-1 conv of dy (upsampled by the stride) with transposed weights.
+Packed grad_input_plan(const Shape& x, int cout, const Conv2dParams& p) {
+  return plan(p.k, 1, p.dilation, p.stride, x.n, cout, p.out_size(x.h), p.out_size(x.w), x.c, x.h,
+              x.w, conv_p(), conv_m(x.c));
+}
+
+}  // namespace
+
+size_t conv2d_forward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p) {
+  return forward_plan(x_shape, cout, p).floats() + kSlack + 16;
+}
+
 void conv2d_forward(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor& b,
-                    const Tensor& y, const Conv2dParams& p) {
+                    const Tensor& y, const Conv2dParams& p, const Tensor& scratch) {
   const char* op = "conv2d_forward";
   check_params(op, p);
   const int cout = w.n();
@@ -48,6 +254,11 @@ void conv2d_forward(Recorder& rec, const Tensor& x, const Tensor& w, const Tenso
           fmt::format("output {} != expected {} for input {}", y.shape().str(), ys.str(),
                       x.shape().str()));
   Context& ctx = rec.context();
+  if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
+    run_packed(rec, op, forward_plan(x.shape(), cout, p), x, Tensor{}, w, false, b, y, p.lrelu,
+               false, scratch);
+    return;
+  }
   auto vx = view_pc(ctx, x), vy = view_pc(ctx, y);
   struct {
     uint32_t x_off, x_cs, x_ns, y_off, y_cs, y_ns, w_off, b_off;
@@ -77,8 +288,13 @@ void conv2d_forward(Recorder& rec, const Tensor& x, const Tensor& w, const Tenso
   rec.dispatch(k, {in(x), in(w), in(b), out(y)}, pc, groups(uint64_t(ys.numel()), 64));
 }
 
+size_t conv2d_grad_input_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p) {
+  return grad_input_plan(x_shape, cout, p).floats() + kSlack + 16;
+}
+
 void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& w,
-                       const Tensor& dx, const Conv2dParams& p, bool accumulate) {
+                       const Tensor& dx, const Conv2dParams& p, bool accumulate,
+                       const Tensor& scratch) {
   const char* op = "conv2d_grad_input";
   check_params(op, p);
   const int cout = w.n();
@@ -90,6 +306,11 @@ void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const T
   require(!p.lrelu || y.shape() == ys, op, "forward output y required for the fused LReLU");
   const Tensor& yy = p.lrelu ? y : dy;
   Context& ctx = rec.context();
+  if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
+    run_packed(rec, op, grad_input_plan(dx.shape(), cout, p), dy, p.lrelu ? y : Tensor{}, w, true,
+               Tensor{}, dx, false, accumulate, scratch);
+    return;
+  }
   auto vg = view_pc(ctx, dy), vy = view_pc(ctx, yy), vx = view_pc(ctx, dx);
   struct {
     uint32_t dy_off, dy_cs, dy_ns, y_off, y_cs, y_ns, dx_off, dx_cs, dx_ns, w_off;
@@ -122,10 +343,57 @@ void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const T
   rec.dispatch(k, {in(dy), in(yy), in(w), out(dx)}, pc, groups(uint64_t(dx.numel()), 64));
 }
 
+namespace {
+
+// The blocked weight gradient (conv2d_grad_weight.comp): x packed as for the forward, g
+// packed unpadded, and per-chunk partial sums of every weight and bias entry.
+struct GradWeightPlan {
+  Packed x;  // geometry of the packed x (its P is the shader's)
+  uint32_t ncb_g, wpg, segs, rows_per_chunk, total_rows, chunks, entries;
+  size_t g_floats() const { return size_t(x.n) * ncb_g * x.ho * wpg * 8; }
+  size_t partial_floats() const { return size_t(chunks) * entries; }
+};
+
+GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p) {
+  GradWeightPlan g{};
+  const int P = env_int("OCCFLOW_CONV_GW_P", 4);
+  g.x = plan(p.k, p.stride, p.dilation, 1, xs.n, xs.c, xs.h, xs.w, cout, p.out_size(xs.h),
+             p.out_size(xs.w), P, 1);
+  g.segs = g.x.gx;
+  const int last = int(g.segs) * 8 - 1, d = p.dilation;
+  const int max_ox = p.stride == 1 ? (last / d) * P * d + last % d + (P - 1) * d : last * P + P - 1;
+  g.wpg = uint32_t(max_ox + 1);
+  g.ncb_g = uint32_t((cout + 7) / 8);
+  g.total_rows = uint32_t(xs.n * g.x.ho);
+  // About 2048 output pixels a chunk: plenty of workgroups, a few thousand loop
+  // iterations an invocation at most.
+  g.rows_per_chunk = uint32_t(std::max(1, 2048 / g.x.wo));
+  g.chunks = (g.total_rows + g.rows_per_chunk - 1) / g.rows_per_chunk;
+  g.entries = uint32_t(cout) * xs.c * p.k * p.k + uint32_t(cout);
+  return g;
+}
+
+// conv2d_reduce_partials.comp: dw, db (+)= the fixed-order sum of the chunks' partials.
+void reduce_partials(Recorder& rec, const Tensor& part, const Tensor& dw, const Tensor& db,
+                     uint32_t nw, uint32_t ne, uint32_t nc, bool accumulate) {
+  Context& ctx = rec.context();
+  struct {
+    uint32_t p_off, dw_off, db_off, n_w, n_entries, n_chunks, accumulate;
+  } pc{bind_offset(ctx, part), bind_offset(ctx, dw), bind_offset(ctx, db), nw, ne, nc,
+       accumulate ? 1u : 0u};
+  const Kernel& k = ctx.kernels().get("conv2d_reduce_partials", 3);
+  rec.dispatch(k, {in(part), out(dw), out(db)}, pc, groups(ne, 64));
+}
+
+}  // namespace
+
 size_t conv2d_grad_weight_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p) {
   Shape ys = out_shape(x_shape, cout, p);
   size_t entries = size_t(cout) * x_shape.c * p.k * p.k + cout;
-  return entries * n_chunks(ys);
+  GradWeightPlan g = grad_weight_plan(x_shape, cout, p);
+  size_t blocked = align4(g.x.input_floats()) + align4(g.g_floats()) + align4(g.partial_floats()) +
+                   3 * 8 + kSlack;
+  return std::max(entries * n_chunks(ys), blocked);
 }
 
 void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& x,
@@ -146,6 +414,41 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
           fmt::format("scratch must be contiguous with >= {} floats", need));
   const Tensor& yy = p.lrelu ? y : dy;
   Context& ctx = rec.context();
+  if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
+    GradWeightPlan g = grad_weight_plan(x.shape(), cout, p);
+    auto r = carve(ctx, op, scratch, {g.x.input_floats(), g.g_floats(), g.partial_floats()});
+    const Tensor &px = r[0], &pg = r[1], &part = r[2];
+    pack_input(rec, x, Tensor{}, px, x.n(), x.c(), x.h(), x.w(), g.x.ncb, g.x.hp, g.x.wp, p.pad(),
+               1);
+    pack_input(rec, dy, p.lrelu ? y : Tensor{}, pg, ys.n, cout, ys.h, ys.w, g.ncb_g, uint32_t(ys.h),
+               g.wpg, 0, 1);
+    struct {
+      uint32_t xp_off8, gp_off8, part_off;
+      uint32_t ncb_x, hp, wp, ncb_g, ho, wpg, wo;
+      uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
+    } pc{bind_offset(ctx, px) / 8,
+         bind_offset(ctx, pg) / 8,
+         bind_offset(ctx, part),
+         g.x.ncb,
+         g.x.hp,
+         g.x.wp,
+         g.ncb_g,
+         uint32_t(ys.h),
+         g.wpg,
+         uint32_t(ys.w),
+         uint32_t(x.c()),
+         uint32_t(cout),
+         g.rows_per_chunk,
+         g.total_rows,
+         g.segs,
+         g.entries,
+         uint32_t(dw.numel())};
+    const Kernel& k1 =
+        ctx.kernels().get("conv2d_grad_weight", 3, {p.k, p.stride, p.dilation, g.x.P});
+    rec.dispatch(k1, {in(px), in(pg), out(part)}, pc, g.chunks, g.ncb_g * g.x.ncb, uint32_t(p.k));
+    reduce_partials(rec, part, dw, db, uint32_t(dw.numel()), g.entries, g.chunks, accumulate);
+    return;
+  }
   const uint32_t nw = uint32_t(dw.numel()), ne = nw + uint32_t(cout), nc = n_chunks(ys);
   Tensor part = scratch.reshaped(Shape{1, 1, 1, int(scratch.numel())});
   auto vg = view_pc(ctx, dy), vy = view_pc(ctx, yy), vx = view_pc(ctx, x);
@@ -178,12 +481,7 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
        kChunkPx};
   const Kernel& k1 = ctx.kernels().get("conv2d_naive_grad_weight", 4);
   rec.dispatch(k1, {in(dy), in(yy), in(x), out(part)}, pc, groups(ne, 64), nc);
-  struct {
-    uint32_t p_off, dw_off, db_off, n_w, n_entries, n_chunks, accumulate;
-  } pc2{bind_offset(ctx, part), bind_offset(ctx, dw), bind_offset(ctx, db), nw, ne, nc,
-        accumulate ? 1u : 0u};
-  const Kernel& k2 = ctx.kernels().get("conv2d_reduce_partials", 3);
-  rec.dispatch(k2, {in(part), out(dw), out(db)}, pc2, groups(ne, 64));
+  reduce_partials(rec, part, dw, db, nw, ne, nc, accumulate);
 }
 
 }  // namespace occ::ops

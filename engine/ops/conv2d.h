@@ -17,14 +17,21 @@ struct Conv2dParams {
   int out_size(int in) const { return (in - 1) / stride + 1; }
 };
 
+// Scratch floats conv2d_forward needs (a packed copy of the weights).
+size_t conv2d_forward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p);
+
 // y = [LReLU](conv(x, w) + b). y: n x cout x ceil(h/s) x ceil(w/s).
 void conv2d_forward(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor& b,
-                    const Tensor& y, const Conv2dParams& p);
+                    const Tensor& y, const Conv2dParams& p, const Tensor& scratch);
+
+// Scratch floats conv2d_grad_input needs (packed weights and packed dy).
+size_t conv2d_grad_input_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p);
 
 // dx (+)= conv^T(dy * LReLU'(y), w). y is the forward output (only read when p.lrelu;
 // LReLU'(y) = y > 0 ? 1 : 0.1, SPEC §1). dx has x's shape.
 void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& w,
-                       const Tensor& dx, const Conv2dParams& p, bool accumulate);
+                       const Tensor& dx, const Conv2dParams& p, bool accumulate,
+                       const Tensor& scratch);
 
 // Scratch floats conv2d_grad_weight needs for a forward input of shape x_shape and cout
 // output channels (per-chunk partial sums of the N*Ho*Wo reduction).

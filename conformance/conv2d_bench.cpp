@@ -1,0 +1,98 @@
+// Bench: conv2d forward, grad_input and grad_weight (with grad_bias) at the decoder's
+// shapes: 3x3 64->64 and 128->128 at 96x96 and 48x48, batch 2, dilations 1 and 4, and the
+// estimator's first conv 115->128 at 48x48. Fused LReLU on (as in the network).
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <vector>
+
+#include "conformance/bench.h"
+#include "engine/ops/conv2d.h"
+#include "engine/transfer.h"
+
+namespace occ::conf {
+namespace {
+
+// TEMPORARY tuning aid: process CPU ms per rec.run() (robust against other load).
+double cpu_ms(Recorder& rec, int n) {
+  rec.run();
+  timespec a{}, b{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &a);
+  for (int i = 0; i < n; ++i) rec.run();
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &b);
+  return ((b.tv_sec - a.tv_sec) * 1e3 + (b.tv_nsec - a.tv_nsec) * 1e-6) / n;
+}
+
+struct BenchCase {
+  int cin, cout, hw, dilation;
+};
+
+void bench_one(BenchRun& run, const BenchCase& c) {
+  ops::Conv2dParams p{3, 1, c.dilation, true};
+  const int n = 2;
+  Shape xs{n, c.cin, c.hw, c.hw}, ys{n, c.cout, p.out_size(c.hw), p.out_size(c.hw)};
+  Arena& a = run.arena();
+  Tensor x = a.tensor(xs), w = a.tensor(c.cout, c.cin, 3, 3), b = a.tensor(1, c.cout, 1, 1);
+  Tensor y = a.tensor(ys), dy = a.tensor(ys), dx = a.tensor(xs);
+  Tensor dw = a.tensor(c.cout, c.cin, 3, 3), db = a.tensor(1, c.cout, 1, 1);
+  size_t ns = ops::conv2d_grad_weight_scratch_floats(xs, c.cout, p);
+  ns = std::max(ns, ops::conv2d_forward_scratch_floats(xs, c.cout, p));
+  ns = std::max(ns, ops::conv2d_grad_input_scratch_floats(xs, c.cout, p));
+  Tensor scratch = a.tensor(1, 1, 1, int(ns));
+  fill(run.ctx(), x, 0.5f);
+  fill(run.ctx(), w, 0.01f);
+  fill(run.ctx(), b, -0.1f);
+  fill(run.ctx(), dy, 0.25f);
+  nlohmann::json params = {
+      {"cin", c.cin},           {"cout", c.cout}, {"k", p.k},  {"stride", p.stride},
+      {"dilation", p.dilation}, {"batch", n},     {"h", c.hw}, {"w", c.hw}};
+  const double flops = 2.0 * double(ys.numel()) * c.cin * p.k * p.k;
+  {
+    Recorder rec(run.ctx());
+    ops::conv2d_forward(rec, x, w, b, y, p, scratch);
+    if (std::getenv("CONV_CPU")) {
+      double ms = cpu_ms(rec, std::atoi(std::getenv("CONV_CPU")));
+      Recorder r2(run.ctx()), r3(run.ctx());
+      ops::conv2d_grad_input(r2, dy, y, w, dx, p, false, scratch);
+      ops::conv2d_grad_weight(r3, dy, y, x, dw, db, p, false, scratch);
+      double ms2 =
+          std::getenv("CONV_FWD_ONLY") ? 0 : cpu_ms(r2, std::atoi(std::getenv("CONV_CPU")));
+      double ms3 =
+          std::getenv("CONV_FWD_ONLY") ? 0 : cpu_ms(r3, std::atoi(std::getenv("CONV_CPU")));
+      fprintf(stderr, "cpu %d->%d %d d%d: fwd %.1f GF  gi %.1f GF  gw %.1f GF (per core)\n", c.cin,
+              c.cout, c.hw, c.dilation, flops / ms * 1e-6, flops / ms2 * 1e-6, flops / ms3 * 1e-6);
+      return a.reset();
+    }
+    run.add("conv2d", "forward", params, run.time(rec), flops);
+  }
+  if (std::getenv("CONV_FWD_ONLY")) return a.reset();
+  {
+    Recorder rec(run.ctx());
+    ops::conv2d_grad_input(rec, dy, y, w, dx, p, false, scratch);
+    run.add("conv2d", "grad_input", params, run.time(rec), flops);
+  }
+  {
+    Recorder rec(run.ctx());
+    ops::conv2d_grad_weight(rec, dy, y, x, dw, db, p, false, scratch);
+    run.add("conv2d", "grad_weight", params, run.time(rec), flops);
+  }
+  a.reset();
+}
+
+}  // namespace
+
+OCCFLOW_BENCH_SUITE(conv2d) {
+  std::vector<BenchCase> cases;
+  if (run.quick()) {
+    cases = {{64, 64, 48, 1}, {115, 128, 48, 1}};
+  } else {
+    for (int ch : {64, 128})
+      for (int hw : {96, 48})
+        for (int d : {1, 4}) cases.push_back({ch, ch, hw, d});
+    cases.push_back({115, 128, 48, 1});
+  }
+  for (const BenchCase& c : cases) bench_one(run, c);
+}
+
+}  // namespace occ::conf

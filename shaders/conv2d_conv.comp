@@ -1,0 +1,115 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_shuffle : require
+#extension GL_EXT_control_flow_attributes : require
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+// Register-blocked conv2d on packed operands (the forward pass, and the gradient by the
+// input as a stride-1 conv of dy with transposed, flipped weights).
+//   input:   conv2d_pack_input.comp layout: zero-padded, 8 channels a pixel (no bounds checks)
+//   weights: conv2d_pack_weights.comp layout: 8 M output channels a block
+// A workgroup is one subgroup of 8 lanes (the shader needs subgroupSize >= 8). It computes
+// C = 8 M output channels (block gl_WorkGroupID.z) of P pixels a lane in one output row.
+// Lane l loads the 8 input channels of output channel 8 mm + l; subgroupShuffle
+// with a constant lane (a register permute on lavapipe, far cheaper than a memory load)
+// hands it to every lane. Stride 1: a lane's pixels are x0 + j * DIL, so the K taps of a
+// row reuse P + K - 1 loaded pixels. The inner loops have constant trip counts (spec
+// constants) and are unrolled; the only runtime loop is over input channel groups
+// (cin / 8 iterations per invocation, far below the 65,535 loop limit).
+#include "common.glsl"
+layout(local_size_x = 8) in;
+layout(constant_id = 0) const int K = 3;
+layout(constant_id = 1) const int STRIDE = 1;
+layout(constant_id = 2) const int DIL = 1;
+layout(constant_id = 3) const int P = 4;
+layout(constant_id = 4) const int M = 2;
+// Both packed operands are read 32 bytes (8 floats) a load: lavapipe runs a per-lane loop
+// for every buffer load, so the widest load (u64vec4) halves its cost per float.
+layout(std430, set = 0, binding = 0) readonly buffer XP_buf { u64vec4 XP[]; };
+layout(std430, set = 0, binding = 1) readonly buffer WP_buf { u64vec4 WP[]; };
+TENSOR_BUFFER_RO(2, Bs)
+TENSOR_BUFFER(3, Y)
+layout(push_constant) uniform PC {
+  uint xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
+  uint ncb, hp, wp, cout, ho, wo;
+  uint has_bias, lrelu, accumulate;
+} pc;
+
+#define MAXP 8
+#define MAXK 5
+#define MAXM 4
+#define MAXC (8 * MAXM)
+
+void unpack8(u64vec4 q, out float f[8]) {
+  uvec2 a = unpack32(q.x), b = unpack32(q.y), c = unpack32(q.z), d = unpack32(q.w);
+  f[0] = uintBitsToFloat(a.x); f[1] = uintBitsToFloat(a.y);
+  f[2] = uintBitsToFloat(b.x); f[3] = uintBitsToFloat(b.y);
+  f[4] = uintBitsToFloat(c.x); f[5] = uintBitsToFloat(c.y);
+  f[6] = uintBitsToFloat(d.x); f[7] = uintBitsToFloat(d.y);
+}
+
+void main() {
+  const uint lane = gl_SubgroupInvocationID;
+  const uint inv = gl_WorkGroupID.x * 8u + lane;
+  // Pixel j of this lane is x0 + j * PSTEP.
+  const uint PSTEP = STRIDE == 1 ? uint(DIL) : 1u;
+  const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL) : inv * uint(P);
+  const uint row = gl_WorkGroupID.y, ob = gl_WorkGroupID.z;
+  const uint n = row / pc.ho, oy = row - n * pc.ho;
+  const uint plane = pc.hp * pc.wp;
+
+  float acc[MAXP][MAXC];
+  [[unroll]] for (int j = 0; j < P; ++j)
+    [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) acc[j][ch] = 0.0;
+
+  const uint xbase = pc.xp_off8 + n * pc.ncb * plane + oy * uint(STRIDE) * pc.wp + x0 * uint(STRIDE);
+  const uint wbase = pc.wp_off8 + ob * pc.ncb * uint(K * K * M * 8) + lane;
+  for (uint cb = 0; cb < pc.ncb; ++cb) {
+    [[unroll]] for (int ky = 0; ky < K; ++ky) {
+      const uint rb = xbase + cb * plane + uint(ky * DIL) * pc.wp;
+      float xin[MAXP + MAXK - 1][8];
+      if (STRIDE == 1) {
+        [[unroll]] for (int m = 0; m < P + K - 1; ++m) unpack8(XP[rb + uint(m * DIL)], xin[m]);
+      }
+      [[unroll]] for (int kx = 0; kx < K; ++kx) {
+        const uint wt = wbase + ((cb * uint(K * K) + uint(ky * K + kx)) * uint(M)) * 8u;
+        float xv[MAXP][8];
+        [[unroll]] for (int j = 0; j < P; ++j) {
+          if (STRIDE == 1)
+            xv[j] = xin[j + kx];
+          else
+            unpack8(XP[rb + uint(STRIDE * j + kx * DIL)], xv[j]);
+        }
+        [[unroll]] for (int mm = 0; mm < M; ++mm) {
+          float wv[8];
+          unpack8(WP[wt + uint(mm) * 8u], wv);
+          [[unroll]] for (int c = 0; c < 8; ++c) {
+#define LANE(L)                                                                  \
+  {                                                                              \
+    const float wb = subgroupShuffle(wv[c], L);                                  \
+    [[unroll]] for (int j = 0; j < P; ++j)                                       \
+      acc[j][mm * 8 + L] = fma(xv[j][c], wb, acc[j][mm * 8 + L]);                \
+  }
+            LANE(0) LANE(1) LANE(2) LANE(3) LANE(4) LANE(5) LANE(6) LANE(7)
+#undef LANE
+          }
+        }
+      }
+    }
+  }
+
+  const uint yb = pc.y_off + n * pc.y_ns + oy * pc.wo;
+  [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) {
+    const uint co = ob * uint(8 * M) + uint(ch);
+    if (co >= pc.cout) continue;
+    const float bias = pc.has_bias != 0u ? Bs[pc.b_off + co] : 0.0;
+    [[unroll]] for (int j = 0; j < P; ++j) {
+      const uint ox = x0 + uint(j) * PSTEP;
+      if (ox >= pc.wo) continue;
+      float v = acc[j][ch] + bias;
+      if (pc.lrelu != 0u) v = lrelu(v);
+      const uint yi = yb + co * pc.y_cs + ox;
+      Y[yi] = pc.accumulate != 0u ? Y[yi] + v : v;
+    }
+  }
+}

@@ -1,0 +1,114 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_shuffle : require
+#extension GL_EXT_control_flow_attributes : require
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+// Register-blocked conv2d weight/bias gradient, pass 1 of 2 (conv2d_reduce_partials.comp
+// sums the chunks in a fixed order). Operands packed by conv2d_pack_input.comp, 8 channels
+// a pixel: x zero-padded by the conv's padding, g = dy * LReLU'(y) unpadded (zero columns
+// on the right). A workgroup is one subgroup of 8 lanes; it owns 8 output channels (block
+// ob), 8 input channels (block cb) and one kernel row ky, and sums over the output rows
+// [chunk * rows_per_chunk, ...) of the flattened N*Ho rows. A lane takes P pixels of a
+// row, x0 + j * PSTEP (j < P, PSTEP = DIL for stride 1, so the K taps of a kernel row reuse
+// P + K - 1 loaded x pixels), and accumulates 8 x 8 x K products per pixel. The lanes'
+// sums meet in a butterfly of subgroupShuffleXor (a fixed order): no atomics, deterministic.
+// Loops per invocation: rows_per_chunk * segments (a few thousand at most).
+#include "common.glsl"
+layout(local_size_x = 8) in;
+layout(constant_id = 0) const int K = 3;
+layout(constant_id = 1) const int STRIDE = 1;
+layout(constant_id = 2) const int DIL = 1;
+layout(constant_id = 3) const int P = 4;
+layout(std430, set = 0, binding = 0) readonly buffer XP_buf { u64vec4 XP[]; };
+layout(std430, set = 0, binding = 1) readonly buffer GP_buf { u64vec4 GP[]; };
+TENSOR_BUFFER(2, Part)
+layout(push_constant) uniform PC {
+  uint xp_off8, gp_off8, part_off;
+  uint ncb_x, hp, wp, ncb_g, ho, wpg, wo;
+  uint cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
+} pc;
+
+#define MAXK 5
+#define MAXP 8
+
+void unpack8(u64vec4 q, out float f[8]) {
+  uvec2 a = unpack32(q.x), b = unpack32(q.y), c = unpack32(q.z), d = unpack32(q.w);
+  f[0] = uintBitsToFloat(a.x); f[1] = uintBitsToFloat(a.y);
+  f[2] = uintBitsToFloat(b.x); f[3] = uintBitsToFloat(b.y);
+  f[4] = uintBitsToFloat(c.x); f[5] = uintBitsToFloat(c.y);
+  f[6] = uintBitsToFloat(d.x); f[7] = uintBitsToFloat(d.y);
+}
+
+void main() {
+  const uint lane = gl_SubgroupInvocationID;
+  const uint chunk = gl_WorkGroupID.x, ky = gl_WorkGroupID.z;
+  const uint ob = gl_WorkGroupID.y / pc.ncb_x, cb = gl_WorkGroupID.y - ob * pc.ncb_x;
+  const uint PSTEP = STRIDE == 1 ? uint(DIL) : 1u;
+  const bool do_bias = cb == 0u && ky == 0u;
+
+  float acc[MAXK][8][8];  // [kx][co][ci]
+  float accb[8];
+  [[unroll]] for (int kx = 0; kx < K; ++kx)
+    [[unroll]] for (int o = 0; o < 8; ++o)
+      [[unroll]] for (int i = 0; i < 8; ++i) acc[kx][o][i] = 0.0;
+  [[unroll]] for (int o = 0; o < 8; ++o) accb[o] = 0.0;
+
+  const uint r0 = chunk * pc.rows_per_chunk, r1 = min(pc.total_rows, r0 + pc.rows_per_chunk);
+  for (uint r = r0; r < r1; ++r) {
+    const uint n = r / pc.ho, oy = r - n * pc.ho;
+    const uint xrow = pc.xp_off8 + ((n * pc.ncb_x + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
+    const uint grow = pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.ho + oy) * pc.wpg;
+    for (uint seg = 0; seg < pc.segs; ++seg) {
+      const uint inv = seg * 8u + lane;
+      const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL) : inv * uint(P);
+      float g[MAXP][8];
+      [[unroll]] for (int j = 0; j < P; ++j) unpack8(GP[grow + x0 + uint(j) * PSTEP], g[j]);
+      if (do_bias) {
+        [[unroll]] for (int j = 0; j < P; ++j)
+          [[unroll]] for (int o = 0; o < 8; ++o) accb[o] += g[j][o];
+      }
+      float xin[MAXP + MAXK - 1][8];
+      if (STRIDE == 1) {
+        [[unroll]] for (int m = 0; m < P + K - 1; ++m) unpack8(XP[xrow + x0 + uint(m * DIL)], xin[m]);
+      }
+      [[unroll]] for (int kx = 0; kx < K; ++kx) {
+        [[unroll]] for (int j = 0; j < P; ++j) {
+          float xv[8];
+          if (STRIDE == 1)
+            xv = xin[j + kx];
+          else
+            unpack8(XP[xrow + uint(STRIDE) * (x0 + uint(j)) + uint(kx * DIL)], xv);
+          [[unroll]] for (int o = 0; o < 8; ++o)
+            [[unroll]] for (int i = 0; i < 8; ++i) acc[kx][o][i] = fma(g[j][o], xv[i], acc[kx][o][i]);
+        }
+      }
+    }
+  }
+
+  // Butterfly over the 8 lanes (fixed order), then lane l stores the entries i == l.
+  const uint pbase = pc.part_off + chunk * pc.n_entries;
+  [[unroll]] for (int kx = 0; kx < K; ++kx)
+    [[unroll]] for (int o = 0; o < 8; ++o) {
+      const uint co = ob * 8u + uint(o);
+      [[unroll]] for (int i = 0; i < 8; ++i) {
+        float v = acc[kx][o][i];
+        v += subgroupShuffleXor(v, 1u);
+        v += subgroupShuffleXor(v, 2u);
+        v += subgroupShuffleXor(v, 4u);
+        const uint ci = cb * 8u + uint(i);
+        if (lane == uint(i) && co < pc.cout && ci < pc.cin)
+          Part[pbase + ((co * pc.cin + ci) * uint(K) + ky) * uint(K) + uint(kx)] = v;
+      }
+    }
+  if (do_bias) {
+    [[unroll]] for (int o = 0; o < 8; ++o) {
+      float v = accb[o];
+      v += subgroupShuffleXor(v, 1u);
+      v += subgroupShuffleXor(v, 2u);
+      v += subgroupShuffleXor(v, 4u);
+      const uint co = ob * 8u + uint(o);
+      if (lane == uint(o) && co < pc.cout) Part[pbase + pc.n_w + co] = v;
+    }
+  }
+}

@@ -1,0 +1,39 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Repacks OIHW conv weights (cout x cin x k x k) for conv2d_conv.comp. With C = 8 m output
+// channels a block, element
+//   packed[(((((ob * ncb + cb) * kk + t) * m + mm) * 8 + l) * 8 + c] = w[o][8 cb + c][t]
+// for output channel o = ob * C + 8 mm + l and tap t = ky * k + kx; 0 past the channel
+// counts. Lane l of a subgroup then loads 32 bytes (8 input channels of output channel
+// 8 mm + l) per (cb, t, mm). With transpose = 1 it packs the weights of the transposed
+// conv (the gradient by the input, as a stride-1 conv of dy): output and input channels
+// swap and the taps flip, w'[o][i][t] = w[i][o][kk - 1 - t].
+#include "common.glsl"
+layout(local_size_x = 64) in;
+TENSOR_BUFFER_RO(0, Wt)
+TENSOR_BUFFER_WO(1, Pk)
+layout(push_constant) uniform PC {
+  uint w_off, p_off, cout, cin, kk, m, ncb, transpose, total;
+} pc;
+void main() {
+  uint i = gl_GlobalInvocationID.x;
+  if (i >= pc.total) return;
+  uint c = i % 8u, r = i / 8u;
+  uint l = r % 8u;
+  r /= 8u;
+  uint mm = r % pc.m;
+  r /= pc.m;
+  uint t = r % pc.kk;
+  r /= pc.kk;
+  uint cb = r % pc.ncb, ob = r / pc.ncb;
+  uint o = (ob * pc.m + mm) * 8u + l, ci = cb * 8u + c;
+  // cout/cin are those of the packed (possibly transposed) conv.
+  float v = 0.0;
+  if (o < pc.cout && ci < pc.cin) {
+    if (pc.transpose == 0u)
+      v = Wt[pc.w_off + (o * pc.cin + ci) * pc.kk + t];
+    else
+      v = Wt[pc.w_off + (ci * pc.cout + o) * pc.kk + (pc.kk - 1u - t)];
+  }
+  Pk[pc.p_off + i] = v;
+}
