@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <limits>
 
 #include "conformance/harness.h"
 #include "engine/ops/conv2d.h"
@@ -23,6 +24,7 @@ struct Case {
   int pad_x = 0, pad_y = 0;  // channel padding around x/dx and y/dy (views when > 0)
   bool acc = false;          // backward accumulates into existing dx / dw / db
   bool fd = false;           // also check the reference backward by finite differences
+  uint64_t max_packed = 0;   // > 0: force batch slicing (conv2d_set_max_packed_bytes)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -30,10 +32,10 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}", c.x.str(), c.cout, c.p.k, c.p.stride,
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}", c.x.str(), c.cout, c.p.k, c.p.stride,
                      c.p.dilation, c.p.lrelu ? " lrelu" : "",
                      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
-                     c.acc ? " acc" : "");
+                     c.acc ? " acc" : "", c.max_packed ? " sliced" : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -65,6 +67,9 @@ std::vector<Case> cases(bool quick) {
     v.push_back({{2, 66, 17, 17}, 130, P{3, 2, 1, true}, 1, 1, false});
     v.push_back({{2, 37, 21, 10}, 19, P{1, 1, 1, false}, 2, 2, true});
   }
+  // Batch slices (as for packed operands past 64 MiB), forced by a small limit.
+  v.push_back({{3, 10, 13, 11}, 12, P{3, 1, 2, true}, 1, 2, true, false, 4096});
+  if (!quick) v.push_back({{3, 9, 13, 11}, 10, P{3, 2, 1, true}, 2, 0, false, false, 4096});
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;
@@ -101,8 +106,34 @@ void check_reference(SuiteRun& run, const Case& c, const ref::RefTensor& x, cons
              ref::fd_error(db.d, ref::finite_difference(f_b, b.d)), 1e-6);
 }
 
+// The channels around a view (padded by the harness with 12345) must stay untouched.
+double neighbours_error(SuiteRun& run, const Tensor& view, int pad_c, bool acc) {
+  if (pad_c == 0 || acc) return 0.0;  // acc: neighbours hold NaN-padded inputs, not 12345
+  const Shape s = view.shape();
+  Tensor whole(view.buffer(), view.offset() - 4 * uint64_t(pad_c) * view.cstride(),
+               Shape{s.n, s.c + 2 * pad_c, s.h, s.w});
+  std::vector<float> v = run.read(whole);
+  double err = 0;
+  for (int n = 0; n < s.n; ++n)
+    for (int c = 0; c < s.c + 2 * pad_c; ++c) {
+      if (c >= pad_c && c < pad_c + s.c) continue;
+      for (int64_t i = 0; i < s.hw(); ++i) {
+        float x = v[(size_t(n) * (s.c + 2 * pad_c) + c) * s.hw() + i];
+        if (!(x == 12345.0f)) err = std::numeric_limits<double>::infinity();
+      }
+    }
+  return err;
+}
+
 void run_case(SuiteRun& run, const Case& c) {
   Context& ctx = run.ctx();
+  struct Limit {  // restores the slicing limit however the case ends
+    uint64_t old;
+    explicit Limit(uint64_t b) : old(b ? ops::conv2d_set_max_packed_bytes(b) : 0) {}
+    ~Limit() {
+      if (old) ops::conv2d_set_max_packed_bytes(old);
+    }
+  } limit(c.max_packed);
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};
@@ -150,6 +181,12 @@ void run_case(SuiteRun& run, const Case& c) {
   run.record("conv2d", "grad_input", shape, ref::rel_error(run.read(tdx), dx.d));
   run.record("conv2d", "grad_weight", shape, ref::rel_error(run.read(tdw), dw.d));
   run.record("conv2d", "grad_bias", shape, ref::rel_error(run.read(tdb), db.d));
+  if (c.pad_y)
+    run.record("conv2d", "forward (view neighbours)", shape,
+               neighbours_error(run, ty, c.pad_y, false), 0.0);
+  if (c.pad_x && !c.acc)
+    run.record("conv2d", "grad_input (view neighbours)", shape,
+               neighbours_error(run, tdx, c.pad_x, c.acc), 0.0);
 }
 
 }  // namespace

@@ -12,9 +12,12 @@
 namespace occ::ops {
 namespace {
 
-constexpr uint32_t kChunkPx = 4096;
+constexpr uint32_t kChunkPx = 4096;  // pixels per plain grad-weight partial sum (< 60,000 loops)
 // Scratch floats beyond the packed operands: room to align their two regions.
-constexpr size_t kSlack = 2 * 256 / 4;  // pixels per grad-weight partial sum (< 60,000 loops)
+constexpr size_t kSlack = 2 * 256 / 4;
+// Largest packed operand one dispatch binds (maxStorageBufferRange is 128 MiB on lavapipe);
+// lowered by conv2d_set_max_packed_bytes in tests.
+uint64_t g_max_packed_bytes = 64ull << 20;
 
 void check_params(const char* op, const Conv2dParams& p) {
   require(p.k >= 1 && p.k % 2 == 1, op, fmt::format("kernel size {} must be odd", p.k));
@@ -165,13 +168,14 @@ std::vector<Tensor> carve(Context& ctx, const char* op, const Tensor& scratch,
 }
 
 // Packs w (transposed or not), packs src (times LReLU'(yact) when given), runs the conv.
-void run_packed(Recorder& rec, const char* op, const Packed& g, const Tensor& src,
-                const Tensor& yact, const Tensor& w, bool transpose, const Tensor& bias,
-                const Tensor& dst, bool lrelu, bool accumulate, const Tensor& scratch) {
+void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tensor& src,
+                      const Tensor& yact, const Tensor& w, bool transpose, const Tensor& bias,
+                      const Tensor& dst, bool lrelu, bool accumulate, const Tensor& scratch,
+                      bool pack_weights) {
   Context& ctx = rec.context();
   auto regions = carve(ctx, op, scratch, {g.weight_floats(), g.input_floats()});
   const Tensor &pw = regions[0], &px = regions[1];
-  {
+  if (pack_weights) {
     const uint32_t total = uint32_t(g.weight_floats());
     struct {
       uint32_t w_off, p_off, cout, cin, kk, m, ncb, transpose, total;
@@ -216,6 +220,35 @@ void run_packed(Recorder& rec, const char* op, const Packed& g, const Tensor& sr
   }
 }
 
+// Runs a packed conv over the batch in slices of g.n samples (the packed input of a slice
+// stays under g_max_packed_bytes, so every binding fits maxStorageBufferRange); the scratch
+// regions are reused by each slice (the recorder orders the reuse).
+void run_packed(Recorder& rec, const char* op, const Packed& g, const Tensor& src,
+                const Tensor& yact, const Tensor& w, bool transpose, const Tensor& bias,
+                const Tensor& dst, bool lrelu, bool accumulate, const Tensor& scratch) {
+  const int n = src.n();
+  for (int n0 = 0; n0 < n; n0 += g.n) {
+    const int cnt = std::min(g.n, n - n0);
+    Packed gs = g;
+    gs.n = cnt;
+    run_packed_slice(rec, op, gs, src.batch(n0, cnt), yact.defined() ? yact.batch(n0, cnt) : yact,
+                     w, transpose, bias, dst.batch(n0, cnt), lrelu, accumulate, scratch, n0 == 0);
+  }
+}
+
+// Samples a slice such that a slice's packed operands (per_sample floats each sample)
+// stay under g_max_packed_bytes.
+int slice_n(int n, size_t per_sample_floats) {
+  const uint64_t fit = g_max_packed_bytes / (4 * std::max<size_t>(per_sample_floats, 1));
+  return int(std::clamp<uint64_t>(fit, 1, uint64_t(n)));
+}
+
+Packed sliced(const Packed& g1, int n) {
+  Packed g = g1;
+  g.n = slice_n(n, g1.input_floats());
+  return g;
+}
+
 // Tiles of the conv kernel: P pixels x 8 M channels a lane (measured best on lavapipe:
 // P = 3, M = 2; small cout takes M = 1).
 int conv_p() {
@@ -225,9 +258,11 @@ int conv_m(int cout) {
   return env_int("OCCFLOW_CONV_M", cout <= 8 ? 1 : 2);
 }
 
+// Plans for one slice of the batch (g.n samples).
 Packed forward_plan(const Shape& x, int cout, const Conv2dParams& p) {
-  return plan(p.k, p.stride, p.dilation, 1, x.n, x.c, x.h, x.w, cout, p.out_size(x.h),
-              p.out_size(x.w), conv_p(), conv_m(cout));
+  return sliced(plan(p.k, p.stride, p.dilation, 1, 1, x.c, x.h, x.w, cout, p.out_size(x.h),
+                     p.out_size(x.w), conv_p(), conv_m(cout)),
+                x.n);
 }
 
 // grad input = a stride-1 conv of dy (upsampled by the stride) with transposed weights.
@@ -237,6 +272,12 @@ Packed grad_input_plan(const Shape& x, int cout, const Conv2dParams& p) {
 }
 
 }  // namespace
+
+uint64_t conv2d_set_max_packed_bytes(uint64_t bytes) {
+  uint64_t old = g_max_packed_bytes;
+  g_max_packed_bytes = std::max<uint64_t>(bytes, 4);
+  return old;
+}
 
 size_t conv2d_forward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p) {
   return forward_plan(x_shape, cout, p).floats() + kSlack + 16;
@@ -348,27 +389,36 @@ namespace {
 // The blocked weight gradient (conv2d_grad_weight.comp): x packed as for the forward, g
 // packed unpadded, and per-chunk partial sums of every weight and bias entry.
 struct GradWeightPlan {
-  Packed x;  // geometry of the packed x (its P is the shader's)
-  uint32_t ncb_g, wpg, segs, rows_per_chunk, total_rows, chunks, entries;
+  Packed x;  // geometry of the packed x for one slice of x.n samples (its P is the shader's)
+  uint32_t ncb_g, wpg, segs, rows_per_chunk, entries;
+  int batch;                  // the whole batch
+  uint32_t chunks_per_slice;  // chunks of a full slice (x.n samples)
+  uint32_t chunks;            // over the whole batch
   size_t g_floats() const { return size_t(x.n) * ncb_g * x.ho * wpg * 8; }
   size_t partial_floats() const { return size_t(chunks) * entries; }
 };
 
 GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p) {
   GradWeightPlan g{};
-  const int P = env_int("OCCFLOW_CONV_GW_P", 4);
-  g.x = plan(p.k, p.stride, p.dilation, 1, xs.n, xs.c, xs.h, xs.w, cout, p.out_size(xs.h),
+  const int P = env_int("OCCFLOW_CONV_GW_P", 2);
+  g.x = plan(p.k, p.stride, p.dilation, 1, 1, xs.c, xs.h, xs.w, cout, p.out_size(xs.h),
              p.out_size(xs.w), P, 1);
   g.segs = g.x.gx;
   const int last = int(g.segs) * 8 - 1, d = p.dilation;
   const int max_ox = p.stride == 1 ? (last / d) * P * d + last % d + (P - 1) * d : last * P + P - 1;
   g.wpg = uint32_t(max_ox + 1);
   g.ncb_g = uint32_t((cout + 7) / 8);
-  g.total_rows = uint32_t(xs.n * g.x.ho);
+  g.x.n = slice_n(xs.n, g.x.input_floats() + g.g_floats());
+  g.batch = xs.n;
   // About 2048 output pixels a chunk: plenty of workgroups, a few thousand loop
-  // iterations an invocation at most.
+  // iterations an invocation at most. Chunks never straddle slices.
   g.rows_per_chunk = uint32_t(std::max(1, 2048 / g.x.wo));
-  g.chunks = (g.total_rows + g.rows_per_chunk - 1) / g.rows_per_chunk;
+  auto chunks_of = [&](int cnt) {
+    return (uint32_t(cnt * g.x.ho) + g.rows_per_chunk - 1) / g.rows_per_chunk;
+  };
+  g.chunks_per_slice = chunks_of(g.x.n);
+  g.chunks = 0;
+  for (int n0 = 0; n0 < xs.n; n0 += g.x.n) g.chunks += chunks_of(std::min(g.x.n, xs.n - n0));
   g.entries = uint32_t(cout) * xs.c * p.k * p.k + uint32_t(cout);
   return g;
 }
@@ -418,34 +468,41 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
     GradWeightPlan g = grad_weight_plan(x.shape(), cout, p);
     auto r = carve(ctx, op, scratch, {g.x.input_floats(), g.g_floats(), g.partial_floats()});
     const Tensor &px = r[0], &pg = r[1], &part = r[2];
-    pack_input(rec, x, Tensor{}, px, x.n(), x.c(), x.h(), x.w(), g.x.ncb, g.x.hp, g.x.wp, p.pad(),
-               1);
-    pack_input(rec, dy, p.lrelu ? y : Tensor{}, pg, ys.n, cout, ys.h, ys.w, g.ncb_g, uint32_t(ys.h),
-               g.wpg, 0, 1);
-    struct {
-      uint32_t xp_off8, gp_off8, part_off;
-      uint32_t ncb_x, hp, wp, ncb_g, ho, wpg, wo;
-      uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
-    } pc{bind_offset(ctx, px) / 8,
-         bind_offset(ctx, pg) / 8,
-         bind_offset(ctx, part),
-         g.x.ncb,
-         g.x.hp,
-         g.x.wp,
-         g.ncb_g,
-         uint32_t(ys.h),
-         g.wpg,
-         uint32_t(ys.w),
-         uint32_t(x.c()),
-         uint32_t(cout),
-         g.rows_per_chunk,
-         g.total_rows,
-         g.segs,
-         g.entries,
-         uint32_t(dw.numel())};
     const Kernel& k1 =
         ctx.kernels().get("conv2d_grad_weight", 3, {p.k, p.stride, p.dilation, g.x.P});
-    rec.dispatch(k1, {in(px), in(pg), out(part)}, pc, g.chunks, g.ncb_g * g.x.ncb, uint32_t(p.k));
+    uint32_t chunk0 = 0;
+    for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
+      const int cnt = std::min(g.x.n, x.n() - n0);
+      pack_input(rec, x.batch(n0, cnt), Tensor{}, px, cnt, x.c(), x.h(), x.w(), g.x.ncb, g.x.hp,
+                 g.x.wp, p.pad(), 1);
+      pack_input(rec, dy.batch(n0, cnt), p.lrelu ? y.batch(n0, cnt) : Tensor{}, pg, cnt, cout, ys.h,
+                 ys.w, g.ncb_g, uint32_t(ys.h), g.wpg, 0, 1);
+      const uint32_t rows = uint32_t(cnt * ys.h);
+      const uint32_t chunks = (rows + g.rows_per_chunk - 1) / g.rows_per_chunk;
+      struct {
+        uint32_t xp_off8, gp_off8, part_off;
+        uint32_t ncb_x, hp, wp, ncb_g, ho, wpg, wo;
+        uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
+      } pc{bind_offset(ctx, px) / 8,
+           bind_offset(ctx, pg) / 8,
+           bind_offset(ctx, part) + chunk0 * g.entries,
+           g.x.ncb,
+           g.x.hp,
+           g.x.wp,
+           g.ncb_g,
+           uint32_t(ys.h),
+           g.wpg,
+           uint32_t(ys.w),
+           uint32_t(x.c()),
+           uint32_t(cout),
+           g.rows_per_chunk,
+           rows,
+           g.segs,
+           g.entries,
+           uint32_t(dw.numel())};
+      rec.dispatch(k1, {in(px), in(pg), out(part)}, pc, chunks, g.ncb_g * g.x.ncb, uint32_t(p.k));
+      chunk0 += chunks;
+    }
     reduce_partials(rec, part, dw, db, uint32_t(dw.numel()), g.entries, g.chunks, accumulate);
     return;
   }

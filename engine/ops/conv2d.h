@@ -45,4 +45,10 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
                         const Tensor& dw, const Tensor& db, const Conv2dParams& p, bool accumulate,
                         const Tensor& scratch);
 
+// The packed operands of one dispatch stay under this many bytes (default 64 MiB, so
+// every binding fits maxStorageBufferRange): bigger batches run in slices of samples.
+// Returns the previous value. A testing hook (the conformance suite forces slicing);
+// scratch sizes depend on it, so query them after setting it.
+uint64_t conv2d_set_max_packed_bytes(uint64_t bytes);
+
 }  // namespace occ::ops
