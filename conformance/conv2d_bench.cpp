@@ -2,9 +2,6 @@
 // shapes: 3x3 64->64 and 128->128 at 96x96 and 48x48, batch 2, dilations 1 and 4, and the
 // estimator's first conv 115->128 at 48x48. Fused LReLU on (as in the network).
 #include <algorithm>
-#include <cstdio>
-#include <cstdlib>
-#include <ctime>
 #include <vector>
 
 #include "conformance/bench.h"
@@ -13,16 +10,6 @@
 
 namespace occ::conf {
 namespace {
-
-// TEMPORARY tuning aid: process CPU ms per rec.run() (robust against other load).
-double cpu_ms(Recorder& rec, int n) {
-  rec.run();
-  timespec a{}, b{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &a);
-  for (int i = 0; i < n; ++i) rec.run();
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &b);
-  return ((b.tv_sec - a.tv_sec) * 1e3 + (b.tv_nsec - a.tv_nsec) * 1e-6) / n;
-}
 
 struct BenchCase {
   int cin, cout, hw, dilation;
@@ -51,22 +38,8 @@ void bench_one(BenchRun& run, const BenchCase& c) {
   {
     Recorder rec(run.ctx());
     ops::conv2d_forward(rec, x, w, b, y, p, scratch);
-    if (std::getenv("CONV_CPU")) {
-      double ms = cpu_ms(rec, std::atoi(std::getenv("CONV_CPU")));
-      Recorder r2(run.ctx()), r3(run.ctx());
-      ops::conv2d_grad_input(r2, dy, y, w, dx, p, false, scratch);
-      ops::conv2d_grad_weight(r3, dy, y, x, dw, db, p, false, scratch);
-      double ms2 =
-          std::getenv("CONV_FWD_ONLY") ? 0 : cpu_ms(r2, std::atoi(std::getenv("CONV_CPU")));
-      double ms3 =
-          std::getenv("CONV_FWD_ONLY") ? 0 : cpu_ms(r3, std::atoi(std::getenv("CONV_CPU")));
-      fprintf(stderr, "cpu %d->%d %d d%d: fwd %.1f GF  gi %.1f GF  gw %.1f GF (per core)\n", c.cin,
-              c.cout, c.hw, c.dilation, flops / ms * 1e-6, flops / ms2 * 1e-6, flops / ms3 * 1e-6);
-      return a.reset();
-    }
     run.add("conv2d", "forward", params, run.time(rec), flops);
   }
-  if (std::getenv("CONV_FWD_ONLY")) return a.reset();
   {
     Recorder rec(run.ctx());
     ops::conv2d_grad_input(rec, dy, y, w, dx, p, false, scratch);

@@ -23,6 +23,7 @@ layout(constant_id = 1) const int STRIDE = 1;
 layout(constant_id = 2) const int DIL = 1;
 layout(constant_id = 3) const int P = 4;
 layout(constant_id = 4) const int M = 2;
+layout(constant_id = 5) const int R = 1;  // output rows an invocation: oy0 + r * RSTEP
 // Both packed operands are read 32 bytes (8 floats) a load: lavapipe runs a per-lane loop
 // for every buffer load, so the widest load (u64vec4) halves its cost per float.
 layout(std430, set = 0, binding = 0) readonly buffer XP_buf { u64vec4 XP[]; };
@@ -31,7 +32,7 @@ TENSOR_BUFFER_RO(2, Bs)
 TENSOR_BUFFER(3, Y)
 layout(push_constant) uniform PC {
   uint xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
-  uint ncb, hp, wp, cout, ho, wo;
+  uint ncb, hp, wp, cout, ho, wo, nby;
   uint has_bias, lrelu, accumulate;
 } pc;
 
@@ -39,6 +40,7 @@ layout(push_constant) uniform PC {
 #define MAXK 5
 #define MAXM 4
 #define MAXC (8 * MAXM)
+#define MAXR 8
 
 void unpack8(u64vec4 q, out float f[8]) {
   uvec2 a = unpack32(q.x), b = unpack32(q.y), c = unpack32(q.z), d = unpack32(q.w);
@@ -54,62 +56,76 @@ void main() {
   // Pixel j of this lane is x0 + j * PSTEP.
   const uint PSTEP = STRIDE == 1 ? uint(DIL) : 1u;
   const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL) : inv * uint(P);
-  const uint row = gl_WorkGroupID.y, ob = gl_WorkGroupID.z;
-  const uint n = row / pc.ho, oy = row - n * pc.ho;
+  const uint rowblk = gl_WorkGroupID.y, ob = gl_WorkGroupID.z;
+  const uint n = rowblk / pc.nby, by = rowblk - n * pc.nby;
+  // Rows like pixels: stride 1 takes rows oy0 + r * DIL, so the kernel rows of the R output
+  // rows share R + K - 1 loaded input rows.
+  const uint RSTEP = STRIDE == 1 ? uint(DIL) : 1u;
+  const uint oy0 = STRIDE == 1 ? (by / uint(DIL)) * uint(R * DIL) + by % uint(DIL) : by * uint(R);
   const uint plane = pc.hp * pc.wp;
 
-  float acc[MAXP][MAXC];
-  [[unroll]] for (int j = 0; j < P; ++j)
-    [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) acc[j][ch] = 0.0;
+  float acc[MAXR][MAXP][MAXC];
+  [[unroll]] for (int r = 0; r < R; ++r)
+    [[unroll]] for (int j = 0; j < P; ++j)
+      [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) acc[r][j][ch] = 0.0;
 
-  const uint xbase = pc.xp_off8 + n * pc.ncb * plane + oy * uint(STRIDE) * pc.wp + x0 * uint(STRIDE);
+  const uint xbase = pc.xp_off8 + n * pc.ncb * plane + oy0 * uint(STRIDE) * pc.wp + x0 * uint(STRIDE);
   const uint wbase = pc.wp_off8 + ob * pc.ncb * uint(K * K * M * 8) + lane;
   for (uint cb = 0; cb < pc.ncb; ++cb) {
+    const uint cbase = xbase + cb * plane;
+    // Input pixel (t, m): row oy0 * S + t * RSTEP' ... loaded once, used by every (r, ky, kx).
+    float xin[MAXR + MAXK - 1][MAXP + MAXK - 1][8];
+    if (STRIDE == 1) {
+      [[unroll]] for (int t = 0; t < R + K - 1; ++t)
+        [[unroll]] for (int m = 0; m < P + K - 1; ++m)
+          unpack8(XP[cbase + uint(t * DIL) * pc.wp + uint(m * DIL)], xin[t][m]);
+    }
     [[unroll]] for (int ky = 0; ky < K; ++ky) {
-      const uint rb = xbase + cb * plane + uint(ky * DIL) * pc.wp;
-      float xin[MAXP + MAXK - 1][8];
-      if (STRIDE == 1) {
-        [[unroll]] for (int m = 0; m < P + K - 1; ++m) unpack8(XP[rb + uint(m * DIL)], xin[m]);
-      }
       [[unroll]] for (int kx = 0; kx < K; ++kx) {
         const uint wt = wbase + ((cb * uint(K * K) + uint(ky * K + kx)) * uint(M)) * 8u;
-        float xv[MAXP][8];
-        [[unroll]] for (int j = 0; j < P; ++j) {
-          if (STRIDE == 1)
-            xv[j] = xin[j + kx];
-          else
-            unpack8(XP[rb + uint(STRIDE * j + kx * DIL)], xv[j]);
-        }
-        [[unroll]] for (int mm = 0; mm < M; ++mm) {
-          float wv[8];
-          unpack8(WP[wt + uint(mm) * 8u], wv);
-          [[unroll]] for (int c = 0; c < 8; ++c) {
+        float wv[MAXM][8];
+        [[unroll]] for (int mm = 0; mm < M; ++mm) unpack8(WP[wt + uint(mm) * 8u], wv[mm]);
+        [[unroll]] for (int r = 0; r < R; ++r) {
+          float xv[MAXP][8];
+          [[unroll]] for (int j = 0; j < P; ++j) {
+            if (STRIDE == 1)
+              xv[j] = xin[r + ky][j + kx];
+            else
+              unpack8(XP[cbase + uint(STRIDE * r + ky * DIL) * pc.wp + uint(STRIDE * j + kx * DIL)], xv[j]);
+          }
+          [[unroll]] for (int mm = 0; mm < M; ++mm) {
+            [[unroll]] for (int c = 0; c < 8; ++c) {
 #define LANE(L)                                                                  \
   {                                                                              \
-    const float wb = subgroupShuffle(wv[c], L);                                  \
+    const float wb = subgroupShuffle(wv[mm][c], L);                              \
     [[unroll]] for (int j = 0; j < P; ++j)                                       \
-      acc[j][mm * 8 + L] = fma(xv[j][c], wb, acc[j][mm * 8 + L]);                \
+      acc[r][j][mm * 8 + L] = fma(xv[j][c], wb, acc[r][j][mm * 8 + L]);          \
   }
-            LANE(0) LANE(1) LANE(2) LANE(3) LANE(4) LANE(5) LANE(6) LANE(7)
+              LANE(0) LANE(1) LANE(2) LANE(3) LANE(4) LANE(5) LANE(6) LANE(7)
 #undef LANE
+            }
           }
         }
       }
     }
   }
 
-  const uint yb = pc.y_off + n * pc.y_ns + oy * pc.wo;
   [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) {
     const uint co = ob * uint(8 * M) + uint(ch);
     if (co >= pc.cout) continue;
     const float bias = pc.has_bias != 0u ? Bs[pc.b_off + co] : 0.0;
-    [[unroll]] for (int j = 0; j < P; ++j) {
-      const uint ox = x0 + uint(j) * PSTEP;
-      if (ox >= pc.wo) continue;
-      float v = acc[j][ch] + bias;
-      if (pc.lrelu != 0u) v = lrelu(v);
-      const uint yi = yb + co * pc.y_cs + ox;
-      Y[yi] = pc.accumulate != 0u ? Y[yi] + v : v;
+    [[unroll]] for (int r = 0; r < R; ++r) {
+      const uint oy = oy0 + uint(r) * RSTEP;
+      if (oy >= pc.ho) continue;
+      const uint yb = pc.y_off + n * pc.y_ns + co * pc.y_cs + oy * pc.wo;
+      [[unroll]] for (int j = 0; j < P; ++j) {
+        const uint ox = x0 + uint(j) * PSTEP;
+        if (ox >= pc.wo) continue;
+        float v = acc[r][j][ch] + bias;
+        if (pc.lrelu != 0u) v = lrelu(v);
+        const uint yi = yb + ox;
+        Y[yi] = pc.accumulate != 0u ? Y[yi] + v : v;
+      }
     }
   }
 }

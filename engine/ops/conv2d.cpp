@@ -70,16 +70,16 @@ int env_int(const char* name, int def) {
 // Geometry of one packed conv (conv2d_conv.comp): a stride-`stride` conv of a `cin`-channel
 // input (its source `up`-upsampled, zero-padded by `pad`) to `cout` channels of ho x wo.
 struct Packed {
-  int k, stride, dil, pad, up, P, M;
+  int k, stride, dil, pad, up, P, M, R;
   int n, cin, src_h, src_w, cout, ho, wo;
-  uint32_t ncb, nob, hp, wp, gx;
+  uint32_t ncb, nob, hp, wp, gx, nby;  // nby: row blocks (of R rows) an image
   size_t weight_floats() const { return size_t(nob) * ncb * k * k * M * 8 * 8; }
   size_t input_floats() const { return size_t(n) * ncb * hp * wp * 8; }
   size_t floats() const { return weight_floats() + input_floats(); }
 };
 
 Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int src_w, int cout,
-            int ho, int wo, int P, int M) {
+            int ho, int wo, int P, int M, int R = 1) {
   Packed g{};
   g.k = k;
   g.stride = stride;
@@ -107,7 +107,13 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
   else
     max_col = stride * (last * P + P - 1) + (k - 1) * dil;
   g.wp = uint32_t(max_col + 1);
-  g.hp = uint32_t((ho - 1) * stride + (k - 1) * dil + 1);
+  // Rows are blocked like columns (R rows an invocation, spaced by dil for stride 1).
+  g.R = R;
+  g.nby = uint32_t(stride == 1 ? (ho + R * dil - 1) / (R * dil) * dil : (ho + R - 1) / R);
+  const int lastb = int(g.nby) - 1;
+  const int max_oy =
+      stride == 1 ? (lastb / dil) * R * dil + lastb % dil + (R - 1) * dil : lastb * R + R - 1;
+  g.hp = uint32_t(max_oy * stride + (k - 1) * dil + 1);
   return g;
 }
 
@@ -198,7 +204,7 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
     auto vo = view_pc(ctx, dst);
     struct {
       uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
-      uint32_t ncb, hp, wp, cout, ho, wo;
+      uint32_t ncb, hp, wp, cout, ho, wo, nby;
       uint32_t has_bias, lrelu, accumulate;
     } pc{bind_offset(ctx, px) / 8,
          bind_offset(ctx, pw) / 8,
@@ -212,11 +218,12 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
          uint32_t(g.cout),
          uint32_t(g.ho),
          uint32_t(g.wo),
+         g.nby,
          hb ? 1u : 0u,
          lrelu ? 1u : 0u,
          accumulate ? 1u : 0u};
-    const Kernel& k = ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M});
-    rec.dispatch(k, {in(px), in(pw), in(bb), out(dst)}, pc, g.gx, uint32_t(g.n * g.ho), g.nob);
+    const Kernel& k = ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R});
+    rec.dispatch(k, {in(px), in(pw), in(bb), out(dst)}, pc, g.gx, uint32_t(g.n) * g.nby, g.nob);
   }
 }
 
@@ -249,26 +256,32 @@ Packed sliced(const Packed& g1, int n) {
   return g;
 }
 
-// Tiles of the conv kernel: P pixels x 8 M channels a lane (measured best on lavapipe:
-// P = 3, M = 2; small cout takes M = 1).
+// Tiles of the conv kernel: R rows x P pixels x 8 M channels a lane. Measured on lavapipe
+// (2 cores, CPU time per run): R = 4, P = 2, M = 2 and R = 3, P = 3, M = 2 are best, ~10%
+// ahead of R = 1, P = 3, M = 2 and far ahead of larger P (register spills) or M = 1 (more
+// input loads a product); small cout takes M = 1. OCCFLOW_CONV_{R,P,M} override (tuning).
 int conv_p() {
-  return env_int("OCCFLOW_CONV_P", 3);
+  return env_int("OCCFLOW_CONV_P", 2);
 }
 int conv_m(int cout) {
   return env_int("OCCFLOW_CONV_M", cout <= 8 ? 1 : 2);
+}
+// k >= 5 keeps one row: its unrolled body (k*k taps) would take seconds to compile.
+int conv_r(int k) {
+  return env_int("OCCFLOW_CONV_R", k >= 5 ? 1 : 4);
 }
 
 // Plans for one slice of the batch (g.n samples).
 Packed forward_plan(const Shape& x, int cout, const Conv2dParams& p) {
   return sliced(plan(p.k, p.stride, p.dilation, 1, 1, x.c, x.h, x.w, cout, p.out_size(x.h),
-                     p.out_size(x.w), conv_p(), conv_m(cout)),
+                     p.out_size(x.w), conv_p(), conv_m(cout), conv_r(p.k)),
                 x.n);
 }
 
 // grad input = a stride-1 conv of dy (upsampled by the stride) with transposed weights.
 Packed grad_input_plan(const Shape& x, int cout, const Conv2dParams& p) {
   return plan(p.k, 1, p.dilation, p.stride, x.n, cout, p.out_size(x.h), p.out_size(x.w), x.c, x.h,
-              x.w, conv_p(), conv_m(x.c));
+              x.w, conv_p(), conv_m(x.c), conv_r(p.k));
 }
 
 }  // namespace
