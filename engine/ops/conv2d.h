@@ -17,14 +17,21 @@ struct Conv2dParams {
   int out_size(int in) const { return (in - 1) / stride + 1; }
 };
 
+// Scratch floats conv2d_forward needs (a packed copy of the weights).
+size_t conv2d_forward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p);
+
 // y = [LReLU](conv(x, w) + b). y: n x cout x ceil(h/s) x ceil(w/s).
 void conv2d_forward(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor& b,
-                    const Tensor& y, const Conv2dParams& p);
+                    const Tensor& y, const Conv2dParams& p, const Tensor& scratch);
+
+// Scratch floats conv2d_grad_input needs (packed weights and packed dy).
+size_t conv2d_grad_input_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p);
 
 // dx (+)= conv^T(dy * LReLU'(y), w). y is the forward output (only read when p.lrelu;
 // LReLU'(y) = y > 0 ? 1 : 0.1, SPEC §1). dx has x's shape.
 void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& w,
-                       const Tensor& dx, const Conv2dParams& p, bool accumulate);
+                       const Tensor& dx, const Conv2dParams& p, bool accumulate,
+                       const Tensor& scratch);
 
 // Scratch floats conv2d_grad_weight needs for a forward input of shape x_shape and cout
 // output channels (per-chunk partial sums of the N*Ho*Wo reduction).
@@ -37,5 +44,11 @@ size_t conv2d_grad_weight_scratch_floats(Shape x_shape, int cout, const Conv2dPa
 void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& x,
                         const Tensor& dw, const Tensor& db, const Conv2dParams& p, bool accumulate,
                         const Tensor& scratch);
+
+// The packed operands of one dispatch stay under this many bytes (default 64 MiB, so
+// every binding fits maxStorageBufferRange): bigger batches run in slices of samples.
+// Returns the previous value. A testing hook (the conformance suite forces slicing);
+// scratch sizes depend on it, so query them after setting it.
+uint64_t conv2d_set_max_packed_bytes(uint64_t bytes);
 
 }  // namespace occ::ops
