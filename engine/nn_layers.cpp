@@ -24,15 +24,18 @@ Value conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Va
   op.name = "conv2d";
   op.inputs = {x, w, b};
   op.outputs = {y};
-  op.backward_scratch = {Shape{
-      1, 1, 1, int(std::max<size_t>(1, ops::conv2d_grad_weight_scratch_floats(xs, cout, p)))}};
+  auto floats = [](size_t n) { return Shape{1, 1, 1, int(std::max<size_t>(1, n))}; };
+  op.forward_scratch = {floats(ops::conv2d_forward_scratch_floats(xs, cout, p))};
+  // One scratch serves both backward passes (the recorder orders its reuse).
+  op.backward_scratch = {floats(std::max(ops::conv2d_grad_input_scratch_floats(xs, cout, p),
+                                         ops::conv2d_grad_weight_scratch_floats(xs, cout, p)))};
   op.forward = [p](Recorder& rec, const NodeIO& io) {
-    ops::conv2d_forward(rec, io.in(0), io.in(1), io.in(2), io.out(0), p);
+    ops::conv2d_forward(rec, io.in(0), io.in(1), io.in(2), io.out(0), p, io.scratch(0));
   };
   op.backward = [p](Recorder& rec, const NodeIO& io) {
     if (io.needs_grad(0))
       ops::conv2d_grad_input(rec, io.grad_out(0), io.out(0), io.in(1), io.grad_in(0), p,
-                             io.accumulate(0));
+                             io.accumulate(0), io.scratch(0));
     if (io.needs_grad(1) || io.needs_grad(2)) {
       if (!io.needs_grad(1) || !io.needs_grad(2) || io.accumulate(1) != io.accumulate(2))
         throw std::logic_error("nn::conv2d: weight and bias gradients must be written together");
