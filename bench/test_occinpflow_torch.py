@@ -1,0 +1,209 @@
+"""Tests of the PyTorch reference step.  Run: /usr/bin/python3 -m unittest -v bench/test_occinpflow_torch.py
+(from the repository root, or `cd bench && /usr/bin/python3 -m unittest -v`)."""
+
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import torch
+import torch.nn.functional as F
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import occinpflow_torch as M  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+torch.set_num_threads(2)
+
+
+class ParamCounts(unittest.TestCase):
+    def test_paper_counts(self):
+        g = M.param_groups(M.make_config("paper"))
+        self.assertEqual(g["pyramid"], 1040744)
+        self.assertEqual(g["reduce"], 16672)
+        self.assertEqual(g["estimator"], 1165464)
+        self.assertEqual(g["context"], 1131266)
+        self.assertEqual(g["backbone"], 3354146)
+        self.assertEqual(g["appflow"], 1953576)
+        self.assertEqual(g["total"], 5307722)
+
+    def test_names_and_oihw(self):
+        shapes = M.param_shapes(M.make_config("paper"))
+        self.assertEqual(shapes["pyramid.0.0.weight"], (16, 3, 3, 3))
+        self.assertEqual(shapes["pyramid.5.1.weight"], (196, 196, 3, 3))
+        self.assertEqual(shapes["reduce.0.weight"], (32, 196, 1, 1))
+        self.assertEqual(shapes["reduce.4.weight"], (32, 32, 1, 1))
+        self.assertEqual(shapes["estimator.0.weight"], (128, 115, 3, 3))
+        self.assertEqual(shapes["estimator.predict.weight"], (2, 563, 3, 3))
+        self.assertEqual(shapes["context.0.weight"], (128, 565, 3, 3))
+        self.assertEqual(shapes["appflow.encoder.0.weight"], (32, 36, 3, 3))
+        self.assertEqual(shapes["appflow.encoder.2.weight"], (64, 32, 3, 3))
+        self.assertEqual(shapes["appflow.reduce.0.weight"], (32, 32, 1, 1))
+        self.assertEqual(shapes["appflow.reduce.1.weight"], (32, 64, 1, 1))
+        self.assertEqual(shapes["appflow.estimator.0.weight"], (128, 34, 3, 3))
+        self.assertEqual(len(shapes), 2 * (12 + 5 + 6 + 7 + 4 + 2 + 6 + 7))
+
+    def test_init_seeded(self):
+        cfg = M.make_config("lite")
+        a = M.init_params(cfg, 3)
+        b = M.init_params(cfg, 3)
+        c = M.init_params(cfg, 4)
+        self.assertTrue(torch.equal(a["context.2.weight"], b["context.2.weight"]))
+        self.assertFalse(torch.equal(a["context.2.weight"], c["context.2.weight"]))
+        w = M.init_params(M.make_config("paper"), 0)["context.0.weight"].double()
+        std = (2.0 / (1.01 * 565 * 9)) ** 0.5
+        self.assertAlmostEqual(float(w.std()) / std, 1.0, delta=0.01)
+        self.assertEqual(float(a["context.2.bias"].abs().sum()), 0.0)
+
+
+class Primitives(unittest.TestCase):
+    def test_sampler_values_match_grid_sample(self):
+        g = torch.Generator().manual_seed(0)
+        X = torch.randn(2, 3, 7, 9, generator=g, dtype=torch.float64)
+        qx = torch.rand(2, 5, 6, generator=g, dtype=torch.float64) * 12 - 2
+        qy = torch.rand(2, 5, 6, generator=g, dtype=torch.float64) * 10 - 2
+        a = M.sample_bilinear(X, qx, qy)
+        b = M.sample_grid(X, qx, qy)
+        self.assertLess(float((a - b).abs().max()), 1e-12)
+
+    def test_sampler_derivative_at_integers_is_forward_difference(self):
+        X = torch.arange(20, dtype=torch.float64).pow(2).reshape(1, 1, 4, 5)
+        qx = torch.tensor([[[2.0, 4.0, 0.0]]], dtype=torch.float64, requires_grad=True)
+        qy = torch.tensor([[[1.0, 3.0, 0.0]]], dtype=torch.float64, requires_grad=True)
+        M.sample_bilinear(X, qx, qy).sum().backward()
+        Xn = X[0, 0]
+        # (2,1): X[1,3]-X[1,2] along x, X[2,2]-X[1,2] along y
+        self.assertEqual(float(qx.grad[0, 0, 0]), float(Xn[1, 3] - Xn[1, 2]))
+        self.assertEqual(float(qy.grad[0, 0, 0]), float(Xn[2, 2] - Xn[1, 2]))
+        # (4,3) is the last pixel: the outside neighbour contributes 0
+        self.assertEqual(float(qx.grad[0, 0, 1]), float(0 - Xn[3, 4]))
+        self.assertEqual(float(qy.grad[0, 0, 1]), float(0 - Xn[3, 4]))
+        self.assertEqual(float(qx.grad[0, 0, 2]), float(Xn[0, 1] - Xn[0, 0]))
+
+    def test_sampler_zero_padding(self):
+        X = torch.ones(1, 1, 3, 3, dtype=torch.float64)
+        qx = torch.tensor([[[-0.5, 2.5, -1.0, 1.0]]], dtype=torch.float64)
+        qy = torch.tensor([[[1.0, 1.0, 1.0, 1.0]]], dtype=torch.float64)
+        v = M.sample_bilinear(X, qx, qy)[0, 0, 0].tolist()
+        self.assertEqual(v, [0.5, 0.5, 0.0, 1.0])
+
+    def test_lrelu_and_abs_kinks(self):
+        x = torch.tensor([0.0, -1.0, 2.0], dtype=torch.float64, requires_grad=True)
+        M.lrelu(x).sum().backward()
+        self.assertEqual(x.grad.tolist(), [0.1, 0.1, 1.0])
+        x = torch.tensor([0.0], requires_grad=True)
+        M.psi(x).sum().backward()
+        self.assertEqual(float(x.grad), 0.0)
+
+    def test_correlation(self):
+        g = torch.Generator().manual_seed(1)
+        Fa = torch.randn(2, 5, 6, 7, generator=g, dtype=torch.float64, requires_grad=True)
+        Fw = torch.randn(2, 5, 6, 7, generator=g, dtype=torch.float64, requires_grad=True)
+        a = M.correlation(Fa, Fw, 2)
+        b = M.correlation_naive(Fa, Fw, 2)
+        self.assertLess(float((a - b).abs().max()), 1e-12)
+        # index j = (dy + r)(2r + 1) + (dx + r): channel for (dx, dy) = (1, -2) at p = (3, 4)
+        j = (-2 + 2) * 5 + (1 + 2)
+        ref = float((Fa[0, :, 4, 3] * Fw[0, :, 2, 4]).sum() / 5)
+        self.assertAlmostEqual(float(a[0, j, 4, 3]), ref, places=12)
+        self.assertEqual(float(a[0, 0, 0, 0]), 0.0)   # (dx, dy) = (-2, -2) at p = (0, 0): outside
+        self.assertTrue(torch.autograd.gradcheck(lambda x, y: M.correlation(x, y, 2), (Fa, Fw)))
+
+    def test_census_conv_matches_loop(self):
+        g = torch.Generator().manual_seed(2)
+        img = torch.rand(1, 3, 9, 10, generator=g, dtype=torch.float64)
+        t = M.census_t(img)
+        grey = (0.2989 * img[:, 0] + 0.5870 * img[:, 1] + 0.1140 * img[:, 2])[0] * 255
+        for (y, x) in [(0, 0), (4, 5), (8, 9)]:
+            for dy in range(-3, 4):
+                for dx in range(-3, 4):
+                    yy, xx = y + dy, x + dx
+                    nb = float(grey[yy, xx]) if 0 <= yy < 9 and 0 <= xx < 10 else 0.0
+                    d = nb - float(grey[y, x])
+                    self.assertAlmostEqual(float(t[0, (dy + 3) * 7 + dx + 3, y, x]),
+                                           d / (0.81 + d * d) ** 0.5, places=10)
+
+    def test_appflow_odd_size(self):
+        cfg = M.make_config("lite")
+        P = M.init_params(cfg, 0, requires_grad=False)
+        x = torch.rand(2, 36, 5, 5)
+        self.assertEqual(tuple(M.appflow_net(P, cfg, x).shape), (2, 2, 5, 5))
+
+    def test_up_flow_values(self):
+        V = torch.ones(1, 2, 3, 3)
+        U = M.up_flow(V, 2, 5, 5)
+        self.assertEqual(tuple(U.shape), (1, 2, 5, 5))
+        self.assertTrue(torch.allclose(U, torch.full_like(U, 2.0)))
+
+
+def _inputs(N, H, margin=8, seed=1, dtype=torch.float64):
+    g = torch.Generator().manual_seed(seed)
+    raw1 = torch.rand(N, 3, H + 2 * margin, H + 2 * margin, generator=g, dtype=dtype)
+    raw2 = torch.rand(N, 3, H + 2 * margin, H + 2 * margin, generator=g, dtype=dtype)
+    p0 = torch.full((N, 2), float(margin), dtype=dtype)
+    return (raw1[:, :, margin:margin + H, margin:margin + H],
+            raw2[:, :, margin:margin + H, margin:margin + H], raw1, raw2, p0)
+
+
+class Step(unittest.TestCase):
+    def test_directional_derivative_float64(self):
+        """Autograd of the whole step vs a central difference along a random direction in
+        parameter space, masks held fixed (they carry no gradient by SPEC)."""
+        cfg = M.make_config("lite")
+        P = M.init_params(cfg, 0, dtype=torch.float64)
+        ins = _inputs(1, 64)
+        r = M.step_forward(P, cfg, *ins)
+        r["loss"]["total"].backward()
+        masks = dict(r["masks"].masks)
+        g = torch.Generator().manual_seed(5)
+        d = {k: torch.randn(v.shape, generator=g, dtype=torch.float64) for k, v in P.items()}
+        dot = sum(float((P[k].grad * d[k]).sum()) for k in P)
+        eps = 1e-8   # the step is piecewise smooth (LReLU, floor, abs): kinks need a small eps
+
+        def at(s):
+            Q = {k: (P[k].detach() + s * d[k]) for k in P}
+            with torch.no_grad():
+                return float(M.step_forward(Q, cfg, *ins, mask_override=masks)["loss"]["total"])
+
+        fd = (at(eps) - at(-eps)) / (2 * eps)
+        self.assertLess(abs(fd - dot), 1e-5 * max(1.0, abs(dot)), (fd, dot))
+
+    def test_switch_effects(self):
+        cfg = M.make_config("lite")
+        P = M.init_params(cfg, 0, dtype=torch.float64, requires_grad=False)
+        ins = _inputs(1, 64)
+        off = M.step_forward(P, cfg, *ins, switches="refine=0,inpainting=0")
+        self.assertEqual(off["out"]["levels"], [])
+        self.assertEqual(float(off["loss"]["inpaint"]), 0.0)
+        on = M.step_forward(P, cfg, *ins)
+        self.assertEqual(len(on["out"]["levels"]), 5)
+        tot = on["loss"]
+        ref = tot["photo"] + 0.01 * tot["census"] + tot["inpaint"] + 0.05 * tot["smooth"]
+        self.assertAlmostEqual(float(tot["total"]), float(ref), places=12)
+
+
+class DumpRoundTrip(unittest.TestCase):
+    def test_make_then_check(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            dump = os.path.join(tmp, "d.safetensors")
+            ckpt = os.path.join(tmp, "c.safetensors")
+            subprocess.run([sys.executable, os.path.join(HERE, "make_dump.py"), "--preset", "lite",
+                            "--batch", "1", "--size", "64x64", "--dump", dump, "--checkpoint", ckpt],
+                           check=True, stdout=subprocess.DEVNULL)
+            res = subprocess.run([sys.executable, os.path.join(HERE, "check_dump.py"), dump, ckpt],
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            self.assertEqual(res.returncode, 0, res.stdout)
+            # a corrupted gradient must fail the check
+            tensors, meta = M.read_safetensors(dump)
+            tensors = dict(tensors)
+            tensors["grad.context.3.weight"] = tensors["grad.context.3.weight"] * 1.01
+            M.write_safetensors(dump, tensors, meta)
+            res = subprocess.run([sys.executable, os.path.join(HERE, "check_dump.py"), dump, ckpt],
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            self.assertEqual(res.returncode, 1, res.stdout)
+            self.assertIn("grad.context.3.weight", res.stdout)
+
+
+if __name__ == "__main__":
+    unittest.main()
