@@ -751,3 +751,66 @@ def load_checkpoint(path, cfg=None, dtype=torch.float32, requires_grad=True):
         params[name] = torch.from_numpy(tensors[name].astype(np.float64)).to(dtype) \
             .requires_grad_(requires_grad)
     return params, cfg, meta
+
+
+# --------------------------------------------------------------------------------------
+# step dumps (SPEC section 8)
+# --------------------------------------------------------------------------------------
+
+DUMP_FORMAT = "occflow-step-dump/1"
+LOSS_TERMS = ("photo", "census", "inpaint", "smooth", "total")
+
+
+def level_mask_name(direction, key):
+    """Dump name of a refinement mask: out.occ_f.0 .. out.occ_f.4, out.occ_f.final."""
+    return "out.occ_%s.%s" % (direction, key)
+
+
+def masks_from_dump(tensors, with_levels=True):
+    """mask_override dict from a dump's out.occ_* tensors (N x 1 x h x w each)."""
+    ov = {}
+
+    def pair(nf, nb):
+        if nf in tensors and nb in tensors:
+            return torch.from_numpy(np.concatenate([tensors[nf], tensors[nb]], 0).astype(np.float64))
+        return None
+
+    out = pair("out.occ_f", "out.occ_b")
+    if out is not None:
+        ov["out"] = out
+    if with_levels:
+        for key in list(range(NUM_DECODED)) + ["final"]:
+            m = pair(level_mask_name("f", key), level_mask_name("b", key))
+            if m is not None:
+                ov[key] = m
+    return ov
+
+
+def run_step(params, cfg, img1, img2, raw1, raw2, p0, switches=None, lambdas=None,
+             alpha1=ALPHA1, alpha2=ALPHA2, mask_override=None, sampler="spec"):
+    """One forward + backward (no optimizer step).  Returns (named tensors in the dump's
+    naming, MaskBook).  Gradients of parameters the step does not reach are zeros."""
+    for p in params.values():
+        p.grad = None
+    r = step_forward(params, cfg, img1, img2, raw1, raw2, p0, switches, lambdas,
+                     alpha1, alpha2, mask_override, sampler)
+    r["loss"]["total"].backward()
+    V = r["out"]["flow"].detach()
+    N = V.shape[0] // 2
+    occ = r["loss"]["occ"]
+    res = {"out.flow_f": V[:N], "out.flow_b": V[N:], "out.occ_f": occ[:N], "out.occ_b": occ[N:]}
+    for lv in r["out"]["levels"]:
+        res[level_mask_name("f", lv["key"])] = lv["M"][:N]
+        res[level_mask_name("b", lv["key"])] = lv["M"][N:]
+    for t in LOSS_TERMS:
+        res["loss." + t] = r["loss"][t].detach().reshape(1)
+    for name, p in params.items():
+        res["grad." + name] = p.grad.detach() if p.grad is not None else torch.zeros_like(p)
+    return res, r["masks"]
+
+
+def dump_metadata(cfg, preset, switches, lambdas, alpha1, alpha2, producer):
+    return {"format": DUMP_FORMAT, "producer": producer, "preset": preset,
+            "config": json.dumps(cfg), "switches": json.dumps(switches),
+            "lambdas": json.dumps(lambdas), "alpha1": repr(float(alpha1)),
+            "alpha2": repr(float(alpha2))}

@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# Side-by-side training-step benchmark: occflow (build/occflow bench train) vs PyTorch on the
+# CPU (bench/torch_step.py), same preset, batch, size, switches, threads = nproc.
+#
+#   bench/compare.sh                       # the two goal configurations of issue 9
+#   bench/compare.sh lite 4 128x128 [SWITCHES]   # one configuration
+#
+# Environment: OCCFLOW (default build/occflow), PYTHON (default /usr/bin/python3, Debian's
+# python3-torch), THREADS (default nproc), STEPS (timed steps, default 5), WARMUP (default 2),
+# OUT (folder for the JSON files, default bench/out).
+set -u
+here="$(cd "$(dirname "$0")" && pwd)"
+root="$(cd "$here/.." && pwd)"
+OCCFLOW="${OCCFLOW:-$root/build/occflow}"
+PYTHON="${PYTHON:-/usr/bin/python3}"
+THREADS="${THREADS:-$(nproc)}"
+STEPS="${STEPS:-5}"
+WARMUP="${WARMUP:-2}"
+OUT="${OUT:-$here/out}"
+ALL_ON="bdw=1,exclude_occlusion=1,inpainting=1,refine=1"
+mkdir -p "$OUT"
+
+if [ $# -ge 3 ]; then
+  configs=("$1 $2 $3 ${4:-$ALL_ON}")
+else
+  configs=("lite 4 128x128 $ALL_ON" "paper 1 320x320 $ALL_ON")
+fi
+
+json_ms() {  # file -> median_step_ms, or empty
+  "$PYTHON" -c 'import json,sys
+try: print(json.load(open(sys.argv[1]))["median_step_ms"])
+except Exception: pass' "$1" 2>/dev/null
+}
+
+have_occflow_bench=0
+if [ -x "$OCCFLOW" ]; then
+  if "$OCCFLOW" bench train --help >/dev/null 2>&1; then
+    have_occflow_bench=1
+  else
+    echo "note: $OCCFLOW has no 'bench train' command yet (issue 9); running the PyTorch side only" >&2
+  fi
+else
+  echo "note: $OCCFLOW not found (build it: scripts/setup.sh); running the PyTorch side only" >&2
+fi
+
+summary=()
+status=0
+for c in "${configs[@]}"; do
+  read -r preset batch size switches <<<"$c"
+  tag="${preset}_b${batch}_${size}"
+  echo "== $preset batch $batch $size, switches $switches, threads $THREADS"
+  occ_ms=""
+  if [ $have_occflow_bench = 1 ]; then
+    rm -f "$OUT/occflow_$tag.json"
+    if LP_NUM_THREADS="$THREADS" "$OCCFLOW" bench train --preset "$preset" --batch "$batch" --size "$size" \
+         --switches "$switches" --json "$OUT/occflow_$tag.json"; then
+      occ_ms="$(json_ms "$OUT/occflow_$tag.json")"
+    else
+      echo "occflow bench train failed" >&2; status=1
+    fi
+  fi
+  rm -f "$OUT/pytorch_$tag.json"
+  if "$PYTHON" "$here/torch_step.py" --preset "$preset" --batch "$batch" --size "$size" \
+       --switches "$switches" --threads "$THREADS" --steps "$STEPS" --warmup "$WARMUP" \
+       --json "$OUT/pytorch_$tag.json"; then
+    pt_ms="$(json_ms "$OUT/pytorch_$tag.json")"
+  else
+    echo "torch_step.py failed" >&2; status=1; pt_ms=""
+  fi
+  if [ -n "$occ_ms" ] && [ -n "$pt_ms" ]; then
+    ratio="$("$PYTHON" -c 'import sys; print("%.3f" % (float(sys.argv[1]) / float(sys.argv[2])))' "$occ_ms" "$pt_ms")"
+  else
+    ratio="n/a"
+  fi
+  summary+=("$(printf '%-6s b%-2s %-8s  occflow %10s ms  pytorch %10s ms  ratio occflow/pytorch %s' \
+    "$preset" "$batch" "$size" "${occ_ms:-n/a}" "${pt_ms:-n/a}" "$ratio")")
+done
+
+echo
+echo "threads $THREADS, $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)"
+for s in "${summary[@]}"; do echo "$s"; done
+exit $status
