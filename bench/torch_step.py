@@ -6,7 +6,8 @@
       [--switches bdw=1,exclude_occlusion=1,inpainting=1,refine=1] [--threads T] \
       [--steps K] [--warmup W] [--sampler spec|grid] [--json FILE]
 
-Inputs are random images in [0, 1]: raw windows of (crop + 2*8) per side with p0 = (8, 8),
+median_cpu_ms is the process CPU time (all threads) of a step: on a shared, loaded machine
+wall time inflates, CPU time much less.  Inputs are random images in [0, 1]: raw windows of (crop + 2*8) per side with p0 = (8, 8),
 the network input being the crop itself (no jitter).  JSON:
 {"framework": "pytorch", "preset", "batch", "h", "w", "median_step_ms", "steps_per_s",
  "threads", ...}
@@ -32,6 +33,14 @@ def parse_size(s):
     return int(h), int(w or h)
 
 
+def _loadavg():
+    try:
+        with open("/proc/loadavg") as f:
+            return float(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--preset", default="lite", help="paper | lite | a config JSON")
@@ -40,7 +49,7 @@ def main(argv=None):
     ap.add_argument("--switches", default="", help="e.g. bdw=1,exclude_occlusion=1,inpainting=1,refine=1 (default: all on)")
     ap.add_argument("--threads", type=int, default=os.cpu_count())
     ap.add_argument("--steps", type=int, default=5, help="timed steps")
-    ap.add_argument("--warmup", type=int, default=2)
+    ap.add_argument("--warmup", type=int, default=2, help="untimed steps first (0 allowed)")
     ap.add_argument("--sampler", choices=["spec", "grid"], default="spec",
                     help="spec: our floor/gather sampler (SPEC's derivative convention); grid: grid_sample")
     ap.add_argument("--seed", type=int, default=0)
@@ -73,18 +82,23 @@ def main(argv=None):
         return float(r["loss"]["total"])
 
     times = []
+    cpu = []
     for k in range(a.warmup + a.steps):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         loss = step()
         dt = time.perf_counter() - t0
+        dc = time.process_time() - c0
         if k >= a.warmup:
             times.append(dt)
-        print("step %d: %.1f ms  loss %.5f%s" % (k, dt * 1e3, loss, "  (warm-up)" if k < a.warmup else ""),
-              file=sys.stderr)
+            cpu.append(dc)
+        print("step %d: %.1f ms (cpu %.1f ms)  loss %.5f%s" % (
+            k, dt * 1e3, dc * 1e3, loss, "  (warm-up)" if k < a.warmup else ""), file=sys.stderr, flush=True)
     med = statistics.median(times)
     res = {"framework": "pytorch", "preset": preset, "batch": N, "h": h, "w": w,
            "median_step_ms": round(med * 1e3, 3), "steps_per_s": round(1.0 / med, 4),
-           "threads": a.threads, "switches": switches, "sampler": a.sampler,
+           "threads": a.threads, "median_cpu_ms": round(statistics.median(cpu) * 1e3, 3),
+           "loadavg_1min": _loadavg(), "switches": switches, "sampler": a.sampler,
            "steps": a.steps, "warmup": a.warmup, "min_step_ms": round(min(times) * 1e3, 3),
            "torch": torch.__version__}
     print("pytorch %s batch %d %dx%d threads %d: median %.1f ms/step, %.3f steps/s"
