@@ -1,0 +1,158 @@
+// occflow train end to end on a tiny model: a bad config field is a clear error, stage
+// switching keeps weights and Adam moments, --resume is bit-identical, SIGTERM leaves a
+// loadable checkpoint, and the log / plots are written.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <thread>
+
+#include "engine/safetensors.h"
+#include "tests/common/test_data.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string binary() {
+  const char* b = std::getenv("OCCFLOW_BINARY");
+  return b ? b : "occflow";
+}
+
+int sh(const std::string& cmd, std::string* out = nullptr) {
+  std::string full = cmd + " > /tmp/occflow-train-test.out 2>&1";
+  int rc = std::system(full.c_str());
+  if (out) {
+    std::ifstream f("/tmp/occflow-train-test.out");
+    *out = std::string((std::istreambuf_iterator<char>(f)), {});
+  }
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+// A tiny model and schedule so each step takes a fraction of a second on lavapipe.
+std::string tiny_config(const fs::path& dir, const std::string& stages) {
+  fs::path cfg = dir / "config.json";
+  std::ofstream f(cfg);
+  f << R"({"model": {"preset": "custom", "pyramid_channels": [4, 4, 4, 4, 4, 4], "nc": 4,
+            "estimator_widths": [4, 4, 4, 4, 4], "context_widths": [4, 4, 4, 4, 4, 4],
+            "appflow_encoder": [4, 4], "appflow_estimator": [4, 4, 4, 4, 4],
+            "appflow_context": [4, 4, 4, 4, 4, 4], "final_refine": false},
+       "crop": [64, 64], "batch": 1, "seed": 7, "loader_threads": 1,
+       "train": [{"kind": "synth", "root": ")"
+    << (dir / "synth").string() << R"(", "split": "train"}],
+       "val": {"kind": "synth", "root": ")"
+    << (dir / "synth").string() << R"(", "split": "train", "max_pairs": 2},
+       "val_interval": 0, "checkpoint_interval": 2, "log_interval": 1,
+       "out_dir": ")"
+    << (dir / "run").string() << R"(", "stages": )" << stages << "}";
+  return cfg.string();
+}
+
+fs::path make_data() {
+  static fs::path dir = [] {
+    fs::path d = occ::testing::temp_dir("train");
+    EXPECT_EQ(sh(binary() + " synth --out " + (d / "synth").string() +
+                 " --count 6 --size 80x80 --seed 3"),
+              0);
+    return d;
+  }();
+  return dir;
+}
+
+std::vector<float> param(const fs::path& ckpt, const std::string& name) {
+  auto f = occ::read_safetensors(ckpt);
+  auto* t = f.find(name);
+  return t ? t->data : std::vector<float>{};
+}
+
+TEST(TrainCli, BadConfigFieldIsNamed) {
+  fs::path d = make_data();
+  std::string out;
+  EXPECT_NE(
+      sh(binary() + " train --config " + tiny_config(d, "[]") + " --set stages=[] --print-config",
+         &out),
+      0);
+  EXPECT_NE(out.find("stages"), std::string::npos) << out;
+  EXPECT_NE(sh(binary() + " train --set bogus_field=1 --print-config", &out), 0);
+  EXPECT_NE(out.find("bogus_field"), std::string::npos) << out;
+  EXPECT_NE(sh(binary() + " train --set batch=\\\"four\\\" --print-config", &out), 0);
+  EXPECT_NE(out.find("batch"), std::string::npos) << out;
+  EXPECT_NE(sh(binary() + " train --config /nonexistent/c.json", &out), 0);
+  EXPECT_NE(out.find("/nonexistent/c.json"), std::string::npos) << out;
+}
+
+TEST(TrainCli, ResumeIsBitIdenticalAndStagesCarryState) {
+  fs::path d = make_data();
+  const std::string stages =
+      R"([{"name": "stage1", "steps": 4, "lr": 1e-3},
+          {"name": "stage2", "steps": 2, "lr": 0, "exclude_occlusion": true}])";
+  std::string cfg = tiny_config(d, stages);
+  fs::remove_all(d / "run");
+  std::string out;
+  ASSERT_EQ(sh(binary() + " train --quiet --config " + cfg, &out), 0) << out;
+  fs::path ck = d / "run" / "checkpoints";
+  auto straight = param(ck / "last.safetensors", "context.3.weight");
+  auto after4 = param(ck / "step-00000004.safetensors", "context.3.weight");
+  auto m4 = param(ck / "step-00000004.safetensors", "adam.m.context.3.weight");
+  auto m6 = param(ck / "step-00000006.safetensors", "adam.m.context.3.weight");
+  ASSERT_FALSE(straight.empty());
+  // Stage 2 runs with lr 0: weights and moments are exactly those stage 1 left.
+  EXPECT_EQ(after4, straight);
+  EXPECT_EQ(m4, m6);
+  double mabs = 0;
+  for (float v : m4) mabs += std::abs(v);
+  EXPECT_GT(mabs, 0.0);
+  EXPECT_TRUE(fs::exists(d / "run" / "log.jsonl"));
+  EXPECT_TRUE(fs::exists(d / "run" / "plot_loss.png"));
+
+  // 2 steps, stop, resume: the same bytes as 4 straight steps.
+  fs::remove_all(d / "run");
+  ASSERT_EQ(sh(binary() + " train --quiet --config " + cfg + " --stop-after 2", &out), 0) << out;
+  ASSERT_EQ(sh(binary() + " train --quiet --config " + cfg + " --resume", &out), 0) << out;
+  EXPECT_EQ(param(ck / "step-00000004.safetensors", "context.3.weight"), after4);
+  EXPECT_EQ(param(ck / "last.safetensors", "adam.v.pyramid.0.0.weight"),
+            param(ck / "step-00000006.safetensors", "adam.v.pyramid.0.0.weight"));
+}
+
+TEST(TrainCli, SigtermLeavesALoadableCheckpoint) {
+  fs::path d = make_data();
+  std::string cfg = tiny_config(d, R"([{"name": "stage1", "steps": 100000, "lr": 1e-4}])");
+  fs::remove_all(d / "run");
+  pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    int fd = ::open("/dev/null", 1);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    execl(binary().c_str(), binary().c_str(), "train", "--quiet", "--config", cfg.c_str(), nullptr);
+    _exit(127);
+  }
+  // Wait until a few steps are logged, then ask it to stop.
+  fs::path log = d / "run" / "log.jsonl";
+  for (int i = 0; i < 600; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    std::ifstream f(log);
+    std::string all((std::istreambuf_iterator<char>(f)), {});
+    if (all.find("\"step\":3,") != std::string::npos) break;
+  }
+  kill(pid, SIGTERM);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 128 + SIGTERM);
+  fs::path last = d / "run" / "checkpoints" / "last.safetensors";
+  ASSERT_TRUE(fs::exists(last));
+  auto f = occ::read_safetensors(last);
+  EXPECT_NE(f.find("pyramid.0.0.weight"), nullptr);
+  EXPECT_GE(std::stoi(f.metadata.at("step")), 3);
+  // No temporary files left behind.
+  for (auto& e : fs::directory_iterator(d / "run" / "checkpoints"))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+}
+
+}  // namespace
