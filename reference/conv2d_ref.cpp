@@ -6,16 +6,25 @@ RefTensor conv2d_forward(const RefTensor& x, const RefTensor& w, const RefTensor
                          const ConvSpec& p) {
   const int cout = w.s.n, cin = w.s.c, k = p.k, pad = p.pad();
   RefTensor y(Shape{x.s.n, cout, p.out_size(x.s.h), p.out_size(x.s.w)});
+  // The plain sum over (ci, ky, kx) in that order; taps in the zero padding are skipped
+  // (they add exactly 0), which leaves every result bit-identical and the loop cheap
+  // enough for the whole-model reference (reference/model_ref.cpp).
   for (int n = 0; n < y.s.n; ++n)
     for (int co = 0; co < cout; ++co)
       for (int oy = 0; oy < y.s.h; ++oy)
         for (int ox = 0; ox < y.s.w; ++ox) {
           double s = b.d[co];
           for (int ci = 0; ci < cin; ++ci)
-            for (int ky = 0; ky < k; ++ky)
-              for (int kx = 0; kx < k; ++kx)
-                s += w.at(co, ci, ky, kx) * x.get0(n, ci, oy * p.stride + ky * p.dilation - pad,
-                                                   ox * p.stride + kx * p.dilation - pad);
+            for (int ky = 0; ky < k; ++ky) {
+              const int iy = oy * p.stride + ky * p.dilation - pad;
+              if (iy < 0 || iy >= x.s.h) continue;
+              const double* xrow = &x.d[x.idx(n, ci, iy, 0)];
+              const double* wrow = &w.d[w.idx(co, ci, ky, 0)];
+              for (int kx = 0; kx < k; ++kx) {
+                const int ix = ox * p.stride + kx * p.dilation - pad;
+                if (ix >= 0 && ix < x.s.w) s += wrow[kx] * xrow[ix];
+              }
+            }
           y.at(n, co, oy, ox) = p.lrelu && s <= 0 ? 0.1 * s : s;
         }
   return y;
