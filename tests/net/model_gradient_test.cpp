@@ -14,6 +14,7 @@
 // parameters are unused and their gradients must be exactly 0.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -60,8 +61,10 @@ constexpr double kEps = 1e-7;
 // path (order 1).
 constexpr double kGradTol = 1e-3;
 
-void check_gradients(bool refine) {
-  const ModelConfig cfg = tiny_config(4, 8);
+// All parameter tensors, or those of the convs named in `only`.
+void check_gradients(bool refine, bool final_refine = false,
+                     const std::vector<std::string>& only = {}) {
+  const ModelConfig cfg = tiny_config(4, 8, final_refine);
   ModelOptions opt;
   opt.refine = refine;
   opt.alpha2 = 0.1f;  // both occluded and visible pixels at the random-weight flows
@@ -94,6 +97,7 @@ void check_gradients(bool refine) {
   for (const ConvSpec& s : conv_specs(cfg))
     for (const char* part : {".weight", ".bias"}) {
       const std::string name = s.name + part;
+      if (!only.empty() && std::find(only.begin(), only.end(), s.name) == only.end()) continue;
       const std::vector<float>& g = gpu.grads.at(name);
       if (!refine && s.module == "appflow") {  // unused: its gradient must be exactly 0
         for (float v : g) ASSERT_EQ(v, 0.0f) << name;
@@ -155,14 +159,21 @@ void check_gradients(bool refine) {
         << c.fd_plus << ", " << c.fd_minus << ")";
     EXPECT_GT(c.scale, 0.0) << c.name << " has no gradient";
   }
-  std::printf("[refine %s] %zu tensors, worst relative error %.2e (%s), %d kinks within eps "
+  std::printf("[refine %s%s] %zu tensors, worst relative error %.2e (%s), %d kinks within eps "
               "(one-sided difference used); gpu %.2f s, finite differences %.2f s\n",
-              refine ? "on" : "off", checks.size(), worst, worst_name.c_str(), one_sided, t_gpu,
+              refine ? "on" : "off", final_refine ? ", final block" : "", checks.size(), worst, worst_name.c_str(), one_sided, t_gpu,
               t_fd);
 }
 
 TEST(ModelGradient, RefinementOffMatchesFiniteDifferences) { check_gradients(false); }
 TEST(ModelGradient, RefinementOnMatchesFiniteDifferences) { check_gradients(true); }
+// The final full-resolution block (F' of level 4 up4 without value scaling, AppFlowNet-Lite
+// at full resolution): a forward costs ~4x more in the reference, so only two convs whose
+// gradients the block changes are checked: level 4's reduce (its F' reaches the block
+// through up4) and AppFlowNet-Lite's input conv (which runs at full resolution there).
+TEST(ModelGradient, FinalBlockMatchesFiniteDifferences) {
+  check_gradients(true, true, {"reduce.4", "appflow.encoder.0"});
+}
 
 }  // namespace
 }  // namespace occ::net
