@@ -17,7 +17,9 @@ const RefTensor& param(const ParamMap& p, const std::string& name) {
   return it->second;
 }
 
-bool has_conv(const ParamMap& p, const std::string& name) { return p.count(name + ".weight") > 0; }
+bool has_conv(const ParamMap& p, const std::string& name) {
+  return p.count(name + ".weight") > 0;
+}
 
 // conv(k, cout, d, s) of SPEC §1 with the weights of `name` (k from the weight's shape).
 RefTensor conv(const ParamMap& p, const std::string& name, const RefTensor& x, int stride,
@@ -105,8 +107,7 @@ void refine(const ParamMap& p, ModelRefLevel& lv, const RefTensor& image,
   const bool held = k < opt.fixed_masks.size() && opt.fixed_masks[k].s.numel() > 0;
   lv.M = held ? opt.fixed_masks[k] : lv.occ.occ;
   if (lv.M.s.n != lv.U.s.n || lv.M.s.c != 1 || lv.M.s.h != lv.U.s.h || lv.M.s.w != lv.U.s.w)
-    throw std::invalid_argument("model_ref: held mask " + lv.M.s.str() + " for U " +
-                                lv.U.s.str());
+    throw std::invalid_argument("model_ref: held mask " + lv.M.s.str() + " for U " + lv.U.s.str());
   RefTensor in = concat_channels({&lv.fprime, &image, &lv.M});
   lv.A = mask_multiply(appflow_forward(p, in, opt), lv.M);
   lv.V = warp_forward(lv.U, lv.A);
@@ -137,10 +138,10 @@ RefTensor concat_channels(const std::vector<const RefTensor*>& parts) {
 }
 
 RefTensor appflow_forward(const ParamMap& p, const RefTensor& x, const ModelRefOptions& opt) {
-  RefTensor a0 = conv(p, "appflow.encoder.1", conv(p, "appflow.encoder.0", x, 1, 1, true), 1, 1,
-                      true);
-  RefTensor a1 = conv(p, "appflow.encoder.3", conv(p, "appflow.encoder.2", a0, 2, 1, true), 1, 1,
-                      true);
+  RefTensor a0 =
+      conv(p, "appflow.encoder.1", conv(p, "appflow.encoder.0", x, 1, 1, true), 1, 1, true);
+  RefTensor a1 =
+      conv(p, "appflow.encoder.3", conv(p, "appflow.encoder.2", a0, 2, 1, true), 1, 1, true);
   auto decoder = [&](const RefTensor& a, const std::string& reduce, const RefTensor& prev) {
     RefTensor g = conv(p, reduce, a, 1, 1, true);
     RefTensor y0 = concat_channels({&g, &prev});
@@ -178,8 +179,8 @@ ModelRefOutputs model_forward(const ParamMap& p, const RefTensor& images,
     const RefTensor& Fa = feats[size_t(l - 1)];
     const RefTensor Fb = swap_halves(Fa);
     RefTensor Vh = i == 0 ? RefTensor(Shape{in.n, 2, h, w}) : up(V, 2, h, w, true);
-    RefTensor Phi = correlation_forward(Fa, i == 0 ? Fb : warp_forward(Fb, Vh),
-                                        opt.search_radius, true);
+    RefTensor Phi =
+        correlation_forward(Fa, i == 0 ? Fb : warp_forward(Fb, Vh), opt.search_radius, true);
     ModelRefLevel lv;
     lv.level = i;
     lv.fprime = conv(p, "reduce." + std::to_string(i), Fa, 1, 1, true);

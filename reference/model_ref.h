@@ -18,7 +18,7 @@ namespace occ::ref {
 using ParamMap = std::map<std::string, RefTensor>;
 
 struct ModelRefOptions {
-  bool refine = true;        // the refinement blocks (off: V = U everywhere, no final block)
+  bool refine = true;         // the refinement blocks (off: V = U everywhere, no final block)
   bool final_refine = false;  // the full-resolution refinement (only with refine)
   int search_radius = 4;
   std::vector<int> context_dilations = {1, 2, 4, 8, 16, 1};

@@ -159,14 +159,19 @@ void check_gradients(bool refine, bool final_refine = false,
         << c.fd_plus << ", " << c.fd_minus << ")";
     EXPECT_GT(c.scale, 0.0) << c.name << " has no gradient";
   }
-  std::printf("[refine %s%s] %zu tensors, worst relative error %.2e (%s), %d kinks within eps "
-              "(one-sided difference used); gpu %.2f s, finite differences %.2f s\n",
-              refine ? "on" : "off", final_refine ? ", final block" : "", checks.size(), worst, worst_name.c_str(), one_sided, t_gpu,
-              t_fd);
+  std::printf(
+      "[refine %s%s] %zu tensors, worst relative error %.2e (%s), %d kinks within eps "
+      "(one-sided difference used); gpu %.2f s, finite differences %.2f s\n",
+      refine ? "on" : "off", final_refine ? ", final block" : "", checks.size(), worst,
+      worst_name.c_str(), one_sided, t_gpu, t_fd);
 }
 
-TEST(ModelGradient, RefinementOffMatchesFiniteDifferences) { check_gradients(false); }
-TEST(ModelGradient, RefinementOnMatchesFiniteDifferences) { check_gradients(true); }
+TEST(ModelGradient, RefinementOffMatchesFiniteDifferences) {
+  check_gradients(false);
+}
+TEST(ModelGradient, RefinementOnMatchesFiniteDifferences) {
+  check_gradients(true);
+}
 // The final full-resolution block (F' of level 4 up4 without value scaling, AppFlowNet-Lite
 // at full resolution): a forward costs ~4x more in the reference, so only two convs whose
 // gradients the block changes are checked: level 4's reduce (its F' reaches the block

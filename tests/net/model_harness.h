@@ -114,8 +114,8 @@ inline ref::ParamMap reference_params(const ModelConfig& cfg, uint64_t seed) {
   for (const ConvSpec& s : conv_specs(cfg)) {
     p[s.name + ".weight"] =
         ref::RefTensor::from_float(Shape{s.cout, s.cin, s.k, s.k}, values.at(s.name + ".weight"));
-    p[s.name + ".bias"] = ref::RefTensor::from_float(Shape{1, s.cout, 1, 1},
-                                                     values.at(s.name + ".bias"));
+    p[s.name + ".bias"] =
+        ref::RefTensor::from_float(Shape{1, s.cout, 1, 1}, values.at(s.name + ".bias"));
   }
   return p;
 }

@@ -123,19 +123,19 @@ TEST_P(ModelForward, MatchesTheReferenceComposition) {
     EXPECT_GT(visible, 0);
     EXPECT_GT(ref::rel_error(gpu.levels.back().V, want.levels.back().U.d), 1e-3);
   }
-  std::printf("[%s] worst rel error %.2e, %d occluded / %d visible, %d mask flips on "
-              "near-ties; gpu %.2f s, reference %.2f s\n",
-              fc.name, worst, occluded, visible, flips, t_gpu, t_ref);
+  std::printf(
+      "[%s] worst rel error %.2e, %d occluded / %d visible, %d mask flips on "
+      "near-ties; gpu %.2f s, reference %.2f s\n",
+      fc.name, worst, occluded, visible, flips, t_gpu, t_ref);
 }
 
 INSTANTIATE_TEST_SUITE_P(
     Tiny, ModelForward,
-    ::testing::Values(
-        ForwardCase{"refine off", 2, 16, 1, 64, 128, false, false},
-        // 64 x 192: level 0 is 1 x 3, so AppFlowNet-Lite's 1/2 branch is 1 x 2 and its up2
-        // is cropped from 2 x 4 (the odd-size rule, SPEC §2.4).
-        ForwardCase{"refine on", 2, 16, 1, 64, 192, true, false},
-        ForwardCase{"refine on, final block, N 2", 4, 8, 2, 64, 64, true, true}),
+    ::testing::Values(ForwardCase{"refine off", 2, 16, 1, 64, 128, false, false},
+                      // 64 x 192: level 0 is 1 x 3, so AppFlowNet-Lite's 1/2 branch is 1 x 2 and
+                      // its up2 is cropped from 2 x 4 (the odd-size rule, SPEC §2.4).
+                      ForwardCase{"refine on", 2, 16, 1, 64, 192, true, false},
+                      ForwardCase{"refine on, final block, N 2", 4, 8, 2, 64, 64, true, true}),
     [](const auto& info) {
       std::string s = info.param.name;
       for (char& c : s)
