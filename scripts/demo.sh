@@ -3,4 +3,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
-exec build/occflow bench ops "$@"
+exec build/occflow demo "$@"

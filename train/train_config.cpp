@@ -67,11 +67,11 @@ TrainConfig TrainConfig::demo(const std::string& out_dir) {
   TrainConfig c;
   c.model = net::ModelConfig::preset_named("lite");
   c.crop_h = c.crop_w = 128;
-  c.batch = 4;
+  c.batch = 2;  // two pairs a step: twice the steps of batch 4 in the demo's 10 minutes
   c.out_dir = out_dir;
   c.train = {{"synth", out_dir + "/synth-train", "train", 0}};
   c.val = {"synth", out_dir + "/synth-val", "train", 0};
-  c.stages = paper_stages(300, 100, 100);
+  c.stages = paper_stages(80, 20, 20);
   c.val_interval = 100;
   c.checkpoint_interval = 100;
   c.log_interval = 10;
