@@ -51,6 +51,11 @@ occflow_layer(occflow_reference reference occflow_engine)
 occflow_layer(occflow_conformance conformance occflow_engine occflow_reference
               nlohmann_json::nlohmann_json)
 occflow_layer(occflow_data data ${OpenCV_LIBS} nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
+# DeepFlow and TV-L1 (`occflow eval`) need opencv-contrib's optflow module, when installed.
+if(TARGET opencv_optflow)
+  target_compile_definitions(occflow_data PRIVATE OCCFLOW_HAVE_OPTFLOW=1)
+  target_link_libraries(occflow_data PUBLIC opencv_optflow)
+endif()
 occflow_layer(occflow_net net occflow_engine nlohmann_json::nlohmann_json)
 occflow_layer(occflow_loss loss occflow_net)
 occflow_layer(occflow_viz viz occflow_engine occflow_data)
