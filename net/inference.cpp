@@ -1,0 +1,182 @@
+#include "net/inference.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <stdexcept>
+
+#include "engine/checkpoint.h"
+#include "engine/graph.h"
+#include "engine/ops/copy.h"
+#include "net/model.h"
+#include "net/occlusion.h"
+
+namespace occ::net {
+namespace {
+
+// Forward-only graph ops around the network: replicate padding and the crop back.
+Value pad_op(Graph& g, Value x, int H, int W) {
+  Shape s = g.shape(x);
+  Value y = g.tensor({s.n, s.c, H, W}, "images.padded");
+  OpDef op;
+  op.name = "pad_replicate";
+  op.inputs = {x};
+  op.outputs = {y};
+  op.forward = [](Recorder& rec, const NodeIO& io) {
+    ops::pad_replicate(rec, io.in(0), io.out(0));
+  };
+  g.add(std::move(op));
+  return y;
+}
+
+Value crop_op(Graph& g, Value x, int h, int w) {
+  Shape s = g.shape(x);
+  Value y = g.tensor({s.n, s.c, h, w}, "flow.cropped");
+  OpDef op;
+  op.name = "crop";
+  op.inputs = {x};
+  op.outputs = {y};
+  op.forward = [](Recorder& rec, const NodeIO& io) { ops::crop(rec, io.in(0), io.out(0)); };
+  g.add(std::move(op));
+  return y;
+}
+
+bool parse_bool(const std::string& key, const std::string& s, const std::filesystem::path& path) {
+  std::string v = s;
+  std::transform(v.begin(), v.end(), v.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (v == "1" || v == "true" || v == "on" || v == "yes") return true;
+  if (v == "0" || v == "false" || v == "off" || v == "no") return false;
+  throw FileError(fmt::format("{}: metadata '{}' = '{}' is not a boolean", path.string(), key, s));
+}
+
+float parse_float(const std::string& key, const std::string& s, const std::filesystem::path& path) {
+  try {
+    size_t used = 0;
+    float f = std::stof(s, &used);
+    if (used == s.size() && f >= 0) return f;
+  } catch (...) {
+  }
+  throw FileError(
+      fmt::format("{}: metadata '{}' = '{}' is not a number >= 0", path.string(), key, s));
+}
+
+}  // namespace
+
+FlowPredictor::FlowPredictor(const std::filesystem::path& checkpoint,
+                             const PredictorOptions& opts) {
+  init(checkpoint, opts);  // the file first: a bad path fails before any device work
+  ContextOptions co = opts.context;
+  owned_ctx_ = std::make_unique<Context>(co);
+  ctx_ = owned_ctx_.get();
+}
+
+FlowPredictor::FlowPredictor(Context& ctx, const std::filesystem::path& checkpoint,
+                             const PredictorOptions& opts)
+    : ctx_(&ctx) {
+  init(checkpoint, opts);
+}
+
+FlowPredictor::~FlowPredictor() = default;
+
+void FlowPredictor::init(const std::filesystem::path& checkpoint, const PredictorOptions& opts) {
+  path_ = checkpoint;
+  if (!std::filesystem::exists(checkpoint))
+    throw FileError(fmt::format("{}: model checkpoint not found", checkpoint.string()));
+  weights_ = read_safetensors(checkpoint);
+  info_ = read_checkpoint_info(checkpoint);  // header only: validates the config
+  // Inference needs no optimizer state: drop the moments to halve the host copy.
+  std::erase_if(weights_.tensors, [](const StTensor& t) {
+    return t.name.rfind("adam.m.", 0) == 0 || t.name.rfind("adam.v.", 0) == 0;
+  });
+  const auto& meta = info_.metadata;
+  refine_ = true;
+  if (auto it = meta.find("refine"); it != meta.end())
+    refine_ = parse_bool("refine", it->second, checkpoint);
+  if (opts.refine) refine_ = *opts.refine;
+  if (auto it = meta.find("alpha1"); it != meta.end())
+    alpha1_ = parse_float("alpha1", it->second, checkpoint);
+  if (auto it = meta.find("alpha2"); it != meta.end())
+    alpha2_ = parse_float("alpha2", it->second, checkpoint);
+  if (opts.alpha1) alpha1_ = *opts.alpha1;
+  if (opts.alpha2) alpha2_ = *opts.alpha2;
+}
+
+void FlowPredictor::build(int w, int h, int n) {
+  auto t0 = std::chrono::steady_clock::now();
+  graph_.reset();  // free the old graph's memory before allocating the new one
+  const int H = padded_size(h), W = padded_size(w);
+  auto g = std::make_unique<Graph>(*ctx_);
+  OccInpFlow model(info_.config);
+  g->segment("input");
+  Value images = g->input("images", {2 * n, 3, h, w});
+  Value x = (H == h && W == w) ? images : pad_op(*g, images, H, W);
+  ModelOutputs out = model.forward(*g, x, ModelOptions{refine_, alpha1_, alpha2_});
+  g->segment("output");
+  Value flow = (H == h && W == w) ? out.flow : crop_op(*g, out.flow, h, w);
+  Value occ = occlusion_mask(*g, flow, alpha1_, alpha2_);
+  g->keep(flow, "flow");
+  g->keep(occ, "occ");
+  g->compile();
+  load_into(weights_, path_, *g, /*with_optimizer=*/false);
+  graph_ = std::move(g);
+  w_ = w;
+  h_ = h;
+  n_ = n;
+  pad_w_ = W;
+  pad_h_ = H;
+  ++builds_;
+  build_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+FlowPrediction FlowPredictor::predict(const ImageView& img1, const ImageView& img2, bool backward) {
+  return std::move(predict_batch({img1}, {img2}, backward).front());
+}
+
+std::vector<FlowPrediction> FlowPredictor::predict_batch(const std::vector<ImageView>& img1,
+                                                         const std::vector<ImageView>& img2,
+                                                         bool backward) {
+  if (img1.empty() || img1.size() != img2.size())
+    throw std::invalid_argument(fmt::format(
+        "FlowPredictor: need as many first as second frames (got {} and {}), at least one",
+        img1.size(), img2.size()));
+  const int w = img1[0].w, h = img1[0].h, n = int(img1.size());
+  if (w < 1 || h < 1) throw std::invalid_argument("FlowPredictor: empty image");
+  for (size_t i = 0; i < img1.size(); ++i)
+    for (const ImageView* v : {&img1[i], &img2[i]})
+      if (v->w != w || v->h != h || !v->data)
+        throw std::invalid_argument(
+            fmt::format("FlowPredictor: pair {} is {}x{} / {}x{}, the batch is {}x{}", i, img1[i].w,
+                        img1[i].h, img2[i].w, img2[i].h, w, h));
+  if (!graph_ || w != w_ || h != h_ || n != n_) build(w, h, n);
+  auto t0 = std::chrono::steady_clock::now();
+
+  const size_t plane = size_t(w) * h, img = 3 * plane;
+  std::vector<float> in(2 * size_t(n) * img);
+  for (int i = 0; i < n; ++i) {
+    std::memcpy(in.data() + size_t(i) * img, img1[i].data, img * sizeof(float));
+    std::memcpy(in.data() + size_t(n + i) * img, img2[i].data, img * sizeof(float));
+  }
+  graph_->upload("images", in);
+  graph_->run();
+  std::vector<float> flow = graph_->read("flow"), occ = graph_->read("occ");
+  run_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  std::vector<FlowPrediction> res(n);
+  for (int i = 0; i < n; ++i) {
+    FlowPrediction& p = res[i];
+    p.w = w;
+    p.h = h;
+    auto sample = [&](int k, std::vector<float>& f, std::vector<uint8_t>& m) {
+      f.assign(flow.begin() + 2 * plane * k, flow.begin() + 2 * plane * (k + 1));
+      m.resize(plane);
+      for (size_t j = 0; j < plane; ++j) m[j] = occ[plane * k + j] > 0.5f ? 1 : 0;
+    };
+    sample(i, p.flow, p.occ);
+    if (backward) sample(n + i, p.flow_b, p.occ_b);
+  }
+  return res;
+}
+
+}  // namespace occ::net

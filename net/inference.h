@@ -1,0 +1,105 @@
+#pragma once
+// Inference with a trained OccInpFlow checkpoint (docs/INFERENCE.md): the configuration
+// comes from the checkpoint's metadata; one forward-only graph (no backward, no optimizer)
+// is built and compiled per input size and batch, and rebuilt only when they change.
+//
+// The graph: images (2N x 3 x h x w, [I1; I2], RGB in [0, 1]) -> replicate-pad right and
+// bottom to multiples of 64 (SPEC §1) -> the network -> crop the flows back to h x w ->
+// the occlusion mask of SPEC §3 on those cropped output flows (M_f = the first N samples,
+// M_b the last N). Images and results are plain planar floats, so this layer needs nothing
+// from data/ (tools/ converts).
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "engine/context.h"
+#include "engine/safetensors.h"
+#include "net/config.h"
+#include "net/model_checkpoint.h"
+
+namespace occ {
+class Graph;
+}
+
+namespace occ::net {
+
+// A planar RGB image, 3 x h x w floats in [0, 1] (R, G, B), borrowed.
+struct ImageView {
+  int w = 0, h = 0;
+  const float* data = nullptr;
+};
+
+struct FlowPrediction {
+  int w = 0, h = 0;
+  std::vector<float> flow;     // forward V_f, 2 x h x w (u then v, pixels)
+  std::vector<float> flow_b;   // backward V_b, 2 x h x w; empty unless asked for
+  std::vector<uint8_t> occ;    // M_f, h x w, 1 = occluded
+  std::vector<uint8_t> occ_b;  // M_b; empty unless the backward flow was asked for
+};
+
+struct PredictorOptions {
+  ContextOptions context;       // device choice (--device) when the predictor owns its context
+  std::optional<bool> refine;   // default: metadata "refine" when stored, else on
+  std::optional<float> alpha1;  // occlusion check; default: metadata "alpha1", else 0.05
+  std::optional<float> alpha2;  // default: metadata "alpha2", else 0.5
+};
+
+class FlowPredictor {
+ public:
+  // Reads the checkpoint (weights kept on the host for rebuilds) and makes a context from
+  // opts.context. Throws FileError naming the file when it is missing or not a checkpoint.
+  explicit FlowPredictor(const std::filesystem::path& checkpoint,
+                         const PredictorOptions& opts = {});
+  // The same on a caller's context (which must outlive the predictor).
+  FlowPredictor(Context& ctx, const std::filesystem::path& checkpoint,
+                const PredictorOptions& opts = {});
+  ~FlowPredictor();
+  FlowPredictor(const FlowPredictor&) = delete;
+  FlowPredictor& operator=(const FlowPredictor&) = delete;
+
+  // One pair (both h x w). backward = true also returns V_b and M_b.
+  FlowPrediction predict(const ImageView& img1, const ImageView& img2, bool backward = false);
+  // A batch of pairs of one size, run as one 2N batch.
+  std::vector<FlowPrediction> predict_batch(const std::vector<ImageView>& img1,
+                                            const std::vector<ImageView>& img2,
+                                            bool backward = false);
+
+  const ModelConfig& config() const { return info_.config; }
+  const CheckpointInfo& info() const { return info_; }
+  bool refine() const { return refine_; }
+  float alpha1() const { return alpha1_; }
+  float alpha2() const { return alpha2_; }
+  Context& context() { return *ctx_; }
+  // Graph builds so far (a new size or batch rebuilds; the same one reuses).
+  int builds() const { return builds_; }
+  // Wall time of the last graph build (compile + weight upload) and of the last run.
+  double build_seconds() const { return build_s_; }
+  double run_seconds() const { return run_s_; }
+  // The padded network input size of the current graph (multiples of 64); 0 before any run.
+  int padded_w() const { return pad_w_; }
+  int padded_h() const { return pad_h_; }
+
+  // The smallest multiple of 64 >= n (n >= 1).
+  static int padded_size(int n) { return (n + 63) / 64 * 64; }
+
+ private:
+  void init(const std::filesystem::path& checkpoint, const PredictorOptions& opts);
+  void build(int w, int h, int n);
+
+  std::unique_ptr<Context> owned_ctx_;
+  Context* ctx_ = nullptr;
+  std::filesystem::path path_;
+  StFile weights_;
+  CheckpointInfo info_;
+  bool refine_ = true;
+  float alpha1_ = 0.05f, alpha2_ = 0.5f;
+  std::unique_ptr<Graph> graph_;
+  int w_ = 0, h_ = 0, n_ = 0, pad_w_ = 0, pad_h_ = 0;
+  int builds_ = 0;
+  double build_s_ = 0, run_s_ = 0;
+};
+
+}  // namespace occ::net
