@@ -1,0 +1,207 @@
+// occflow infer: optical flow with a trained checkpoint (docs/INFERENCE.md). One pair
+// IMG1 IMG2 -> .flo / colour PNG / KITTI PNG / occlusion mask / backward flow, or every
+// consecutive pair of a frame folder or a video -> per-pair .flo and PNG (and optionally a
+// colour-coded video), with a progress bar on stderr.
+#include <fmt/format.h>
+
+#include <chrono>
+#include <filesystem>
+#include <opencv2/videoio.hpp>
+#include <optional>
+
+#include "data/dataset.h"
+#include "data/flo_io.h"
+#include "data/image_io.h"
+#include "data/kitti_png.h"
+#include "net/inference.h"
+#include "tools/commands.h"
+#include "tools/flow_tools.h"
+#include "viz/render.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace occ;
+
+struct Opts {
+  std::string model, img1, img2, flo, png, kitti, occ, backward, device;
+  std::string frames, video, out_dir, out_video;
+  int stride = 1;
+  float max_flow = 0, fps = 0;
+  bool no_refine = false;
+} o;
+
+net::PredictorOptions predictor_options() {
+  net::PredictorOptions po;
+  po.context.device = o.device;
+  po.context.quiet = true;
+  if (o.no_refine) po.refine = false;
+  return po;
+}
+
+void write_colour(Context& ctx, const fs::path& path, const data::FlowField& f) {
+  float m = o.max_flow > 0 ? o.max_flow : viz::auto_max_flow(f);
+  viz::write_bgr(path, viz::colorize(ctx, f, m));
+}
+
+int run_pair() {
+  if (o.img1.empty() || o.img2.empty())
+    throw std::invalid_argument("infer: give IMG1 IMG2, or --frames DIR / --video FILE");
+  for (const auto& [opt, val] : {std::pair<const char*, const std::string&>{"--out", o.out_dir},
+                                 {"--out-video", o.out_video}})
+    if (!val.empty())
+      throw std::invalid_argument(fmt::format("infer: {} is for --frames / --video", opt));
+  // Inputs first (cheap, clear errors), then the model and the device.
+  if (!fs::exists(o.model))
+    throw std::invalid_argument(fmt::format("{}: model checkpoint not found", o.model));
+  data::Image a = data::read_image(o.img1), b = data::read_image(o.img2);
+  if (a.w != b.w || a.h != b.h)
+    throw std::invalid_argument(fmt::format("{} is {}x{} but {} is {}x{}: frames must match",
+                                            o.img1, a.w, a.h, o.img2, b.w, b.h));
+  net::FlowPredictor pred(o.model, predictor_options());
+  const bool want_b = !o.backward.empty();
+  auto t0 = std::chrono::steady_clock::now();
+  net::FlowPrediction p = pred.predict(tools::view(a), tools::view(b), want_b);
+  double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  fmt::print(
+      "flow {}x{} (network input {}x{}, refine {}, device {}) in {:.3f} s (graph build {:.3f} s, "
+      "run {:.3f} s)\n",
+      p.w, p.h, pred.padded_w(), pred.padded_h(), pred.refine() ? "on" : "off",
+      pred.context().info().name, sec, pred.build_seconds(), pred.run_seconds());
+
+  data::FlowField f = tools::to_flow(p.w, p.h, p.flow);
+  std::string flo = o.flo;
+  if (flo.empty() && o.png.empty() && o.kitti.empty() && o.occ.empty() && o.backward.empty())
+    flo = "flow.flo";
+  auto wrote = [](const std::string& path, const char* what) {
+    fmt::print("wrote {} ({})\n", path, what);
+  };
+  if (!flo.empty()) {
+    data::write_flo(flo, f);
+    wrote(flo, "forward flow, .flo");
+  }
+  if (!o.png.empty()) {
+    write_colour(pred.context(), o.png, f);
+    wrote(o.png, "colour-coded forward flow");
+  }
+  if (!o.kitti.empty()) {
+    data::write_kitti_flow(o.kitti, f);
+    wrote(o.kitti, "forward flow, KITTI 16-bit PNG");
+  }
+  if (!o.occ.empty()) {
+    data::Mask m = tools::to_mask(p.w, p.h, p.occ);
+    data::write_mask(o.occ, m);
+    fmt::print("wrote {} (occlusion mask M_f, {} of {} pixels occluded)\n", o.occ, m.count(),
+               m.data.size());
+  }
+  if (want_b) {
+    data::write_flo(o.backward, tools::to_flow(p.w, p.h, p.flow_b));
+    wrote(o.backward, "backward flow, .flo");
+  }
+  return 0;
+}
+
+int run_sequence() {
+  if (o.out_dir.empty()) throw std::invalid_argument("infer: --frames / --video need --out DIR");
+  for (const auto& [opt, val] : {std::pair<const char*, const std::string&>{"-o", o.flo},
+                                 {"--png", o.png},
+                                 {"--kitti", o.kitti},
+                                 {"--occ", o.occ},
+                                 {"--backward", o.backward},
+                                 {"IMG1", o.img1}})
+    if (!val.empty())
+      throw std::invalid_argument(
+          fmt::format("infer: {} is for a single pair, not --frames / --video", opt));
+  if (!fs::exists(o.model))
+    throw std::invalid_argument(fmt::format("{}: model checkpoint not found", o.model));
+  const bool video = !o.video.empty();
+  std::unique_ptr<data::Dataset> ds =
+      video ? data::open_dataset("video", o.video, fmt::format("stride={}", o.stride))
+            : data::open_dataset("frames", o.frames, fmt::format("stride={}", o.stride));
+  net::FlowPredictor pred(o.model, predictor_options());
+  fs::create_directories(o.out_dir);
+
+  cv::VideoWriter writer;
+  double fps = o.fps;
+  if (!o.out_video.empty() && fps <= 0) {
+    if (video) {
+      cv::VideoCapture cap(o.video);
+      fps = cap.isOpened() ? cap.get(cv::CAP_PROP_FPS) : 0.0;
+    }
+    if (!(fps > 0 && fps < 1000)) fps = 25.0;
+  }
+  const size_t n = ds->size();
+  fmt::print(stderr, "{} pairs from {} (stride {}), device {}\n", n, video ? o.video : o.frames,
+             o.stride, pred.context().info().name);
+  tools::Progress bar(n, "pairs");
+  int vw = 0, vh = 0;
+  for (size_t i = 0; i < n; ++i) {
+    data::Sample s = ds->get(i);  // throws, naming both files, when the frames differ in size
+    net::FlowPrediction p = pred.predict(tools::view(s.img1), tools::view(s.img2));
+    data::FlowField f = tools::to_flow(p.w, p.h, p.flow);
+    std::string stem = video ? fmt::format("{:06d}", i) : s.name;
+    data::write_flo(fs::path(o.out_dir) / (stem + ".flo"), f);
+    float m = o.max_flow > 0 ? o.max_flow : viz::auto_max_flow(f);
+    cv::Mat colour = viz::colorize(pred.context(), f, m);
+    viz::write_bgr(fs::path(o.out_dir) / (stem + ".png"), colour);
+    if (!o.out_video.empty()) {
+      if (!writer.isOpened()) {
+        vw = p.w;
+        vh = p.h;
+        if (!writer.open(o.out_video, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps,
+                         cv::Size(vw, vh)))
+          throw std::runtime_error(
+              fmt::format("{}: cannot open for writing (MJPG video, e.g. .avi)", o.out_video));
+      }
+      if (p.w != vw || p.h != vh)
+        throw std::invalid_argument(
+            fmt::format("pair {} ({}) is {}x{} but the video {} is {}x{}: frame sizes differ", i,
+                        s.name, p.w, p.h, o.out_video, vw, vh));
+      writer.write(colour);
+    }
+    bar.update(i + 1);
+  }
+  fmt::print("wrote {} flows (.flo + .png) to {}\n", n, o.out_dir);
+  if (writer.isOpened()) {
+    writer.release();
+    fmt::print("wrote {} ({} frames, {}x{}, {:g} fps, MJPG)\n", o.out_video, n, vw, vh, fps);
+  }
+  return 0;
+}
+
+int run_infer() {
+  if (!o.frames.empty() || !o.video.empty()) return run_sequence();
+  return run_pair();
+}
+
+occ::tools::Registration reg(
+    [](CLI::App& app) {
+      auto* s = app.add_subcommand(
+          "infer", "Optical flow of an image pair (or every pair of a frame folder / video)");
+      s->add_option("--model", o.model, "Checkpoint (.safetensors)")->required();
+      s->add_option("img1", o.img1, "First frame");
+      s->add_option("img2", o.img2, "Second frame");
+      s->add_option("-o,--output", o.flo, "Forward flow .flo (default flow.flo if nothing else)");
+      s->add_option("--png", o.png, "Colour-coded forward flow (.png)");
+      s->add_option("--kitti", o.kitti, "Forward flow as a KITTI 16-bit PNG");
+      s->add_option("--occ", o.occ, "Occlusion mask M_f (0 / 255 PNG, white = occluded)");
+      s->add_option("--backward", o.backward, "Backward flow (frame 2 -> 1) .flo");
+      s->add_option("--max-flow", o.max_flow,
+                    "Colour normalisation in px (default: each flow's largest magnitude)")
+          ->check(CLI::Range(1e-6, 1e30));
+      auto* fr = s->add_option("--frames", o.frames, "Folder of frames (sorted by name)");
+      auto* vi = s->add_option("--video", o.video, "Video file (read with OpenCV)");
+      fr->excludes(vi);
+      s->add_option("--stride", o.stride, "Pairs (i, i + S) (default 1)")
+          ->check(CLI::PositiveNumber);
+      s->add_option("--out", o.out_dir, "Output folder for --frames / --video");
+      s->add_option("--out-video", o.out_video, "Colour-coded video of the flows (MJPG, .avi)");
+      s->add_option("--fps", o.fps, "Frame rate of --out-video (default: the source's, else 25)")
+          ->check(CLI::PositiveNumber);
+      s->add_flag("--no-refine", o.no_refine, "Run without the refinement blocks");
+      s->add_option("--device", o.device, "Device index or name substring");
+      return s;
+    },
+    run_infer);
+
+}  // namespace
