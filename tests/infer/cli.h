@@ -1,0 +1,61 @@
+#pragma once
+// Runs the built `occflow` binary (OCCFLOW_BINARY under ctest) and a tiny random-initialised
+// checkpoint for the inference tests.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+#include "net/config.h"
+
+namespace occ::testing {
+
+struct CliResult {
+  int code = -1;
+  std::string out;  // stdout and stderr together
+};
+
+inline std::string q(const std::filesystem::path& p) {
+  return fmt::format("'{}'", p.string());
+}
+
+inline CliResult run_occflow(const std::string& args, const std::filesystem::path& dir) {
+  const char* bin = std::getenv("OCCFLOW_BINARY");
+  if (!bin) return {-1, "OCCFLOW_BINARY not set"};
+  std::filesystem::path log = dir / "cli.log";
+  std::string cmd = fmt::format("{} {} > {} 2>&1", q(bin), args, q(log));
+  int st = std::system(cmd.c_str());
+  std::ifstream in(log);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
+}
+
+inline nlohmann::json read_json(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  return nlohmann::json::parse(in);
+}
+
+// The lite preset with every width halved (a few hundred kB of weights).
+inline net::ModelConfig tiny_config() {
+  net::ModelConfig c = net::ModelConfig::preset_named("lite");
+  for (auto* v : {&c.pyramid_channels, &c.estimator_widths, &c.context_widths, &c.appflow_encoder,
+                  &c.appflow_estimator, &c.appflow_context})
+    for (int& x : *v) x = std::max(2, x / 2);
+  c.nc = 16;
+  c.preset = "custom";
+  return c;
+}
+
+}  // namespace occ::testing
+
+#define OCCFLOW_REQUIRE_BINARY()                                                          \
+  do {                                                                                    \
+    if (!std::getenv("OCCFLOW_BINARY")) GTEST_SKIP() << "OCCFLOW_BINARY not set (ctest)"; \
+  } while (0)
