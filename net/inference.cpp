@@ -84,8 +84,12 @@ void FlowPredictor::init(const std::filesystem::path& checkpoint, const Predicto
   path_ = checkpoint;
   if (!std::filesystem::exists(checkpoint))
     throw FileError(fmt::format("{}: model checkpoint not found", checkpoint.string()));
-  weights_ = read_safetensors(checkpoint);
-  info_ = read_checkpoint_info(checkpoint);  // header only: validates the config
+  try {
+    weights_ = read_safetensors(checkpoint);
+    info_ = read_checkpoint_info(checkpoint);  // validates the config
+  } catch (const FileError& e) {
+    throw FileError(fmt::format("{} (not a readable occflow model checkpoint)", e.what()));
+  }
   // Inference needs no optimizer state: drop the moments to halve the host copy.
   std::erase_if(weights_.tensors, [](const StTensor& t) {
     return t.name.rfind("adam.m.", 0) == 0 || t.name.rfind("adam.v.", 0) == 0;

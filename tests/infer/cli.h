@@ -53,6 +53,10 @@ inline net::ModelConfig tiny_config() {
   return c;
 }
 
+// A checkpoint of tiny_config(), random-initialised (seed 7), written once per process
+// (tests/infer/infer_test.cpp).
+const std::filesystem::path& tiny_checkpoint();
+
 }  // namespace occ::testing
 
 #define OCCFLOW_REQUIRE_BINARY()                                                          \

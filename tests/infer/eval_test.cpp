@@ -228,6 +228,21 @@ TEST_F(EvalCli, BadArgumentsAreClearErrors) {
   EXPECT_NE(r.out.find("missing.safetensors"), std::string::npos) << r.out;
 }
 
+// The network beside a baseline: one table, "model:<file>" as the method.
+TEST_F(EvalCli, AModelBesideABaseline) {
+  testing::CliResult s =
+      run_occflow("synth --out " + q(dir / "synth") + " --count 1 --size 40x60 --seed 4", dir);
+  ASSERT_EQ(s.code, 0) << s.out;
+  nlohmann::json j = eval("--dataset synth --root " + q(dir / "synth") + " --model " +
+                          q(testing::tiny_checkpoint()) + " --method zero");
+  ASSERT_TRUE(j.is_array()) << last;
+  ASSERT_EQ(j.size(), 2u);
+  EXPECT_EQ(j[0]["method"], "model:tiny.safetensors");
+  EXPECT_TRUE(std::isfinite(j[0]["overall"]["epe"].get<double>()));
+  EXPECT_GT(j[0]["pairs"][0]["seconds"].get<double>(), 0.0);
+  EXPECT_EQ(j[0]["overall"]["zero_epe"], j[1]["overall"]["epe"]);
+}
+
 // The contrib methods either run, or are reported as unavailable (exit 1 when alone).
 TEST_F(EvalCli, ContribMethodsRunOrAreReportedUnavailable) {
   testing::CliResult s =

@@ -21,6 +21,27 @@
 #include "tests/infer/cli.h"
 
 namespace occ {
+
+namespace testing {
+
+const std::filesystem::path& tiny_checkpoint() {
+  static std::filesystem::path p = [] {
+    std::filesystem::path dir = temp_dir("infer-ckpt");
+    Graph g(context());
+    net::OccInpFlow model(tiny_config());
+    Value img = g.input("images", {2, 3, 64, 64});
+    model.forward(g, img, {true});
+    g.compile();
+    model.initialize(g, 7);
+    net::save_model_checkpoint(dir / "tiny.safetensors", g, model.config(), {{"stage", "3"}},
+                               /*with_optimizer=*/false);
+    return dir / "tiny.safetensors";
+  }();
+  return p;
+}
+
+}  // namespace testing
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -39,21 +60,8 @@ data::Image texture(int w, int h, float dx, float dy) {
   return img;
 }
 
-// The checkpoint, written once per process.
 const fs::path& checkpoint() {
-  static fs::path p = [] {
-    fs::path dir = testing::temp_dir("infer-ckpt");
-    Graph g(testing::context());
-    net::OccInpFlow model(testing::tiny_config());
-    Value img = g.input("images", {2, 3, 64, 64});
-    model.forward(g, img, {true});
-    g.compile();
-    model.initialize(g, 7);
-    net::save_model_checkpoint(dir / "tiny.safetensors", g, model.config(), {{"stage", "3"}},
-                               /*with_optimizer=*/false);
-    return dir / "tiny.safetensors";
-  }();
-  return p;
+  return testing::tiny_checkpoint();
 }
 
 // The network run directly on a host-padded input (replicate right / bottom), cropped.
