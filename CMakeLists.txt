@@ -20,6 +20,7 @@ endif()
 
 find_package(Vulkan REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio video)
+set(OCCFLOW_OPENCV_LIBS ${OpenCV_LIBS})  # the optional lookup below replaces OpenCV_LIBS
 find_package(OpenCV QUIET COMPONENTS optflow)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -50,7 +51,7 @@ occflow_layer(occflow_engine engine occflow_shaders Vulkan::Vulkan fmt::fmt Thre
 occflow_layer(occflow_reference reference occflow_engine)
 occflow_layer(occflow_conformance conformance occflow_engine occflow_reference
               nlohmann_json::nlohmann_json)
-occflow_layer(occflow_data data ${OpenCV_LIBS} nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
+occflow_layer(occflow_data data ${OCCFLOW_OPENCV_LIBS} nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
 # DeepFlow and TV-L1 (`occflow eval`) need opencv-contrib's optflow module, when installed.
 if(TARGET opencv_optflow)
   target_compile_definitions(occflow_data PRIVATE OCCFLOW_HAVE_OPTFLOW=1)
