@@ -1,13 +1,14 @@
 // occflow train end to end on a tiny model: a bad config field is a clear error, stage
 // switching keeps weights and Adam moments, --resume is bit-identical, SIGTERM leaves a
 // loadable checkpoint, and the log / plots are written.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <thread>
@@ -117,6 +118,56 @@ TEST(TrainCli, ResumeIsBitIdenticalAndStagesCarryState) {
   EXPECT_EQ(param(ck / "step-00000004.safetensors", "context.3.weight"), after4);
   EXPECT_EQ(param(ck / "last.safetensors", "adam.v.pyramid.0.0.weight"),
             param(ck / "step-00000006.safetensors", "adam.v.pyramid.0.0.weight"));
+}
+
+TEST(TrainCli, StepDumpRoundTrip) {
+  // SPEC §8: inputs, outputs, masks, the five loss terms and every parameter's gradient,
+  // with the configuration and switches in the metadata, plus the checkpoint it used.
+  fs::path d = make_data();
+  std::string cfg = tiny_config(
+      d,
+      R"([{"name": "stage3", "steps": 1, "lr": 1e-5, "refine": true, "exclude_occlusion": true, "inpainting": true}])");
+  fs::remove_all(d / "run");
+  fs::path dump = d / "step.safetensors";
+  std::string out;
+  ASSERT_EQ(sh(binary() + " train --quiet --config " + cfg + " --dump-step " + dump.string(), &out),
+            0)
+      << out;
+  auto f = occ::read_safetensors(dump);
+  auto shape = [&](const std::string& n) {
+    auto* t = f.find(n);
+    return t ? t->shape : std::vector<int64_t>{-1};
+  };
+  using V = std::vector<int64_t>;
+  EXPECT_EQ(shape("in.img1"), (V{1, 3, 64, 64}));
+  EXPECT_EQ(shape("in.img2"), (V{1, 3, 64, 64}));
+  EXPECT_EQ(shape("in.raw1").size(), 4u);
+  EXPECT_EQ(shape("in.raw2").size(), 4u);
+  EXPECT_EQ(shape("in.p0"), (V{1, 2}));
+  EXPECT_EQ(shape("out.flow_f"), (V{1, 2, 64, 64}));
+  EXPECT_EQ(shape("out.flow_b"), (V{1, 2, 64, 64}));
+  EXPECT_EQ(shape("out.occ_f"), (V{1, 1, 64, 64}));
+  EXPECT_EQ(shape("out.occ_b"), (V{1, 1, 64, 64}));
+  for (const char* n : {"loss.photo", "loss.census", "loss.inpaint", "loss.smooth", "loss.total"})
+    EXPECT_EQ(shape(n), (V{1})) << n;
+  // Every parameter of the checkpoint has its gradient, with the same shape.
+  fs::path ck = d / "step.checkpoint.safetensors";
+  ASSERT_TRUE(fs::exists(ck));
+  auto c = occ::read_safetensors(ck);
+  int params = 0;
+  for (const auto& t : c.tensors) {
+    if (t.name.rfind("adam.", 0) == 0) continue;
+    ++params;
+    EXPECT_EQ(shape("grad." + t.name), t.shape) << t.name;
+  }
+  EXPECT_EQ(params, 2 * 49);  // 49 convolutions (SPEC §8 names), weight and bias each
+  for (const char* k : {"config", "switches", "lambdas", "alpha1", "alpha2"})
+    EXPECT_TRUE(f.metadata.count(k)) << k;
+  EXPECT_NE(f.metadata.at("switches").find("\"inpainting\":true"), std::string::npos);
+  // The total is the lambda-weighted sum of the terms (SPEC §5).
+  float total = f.find("loss.photo")->data[0] + 0.01f * f.find("loss.census")->data[0] +
+                f.find("loss.inpaint")->data[0] + 0.05f * f.find("loss.smooth")->data[0];
+  EXPECT_NEAR(f.find("loss.total")->data[0], total, 1e-5 * std::abs(total));
 }
 
 TEST(TrainCli, SigtermLeavesALoadableCheckpoint) {
