@@ -75,7 +75,8 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j) {
                                 "estimator_widths",
                                 "context_widths",
                                 "context_dilations",
-                                "appflow_encoder", "appflow_reduce",
+                                "appflow_encoder",
+                                "appflow_reduce",
                                 "appflow_estimator",
                                 "appflow_context",
                                 "final_refine"};
@@ -99,7 +100,8 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j) {
   take(j, "appflow_context", c.appflow_context);
   take(j, "final_refine", c.final_refine);
   if (j.contains("appflow_reduce") && j["appflow_reduce"] != 32)
-    throw ConfigError("model config field 'appflow_reduce' must be 32 (SPEC §2.4: g = conv(1, 32))");
+    throw ConfigError(
+        "model config field 'appflow_reduce' must be 32 (SPEC §2.4: g = conv(1, 32))");
   // A config that differs from its named preset is a custom one.
   if (base != "custom") {
     ModelConfig p = preset_named(base);
@@ -110,12 +112,17 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j) {
 }
 
 nlohmann::json ModelConfig::to_json() const {
-  return {{"pyramid_channels", pyramid_channels}, {"nc", nc},
-          {"search_radius", search_radius},       {"estimator_widths", estimator_widths},
-          {"context_widths", context_widths},     {"context_dilations", context_dilations},
-          {"appflow_encoder", appflow_encoder},   {"appflow_reduce", 32},
+  return {{"pyramid_channels", pyramid_channels},
+          {"nc", nc},
+          {"search_radius", search_radius},
+          {"estimator_widths", estimator_widths},
+          {"context_widths", context_widths},
+          {"context_dilations", context_dilations},
+          {"appflow_encoder", appflow_encoder},
+          {"appflow_reduce", 32},
           {"appflow_estimator", appflow_estimator},
-          {"appflow_context", appflow_context},   {"final_refine", final_refine}};
+          {"appflow_context", appflow_context},
+          {"final_refine", final_refine}};
 }
 
 void ModelConfig::validate() const {

@@ -64,7 +64,8 @@ int run_demo() {
   co.device = g_device;
   co.quiet = true;
   occ::Context ctx(co);
-  std::shared_ptr<const occ::data::Dataset> val = occ::data::open_dataset("synth", cfg.val.root, "train");
+  std::shared_ptr<const occ::data::Dataset> val =
+      occ::data::open_dataset("synth", cfg.val.root, "train");
   occ::Graph holder(ctx);
   occ::net::OccInpFlow model(cfg.model);
   model.declare(holder);

@@ -97,9 +97,10 @@ void check_pair(const std::string& scene, const std::filesystem::path& a,
   // BDW from the raw frame: pixels whose flow leaves the crop still find content.
   Losses bdw = run(c1, i2.data, i2.h, i2.w, fg, h, w, float(m), float(m), true);
   EXPECT_LT(bdw.photo, with_gt.photo) << scene;
-  ::testing::Test::RecordProperty(scene + "_photo_gt_zero_bdw", std::to_string(with_gt.photo) + " " +
-                                                   std::to_string(with_zero.photo) + " " +
-                                                   std::to_string(bdw.photo));
+  ::testing::Test::RecordProperty(scene + "_photo_gt_zero_bdw",
+                                  std::to_string(with_gt.photo) + " " +
+                                      std::to_string(with_zero.photo) + " " +
+                                      std::to_string(bdw.photo));
 }
 
 TEST(LossOnRealPairs, GroundTruthBeatsZeroFlowRubberWhale) {
