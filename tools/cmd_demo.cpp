@@ -40,6 +40,7 @@ int run_demo() {
   for (auto& s : cfg.stages) s.lr = s.name == "stage1" ? 4e-4f : 1e-4f;  // short schedule
   cfg.val_interval = cfg.total_steps();  // validate once at the end (and keep the best)
   fmt::print("occflow demo: output in {}\n", g_out);
+  std::fflush(stdout);
   // Training frames a little larger than the crop so the raw windows have margins.
   occ::data::synth::SynthConfig train_synth;
   train_synth.w = train_synth.h = 144;
@@ -53,6 +54,7 @@ int run_demo() {
     occ::data::synth::write_synth_dataset(cfg.val.root, g_val_pairs, val_synth, 1000003);
   fmt::print("synthetic data: {} training pairs (144x144), {} held-out pairs (128x128)\n",
              g_train_pairs, g_val_pairs);
+  std::fflush(stdout);
   occ::train::TrainOptions opt;
   opt.quiet = g_quiet;
   auto sum = occ::train::run_training(cfg, opt);

@@ -198,19 +198,20 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
       double elapsed = std::chrono::duration<double>(Clock::now() - t_stage).count();
       double rate = stage_steps_run / std::max(elapsed, 1e-9);
       if (global % cfg.log_interval == 0 || global == stage_end) {
-        log.write({{"type", "train"},
-                   {"step", global},
-                   {"stage", stage.name},
-                   {"lr", stage.lr},
-                   {"loss", r.total},
-                   {"photo", r.photo},
-                   {"census", r.census},
-                   {"census_weighted", r.census * stage.lambdas.census},
-                   {"inpaint", r.inpaint},
-                   {"smooth", r.smooth},
-                   {"smooth_weighted", r.smooth * stage.lambdas.smooth},
-                   {"grad_norm", r.grad_norm},
-                   {"steps_per_s", rate}});
+        log.write(
+            {{"type", "train"},
+             {"step", global},
+             {"stage", stage.name},
+             {"lr", stage.lr},
+             {"loss", r.total},
+             {"photo", r.photo},
+             {"census", r.census},
+             {"census_weighted", r.census * stage.lambdas.census},
+             {"inpaint", stage.inpainting ? nlohmann::json(r.inpaint) : nlohmann::json(nullptr)},
+             {"smooth", r.smooth},
+             {"smooth_weighted", r.smooth * stage.lambdas.smooth},
+             {"grad_norm", r.grad_norm},
+             {"steps_per_s", rate}});
       }
       if (!opt.quiet && (tty || global % cfg.log_interval == 0 || global == stage_end)) {
         double eta = (total - global) / std::max(rate, 1e-9);
