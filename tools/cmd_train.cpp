@@ -17,7 +17,7 @@ struct Flags {
   std::string val;
   int batch = 0, threads = -1, val_interval = -1, checkpoint_interval = -1;
   int64_t seed = -1;
-  bool print_config = false, resume = false, quiet = false;
+  bool print_config = false, resume = false, quiet = false, ablation = false;
   std::string dump_step;
   int dump_at = -1, stop_after = -1;
 } f;
@@ -143,11 +143,57 @@ occ::train::TrainConfig resolve() {
   return TrainConfig::from_json(j, base);
 }
 
+// The 8 rows of the paper's Table 2: every combination of bdw, exclude_occlusion and
+// inpainting (refinement + L_a), each trained with the configured stages and budget, the
+// switches applied on top of each stage's own (a switch off turns it off in every stage).
+int run_ablation(const occ::train::TrainConfig& base) {
+  struct Row {
+    bool bdw, excl, inp;
+    occ::train::TrainSummary s;
+  };
+  std::vector<Row> rows;
+  for (int m = 0; m < 8; ++m) {
+    Row r{bool(m & 1), bool(m & 2), bool(m & 4), {}};
+    occ::train::TrainConfig c = base;
+    c.out_dir = fmt::format("{}/ablation/bdw{}-occ{}-inp{}", base.out_dir, int(r.bdw), int(r.excl),
+                            int(r.inp));
+    c.val_interval = c.total_steps();  // validate at the end of the budget
+    for (auto& st : c.stages) {
+      st.bdw = r.bdw;
+      st.exclude_occlusion = st.exclude_occlusion && r.excl;
+      st.refine = st.refine && r.inp;
+      st.inpainting = st.inpainting && r.inp;
+    }
+    fmt::print(stderr, "occflow: ablation {}/8: bdw {} exclude_occlusion {} inpainting {}\n", m + 1,
+               int(r.bdw), int(r.excl), int(r.inp));
+    occ::train::TrainOptions o;
+    o.quiet = f.quiet;
+    r.s = occ::train::run_training(c, o);
+    if (r.s.interrupted) return r.s.signal ? 128 + r.s.signal : 1;
+    rows.push_back(r);
+  }
+  auto cell = [](double v) { return v < 0 ? std::string("-") : fmt::format("{:.3f}", v); };
+  fmt::print(
+      "\n| BDW | occlusion excluded | inpainting | EPE all | EPE noc | EPE occ "
+      "|\n|---|---|---|---|---|---|\n");
+  for (const auto& r : rows)
+    fmt::print("| {} | {} | {} | {} | {} | {} |\n", r.bdw ? "x" : "", r.excl ? "x" : "",
+               r.inp ? "x" : "", cell(r.s.last_epe), cell(r.s.last_epe_noc),
+               cell(r.s.last_epe_occ));
+  if (!rows.empty())
+    fmt::print("zero-flow EPE of the validation set: {}\n", cell(rows[0].s.zero_epe));
+  return 0;
+}
+
 int run_train() {
   occ::train::TrainConfig cfg = resolve();
   if (f.print_config) {
     fmt::print("{}\n", cfg.to_json().dump(2));
     return 0;
+  }
+  if (f.ablation) {
+    if (cfg.val.kind.empty()) throw std::runtime_error("--ablation needs a validation set (--val)");
+    return run_ablation(cfg);
   }
   occ::train::TrainOptions o;
   o.resume = f.resume;
@@ -192,6 +238,9 @@ occ::tools::Registration reg(
                     "Global step of the dump (default: the first step run)");
       s->add_option("--stop-after", f.stop_after, "Stop (with a checkpoint) after this many steps");
       s->add_flag("--quiet", f.quiet, "No progress output");
+      s->add_flag("--ablation", f.ablation,
+                  "Train the 8 switch combinations (bdw, exclude_occlusion, inpainting) with the "
+                  "configured budget each and print validation EPE as in the paper's Table 2");
       return s;
     },
     run_train);

@@ -229,6 +229,8 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
         ValidationResult v = validator->run(sg->graph(), stage.refine);
         sum.last_epe = v.metrics.epe;
         sum.zero_epe = v.zero.epe;
+        sum.last_epe_noc = v.metrics.has_occ ? v.metrics.epe_noc : -1;
+        sum.last_epe_occ = v.metrics.has_occ ? v.metrics.epe_occ : -1;
         nlohmann::json rec = {{"type", "val"},          {"step", global},
                               {"pairs", v.pairs},       {"epe", v.metrics.epe},
                               {"zero_epe", v.zero.epe}, {"seconds", v.seconds}};

@@ -26,6 +26,7 @@ struct TrainSummary {
   bool interrupted = false;  // stopped by a signal or stop_after
   int signal = 0;
   double best_epe = -1, last_epe = -1, zero_epe = -1;
+  double last_epe_noc = -1, last_epe_occ = -1;  // -1: the validation set has no masks
   std::filesystem::path last_checkpoint, best_checkpoint, log;
 };
 
