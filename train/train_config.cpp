@@ -71,7 +71,7 @@ TrainConfig TrainConfig::demo(const std::string& out_dir) {
   c.out_dir = out_dir;
   c.train = {{"synth", out_dir + "/synth-train", "train", 0}};
   c.val = {"synth", out_dir + "/synth-val", "train", 0};
-  c.stages = paper_stages(80, 20, 20);
+  c.stages = paper_stages(160, 30, 30);  // ~8.5 minutes of steps on an idle 2-core lavapipe
   c.val_interval = 100;
   c.checkpoint_interval = 100;
   c.log_interval = 10;
