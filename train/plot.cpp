@@ -25,9 +25,11 @@ void draw_chart(const std::filesystem::path& path, const std::string& title,
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   auto fy = [&](double v) { return log_y ? std::log10(std::max(v, 1e-12)) : v; };
+  // A log axis cannot show zeros (e.g. an inpainting loss with no occluded pixel): skip them.
+  auto shown = [&](double v) { return std::isfinite(v) && (!log_y || v > 0); };
   for (const auto& s : series)
     for (auto [x, y] : s.pts) {
-      if (!std::isfinite(y)) continue;
+      if (!shown(y)) continue;
       x0 = std::min(x0, x);
       x1 = std::max(x1, x);
       y0 = std::min(y0, fy(y));
@@ -64,7 +66,7 @@ void draw_chart(const std::filesystem::path& path, const std::string& title,
   for (const auto& s : series) {
     std::vector<cv::Point> poly;
     for (auto [x, y] : s.pts)
-      if (std::isfinite(y)) poly.push_back({px(x), py(y)});
+      if (shown(y)) poly.push_back({px(x), py(y)});
     if (poly.size() == 1) cv::circle(img, poly[0], 3, s.colour, -1);
     if (poly.size() > 1) cv::polylines(img, poly, false, s.colour, 2, cv::LINE_AA);
     cv::line(img, {W - R + 10, ly}, {W - R + 35, ly}, s.colour, 2);
