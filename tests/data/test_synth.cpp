@@ -9,6 +9,7 @@
 #include "data/dataset.h"
 #include "data/flow_ops.h"
 #include "data/synth/generator.h"
+#include "tests/common/occflow_binary.h"
 #include "tests/common/test_data.h"
 
 namespace {
@@ -193,10 +194,9 @@ TEST(Synth, WritesAChairsLayoutDataset) {
 }
 
 TEST(Synth, CommandLine) {
-  const char* bin = std::getenv("OCCFLOW_BINARY");
-  if (!bin) GTEST_SKIP() << "OCCFLOW_BINARY not set (run through ctest)";
+  const std::string bin = occ::testing::occflow_binary();
   auto dir = occ::testing::temp_dir("synthcli");
-  std::string cmd = std::string(bin) + " synth --out " + dir.string() +
+  std::string cmd = bin + " synth --out " + dir.string() +
                     " --count 3 --size 24x40 --seed 5 --shapes 2-3 --noise 0.01 --blur 0.5 "
                     "--brightness 0.1 > /dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0);

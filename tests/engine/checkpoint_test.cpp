@@ -9,8 +9,8 @@
 
 #include "engine/nn.h"
 #include "engine/safetensors.h"
+#include "tests/common/test_context.h"
 #include "tests/common/test_data.h"
-#include "tests/engine/test_context.h"
 
 namespace occ {
 namespace {

@@ -8,7 +8,7 @@
 
 #include "engine/graph.h"
 #include "engine/nn.h"
-#include "tests/engine/test_context.h"
+#include "tests/common/test_context.h"
 
 namespace occ {
 namespace {

@@ -12,7 +12,7 @@
 #include "reference/correlation_ref.h"
 #include "reference/ref_tensor.h"
 #include "reference/warp_ref.h"
-#include "tests/engine/test_context.h"
+#include "tests/common/test_context.h"
 
 namespace occ {
 namespace {

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "net/config.h"
+#include "tests/common/occflow_binary.h"
 
 namespace occ::testing {
 
@@ -26,8 +27,7 @@ inline std::string q(const std::filesystem::path& p) {
 }
 
 inline CliResult run_occflow(const std::string& args, const std::filesystem::path& dir) {
-  const char* bin = std::getenv("OCCFLOW_BINARY");
-  if (!bin) return {-1, "OCCFLOW_BINARY not set"};
+  const std::string bin = occflow_binary();
   std::filesystem::path log = dir / "cli.log";
   std::string cmd = fmt::format("{} {} > {} 2>&1", q(bin), args, q(log));
   int st = std::system(cmd.c_str());
@@ -58,8 +58,3 @@ inline net::ModelConfig tiny_config() {
 const std::filesystem::path& tiny_checkpoint();
 
 }  // namespace occ::testing
-
-#define OCCFLOW_REQUIRE_BINARY()                                                          \
-  do {                                                                                    \
-    if (!std::getenv("OCCFLOW_BINARY")) GTEST_SKIP() << "OCCFLOW_BINARY not set (ctest)"; \
-  } while (0)

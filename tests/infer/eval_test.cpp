@@ -77,10 +77,7 @@ struct ZeroCase {
 
 class EvalCli : public ::testing::Test {
  protected:
-  void SetUp() override {
-    OCCFLOW_REQUIRE_BINARY();
-    dir = testing::temp_dir("eval-cli");
-  }
+  void SetUp() override { dir = testing::temp_dir("eval-cli"); }
   nlohmann::json eval(const std::string& args, int want_code = 0) {
     fs::path js = dir / "out.json";
     fs::remove(js);

@@ -16,8 +16,8 @@
 #include "net/inference.h"
 #include "net/model.h"
 #include "net/model_checkpoint.h"
+#include "tests/common/test_context.h"
 #include "tests/common/test_data.h"
-#include "tests/engine/test_context.h"
 #include "tests/infer/cli.h"
 
 namespace occ {
@@ -224,7 +224,6 @@ TEST(FlowPredictor, StoredRefineAndMissingFilesAreHonoured) {
 class InferCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    OCCFLOW_REQUIRE_BINARY();
     dir = testing::temp_dir("infer-cli");
     ckpt = checkpoint();
     data::write_image(dir / "a.png", texture(70, 50, 0, 0));

@@ -14,7 +14,7 @@
 #include "loss/photometric.h"
 #include "loss/smoothness.h"
 #include "reference/loss_ref.h"
-#include "tests/engine/test_context.h"
+#include "tests/common/test_context.h"
 
 namespace occ {
 namespace {

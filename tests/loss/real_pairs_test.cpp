@@ -13,18 +13,14 @@
 #include "engine/nn.h"
 #include "loss/census.h"
 #include "loss/photometric.h"
+#include "tests/common/test_context.h"
 #include "tests/common/test_data.h"
 
 namespace occ {
 namespace {
 
 Context& ctx() {
-  static std::unique_ptr<Context> c = [] {
-    ContextOptions o;
-    o.quiet = true;
-    return std::make_unique<Context>(o);
-  }();
-  return *c;
+  return occ::testing::context();
 }
 
 std::vector<float> crop(const std::vector<float>& chw, int c, int h, int w, int y0, int x0, int ch,

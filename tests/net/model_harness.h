@@ -15,16 +15,12 @@
 #include "net/layout.h"
 #include "net/model.h"
 #include "reference/model_ref.h"
+#include "tests/common/test_context.h"
 
 namespace occ::net::testing {
 
 inline Context& ctx() {
-  static std::unique_ptr<Context> c = [] {
-    ContextOptions o;
-    o.quiet = true;
-    return std::make_unique<Context>(o);
-  }();
-  return *c;
+  return occ::testing::context();
 }
 
 // `lite` with every width divided by `div` (at least 2), Nc = nc.

@@ -9,17 +9,13 @@
 #include "engine/nn.h"
 #include "net/model.h"
 #include "reference/ref_tensor.h"
+#include "tests/common/test_context.h"
 
 namespace occ::net {
 namespace {
 
 Context& ctx() {
-  static std::unique_ptr<Context> c = [] {
-    ContextOptions o;
-    o.quiet = true;
-    return std::make_unique<Context>(o);
-  }();
-  return *c;
+  return occ::testing::context();
 }
 
 ModelConfig tiny() {

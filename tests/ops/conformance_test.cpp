@@ -8,16 +8,12 @@
 
 #include "conformance/harness.h"
 #include "engine/context.h"
+#include "tests/common/test_context.h"
 
 namespace {
 
 occ::Context& context() {
-  static std::unique_ptr<occ::Context> ctx = [] {
-    occ::ContextOptions o;
-    o.quiet = true;
-    return std::make_unique<occ::Context>(o);
-  }();
-  return *ctx;
+  return occ::testing::context();
 }
 
 bool quick() {

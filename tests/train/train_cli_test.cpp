@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "engine/safetensors.h"
+#include "tests/common/occflow_binary.h"
 #include "tests/common/test_data.h"
 
 namespace {
@@ -21,8 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 std::string binary() {
-  const char* b = std::getenv("OCCFLOW_BINARY");
-  return b ? b : "occflow";
+  return occ::testing::occflow_binary();
 }
 
 int sh(const std::string& cmd, std::string* out = nullptr) {

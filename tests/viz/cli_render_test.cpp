@@ -12,6 +12,7 @@
 #include "data/flo_io.h"
 #include "data/image_io.h"
 #include "data/kitti_png.h"
+#include "tests/common/occflow_binary.h"
 #include "tests/common/test_data.h"
 
 namespace occ {
@@ -30,8 +31,7 @@ std::string q(const fs::path& p) {
 }
 
 Result run_cli(const std::string& args, const fs::path& dir) {
-  const char* bin = std::getenv("OCCFLOW_BINARY");
-  if (!bin) return {-1, "OCCFLOW_BINARY not set"};
+  const std::string bin = testing::occflow_binary();
   fs::path log = dir / "cli.log";
   std::string cmd = fmt::format("{} render {} > {} 2>&1", q(bin), args, q(log));
   int st = std::system(cmd.c_str());
@@ -44,7 +44,6 @@ Result run_cli(const std::string& args, const fs::path& dir) {
 class RenderCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!std::getenv("OCCFLOW_BINARY")) GTEST_SKIP() << "OCCFLOW_BINARY not set (run under ctest)";
     dir = testing::temp_dir("render-cli");
     data::FlowField f(96, 64);
     for (int y = 0; y < f.h; ++y)

@@ -11,7 +11,7 @@
 #include "engine/recorder.h"
 #include "engine/transfer.h"
 #include "reference/flow_color_ref.h"
-#include "tests/engine/test_context.h"
+#include "tests/common/test_context.h"
 
 namespace occ {
 namespace {

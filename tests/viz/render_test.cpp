@@ -8,8 +8,8 @@
 
 #include "data/flo_io.h"
 #include "data/types.h"
+#include "tests/common/test_context.h"
 #include "tests/common/test_data.h"
-#include "tests/engine/test_context.h"
 
 namespace occ {
 namespace {
