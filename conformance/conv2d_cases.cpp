@@ -48,6 +48,10 @@ std::vector<Case> cases(bool quick) {
   v.push_back({{2, 5, 7, 5}, 3, P{1, 1, 1, true}, 0, 0, false, true});
   v.push_back({{2, 3, 9, 11}, 7, P{5, 2, 1, true}, 1, 0, false, true});
   v.push_back({{2, 4, 7, 5}, 5, P{3, 1, 16, true}, 1, 1, true, true});
+  // Dilation >= both sides: run as a 1x1 conv of the centre taps (d == side is the edge).
+  v.push_back({{2, 6, 5, 5}, 7, P{3, 1, 5, true}, 0, 0, false, true});
+  v.push_back({{2, 6, 5, 6}, 7, P{3, 1, 5, false}, 1, 0, false, true});
+  v.push_back({{2, 5, 4, 3}, 6, P{5, 1, 4, true}, 0, 1, true, true});
   if (!quick) {
     v.push_back({{2, 5, 6, 9}, 6, P{3, 1, 2, false}, 0, 0, false, true});
     v.push_back({{1, 3, 1, 1}, 4, P{3, 2, 1, false}, 0, 0, false, true});
@@ -66,6 +70,8 @@ std::vector<Case> cases(bool quick) {
     v.push_back({{2, 64, 24, 19}, 64, P{3, 1, 1, true}, 3, 0, true});
     v.push_back({{2, 66, 17, 17}, 130, P{3, 2, 1, true}, 1, 1, false});
     v.push_back({{2, 37, 21, 10}, 19, P{1, 1, 1, false}, 2, 2, true});
+    v.push_back({{8, 70, 2, 2}, 24, P{3, 1, 16, true}, 0, 0, false});
+    v.push_back({{4, 41, 4, 4}, 18, P{3, 1, 4, false}, 3, 0, true});
   }
   // Batch slices (as for packed operands past 64 MiB), forced by a small limit.
   v.push_back({{3, 10, 13, 11}, 12, P{3, 1, 2, true}, 1, 2, true, false, 4096});

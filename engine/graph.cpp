@@ -520,4 +520,8 @@ std::vector<SegmentTime> Graph::segment_times() const {
   return recorder_ ? recorder_->segment_times() : std::vector<SegmentTime>{};
 }
 
+std::vector<DispatchTime> Graph::dispatch_times() const {
+  return recorder_ ? recorder_->dispatch_times() : std::vector<DispatchTime>{};
+}
+
 }  // namespace occ

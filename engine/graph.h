@@ -127,6 +127,8 @@ class Graph {
   Tensor all_grads() const;
 
   std::vector<SegmentTime> segment_times() const;
+  // Per-dispatch times of the last run (OCCFLOW_PROFILE_DISPATCHES=1 at compile(); else empty).
+  std::vector<DispatchTime> dispatch_times() const;
   MemoryReport memory_report() const { return report_; }
   // Flags from the last run: 1 if the gradients (and loss) were all finite.
   bool last_step_finite() const;

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 
@@ -14,6 +15,7 @@ namespace {
 
 constexpr uint32_t kSetsPerPool = 512;
 constexpr uint32_t kMaxBindings = 16;
+constexpr uint32_t kProbeQueriesPerPool = 1024;
 
 uint64_t alignment(const Context& ctx) {
   uint64_t a = ctx.limits().minStorageBufferOffsetAlignment;
@@ -27,7 +29,10 @@ uint32_t bind_offset(const Context& ctx, const Tensor& t) {
   return static_cast<uint32_t>((t.offset() - t.offset() / a * a) / 4);
 }
 
-Recorder::Recorder(Context& ctx) : ctx_(ctx) {}
+Recorder::Recorder(Context& ctx) : ctx_(ctx) {
+  const char* p = std::getenv("OCCFLOW_PROFILE_DISPATCHES");
+  profile_ = p && *p && std::strcmp(p, "0") != 0 && ctx_.timestamps_supported();
+}
 
 Recorder::~Recorder() {
   VkDevice d = ctx_.device();
@@ -36,6 +41,7 @@ Recorder::~Recorder() {
     if (s.queries) vkDestroyQueryPool(d, s.queries, nullptr);
   }
   for (auto p : pools_) vkDestroyDescriptorPool(d, p, nullptr);
+  for (auto p : probe_pools_) vkDestroyQueryPool(d, p, nullptr);
 }
 
 void Recorder::segment(const std::string& name) {
@@ -199,7 +205,27 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
   uint8_t block[kMaxPushConstantBytes] = {};
   if (pc_size) std::memcpy(block, pc, pc_size);
   vkCmdPushConstants(s.cb, k.layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, kMaxPushConstantBytes, block);
-  vkCmdDispatch(s.cb, gx, gy, gz);
+  if (profile_) {
+    if (probe_pools_.empty() || probe_used_ + 2 > kProbeQueriesPerPool) {
+      VkQueryPoolCreateInfo qi{};
+      qi.sType = VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO;
+      qi.queryType = VK_QUERY_TYPE_TIMESTAMP;
+      qi.queryCount = kProbeQueriesPerPool;
+      VkQueryPool pool = VK_NULL_HANDLE;
+      vk_check(vkCreateQueryPool(ctx_.device(), &qi, nullptr, &pool), "vkCreateQueryPool");
+      probe_pools_.push_back(pool);
+      probe_used_ = 0;
+    }
+    VkQueryPool pool = probe_pools_.back();
+    vkCmdResetQueryPool(s.cb, pool, probe_used_, 2);
+    vkCmdWriteTimestamp(s.cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, pool, probe_used_);
+    vkCmdDispatch(s.cb, gx, gy, gz);
+    vkCmdWriteTimestamp(s.cb, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, pool, probe_used_ + 1);
+    probes_.push_back({k.name, segments_.size() - 1, pool, probe_used_, gx * gy * gz});
+    probe_used_ += 2;
+  } else {
+    vkCmdDispatch(s.cb, gx, gy, gz);
+  }
   ++s.dispatches;
   ++total_dispatches_;
 }
@@ -238,6 +264,20 @@ void Recorder::run() {
   for (auto& s : segments_) cbs.push_back(s.cb);
   ctx_.submit_and_wait(cbs);
   ran_ = true;
+}
+
+std::vector<DispatchTime> Recorder::dispatch_times() const {
+  std::vector<DispatchTime> out;
+  if (!ran_) return out;
+  for (const auto& p : probes_) {
+    uint64_t ts[2] = {0, 0};
+    DispatchTime t{p.kernel, segments_[p.segment].name, 0.0, p.groups};
+    if (vkGetQueryPoolResults(ctx_.device(), p.pool, p.first_query, 2, sizeof ts, ts, 8,
+                              VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT) == VK_SUCCESS)
+      t.ms = double(ts[1] - ts[0]) * ctx_.timestamp_period_ns() * 1e-6;
+    out.push_back(t);
+  }
+  return out;
 }
 
 std::vector<SegmentTime> Recorder::segment_times() const {

@@ -32,6 +32,13 @@ inline Access out(const Tensor& t) {
 // The element offset a shader must add for `t` after binding its aligned range.
 uint32_t bind_offset(const Context& ctx, const Tensor& t);
 
+// One dispatch's GPU time (profiling mode only).
+struct DispatchTime {
+  std::string kernel, segment;
+  double ms = 0;
+  uint32_t groups = 0;  // workgroups dispatched
+};
+
 struct SegmentTime {
   std::string name;
   double ms = 0;
@@ -70,6 +77,11 @@ class Recorder {
   void run();
   // Per-segment GPU time of the last run (0 where timestamps are unsupported).
   std::vector<SegmentTime> segment_times() const;
+  // Per-dispatch GPU time of the last run, in recording order. Empty unless the recorder
+  // was created with OCCFLOW_PROFILE_DISPATCHES=1 in the environment (a timestamp pair
+  // around every dispatch; lavapipe runs dispatches one after another, so they add up).
+  std::vector<DispatchTime> dispatch_times() const;
+  bool profiling() const { return profile_; }
   uint32_t dispatch_count() const { return total_dispatches_; }
   uint32_t barrier_count() const { return total_barriers_; }
 
@@ -83,6 +95,12 @@ class Recorder {
     VkCommandBuffer cb = VK_NULL_HANDLE;
     VkQueryPool queries = VK_NULL_HANDLE;
     uint32_t dispatches = 0, barriers = 0;
+  };
+  struct ProbedDispatch {
+    std::string kernel;
+    size_t segment;
+    VkQueryPool pool;
+    uint32_t first_query, groups;
   };
   void ensure_segment();
   void end_segment();
@@ -98,6 +116,10 @@ class Recorder {
   uint32_t sets_in_pool_ = 0;
   uint32_t total_dispatches_ = 0, total_barriers_ = 0;
   bool ran_ = false;
+  bool profile_ = false;
+  std::vector<VkQueryPool> probe_pools_;
+  uint32_t probe_used_ = 0;
+  std::vector<ProbedDispatch> probes_;
 };
 
 }  // namespace occ

@@ -7,13 +7,15 @@
 // counts. Lane l of a subgroup then loads 32 bytes (8 input channels of output channel
 // 8 mm + l) per (cb, t, mm). With transpose = 1 it packs the weights of the transposed
 // conv (the gradient by the input, as a stride-1 conv of dy): output and input channels
-// swap and the taps flip, w'[o][i][t] = w[i][o][kk - 1 - t].
+// swap and the taps flip, w'[o][i][t] = w[i][o][kk - 1 - t]. With src_kk != kk (then
+// kk = 1) it packs only tap `centre` of k x k source weights: a dilated conv whose
+// off-centre taps all land in the zero padding is a 1x1 conv with the centre weights.
 #include "common.glsl"
 layout(local_size_x = 64) in;
 TENSOR_BUFFER_RO(0, Wt)
 TENSOR_BUFFER_WO(1, Pk)
 layout(push_constant) uniform PC {
-  uint w_off, p_off, cout, cin, kk, m, ncb, transpose, total;
+  uint w_off, p_off, cout, cin, kk, m, ncb, transpose, total, src_kk, centre;
 } pc;
 void main() {
   uint i = gl_GlobalInvocationID.x;
@@ -30,10 +32,11 @@ void main() {
   // cout/cin are those of the packed (possibly transposed) conv.
   float v = 0.0;
   if (o < pc.cout && ci < pc.cin) {
+    const uint st = pc.src_kk != pc.kk ? pc.centre : pc.transpose == 0u ? t : pc.kk - 1u - t;
     if (pc.transpose == 0u)
-      v = Wt[pc.w_off + (o * pc.cin + ci) * pc.kk + t];
+      v = Wt[pc.w_off + (o * pc.cin + ci) * pc.src_kk + st];
     else
-      v = Wt[pc.w_off + (ci * pc.cout + o) * pc.kk + (pc.kk - 1u - t)];
+      v = Wt[pc.w_off + (ci * pc.cout + o) * pc.src_kk + st];
   }
   Pk[pc.p_off + i] = v;
 }

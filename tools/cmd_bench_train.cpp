@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 
@@ -18,7 +19,8 @@ namespace {
 
 struct BenchFlags {
   std::string preset = "lite", size = "128x128", device, json, switches;
-  int batch = 4, warmup = 2, repeats = 5;
+  int batch = 4, warmup = 2, repeats = 5, kernels = 0;
+  bool by_segment = false;
 } b;
 
 struct Timing {
@@ -89,6 +91,31 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
              .dump(2)
       << "\n";
   }
+}
+
+// The heaviest kernels of the last run (per-dispatch timestamps), summed by kernel name.
+void report_kernels(const std::vector<occ::DispatchTime>& d) {
+  if (b.kernels <= 0) return;
+  struct Row {
+    double ms = 0;
+    int n = 0;
+  };
+  std::map<std::string, Row> by;
+  double total = 0;
+  for (const auto& x : d) {
+    const std::string key = b.by_segment ? x.segment + " | " + x.kernel : x.kernel;
+    by[key].ms += x.ms;
+    by[key].n++;
+    total += x.ms;
+  }
+  std::vector<std::pair<std::string, Row>> rows(by.begin(), by.end());
+  std::sort(rows.begin(), rows.end(),
+            [](const auto& a, const auto& c) { return a.second.ms > c.second.ms; });
+  fmt::print("\n{} dispatches, {:.1f} ms in all (last run, timed one by one)\n", d.size(), total);
+  fmt::print("{:<34} {:>10} {:>8} {:>7}\n", "kernel", "ms", "calls", "share");
+  for (int i = 0; i < b.kernels && i < int(rows.size()); ++i)
+    fmt::print("{:<34} {:>10.2f} {:>8} {:>6.1f}%\n", rows[i].first, rows[i].second.ms,
+               rows[i].second.n, 100.0 * rows[i].second.ms / std::max(total, 1e-9));
 }
 
 template <class Build, class Step, class Segs>
@@ -162,6 +189,7 @@ int run_bench_train() {
       },
       [&] { return sg->graph().segment_times(); });
   report(ctx, t, "train step", h, w);
+  report_kernels(sg->graph().dispatch_times());
   return 0;
 }
 
@@ -192,6 +220,7 @@ int run_bench_infer() {
       },
       [&] { return g->segment_times(); });
   report(ctx, t, "inference", h, w);
+  report_kernels(g->dispatch_times());
   return 0;
 }
 
@@ -203,6 +232,10 @@ void common(CLI::App* s) {
   s->add_option("--json", b.json, "Write the result as JSON");
   s->add_option("--warmup", b.warmup, "Untimed runs first (the first compiles the pipelines)");
   s->add_option("--repeats", b.repeats, "Timed runs (median reported)");
+  s->add_option("--kernels", b.kernels,
+                "Also time every dispatch and list the N heaviest kernels (adds overhead)")
+      ->each([](const std::string&) { setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1); });
+  s->add_flag("--by-segment", b.by_segment, "With --kernels: one row per segment and kernel");
 }
 
 occ::tools::Registration reg_train(

@@ -74,6 +74,9 @@ occ::tools::Registration reg(
       c->add_option("--noise", o.cfg.noise, "Pixel noise sd (0..1 units)");
       c->add_option("--blur", o.cfg.blur, "Gaussian blur sigma (px)");
       c->add_option("--brightness", o.cfg.brightness, "Frame 2 gain range 1 +- b");
+      c->add_option("--detail", o.cfg.detail,
+                    "Texture detail: wavelengths divided by this (>= 1 finer)")
+          ->check(CLI::PositiveNumber);
       c->add_option("--val-fraction", o.cfg.val_fraction, "Share tagged validation")
           ->check(CLI::Range(0.0, 1.0));
       return c;

@@ -25,6 +25,7 @@ struct SynthConfig {
   double noise = 0;           // sd of Gaussian pixel noise added to both frames (0..1 units)
   double blur = 0;            // Gaussian blur sigma (pixels) applied to both frames
   double brightness = 0;      // frame 2 gain drawn from [1 - b, 1 + b]
+  double detail = 1;          // texture wavelengths divided by this (finer, richer texture)
   double val_fraction = 0.1;  // share of samples tagged 2 (validation) in the split list
 };
 

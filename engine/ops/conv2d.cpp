@@ -39,6 +39,17 @@ Shape out_shape(const Shape& x, int cout, const Conv2dParams& p) {
   return {x.n, cout, p.out_size(x.h), p.out_size(x.w)};
 }
 
+// A stride-1 conv whose off-centre taps all land in the zero padding for every output
+// pixel (dilation >= both input sides, e.g. the context network's dilation 16 on a 2 x 2
+// level) is exactly a 1x1 conv with the centre weights: the packed kernels run that, with
+// no padding to pack and k*k times fewer products.
+bool reduces_to_1x1(const Shape& x, const Conv2dParams& p) {
+  return p.k > 1 && p.stride == 1 && p.dilation >= x.h && p.dilation >= x.w;
+}
+Conv2dParams effective(const Shape& x, const Conv2dParams& p) {
+  return reduces_to_1x1(x, p) ? Conv2dParams{1, 1, 1, p.lrelu} : p;
+}
+
 uint32_t n_chunks(const Shape& y) {
   return uint32_t((uint64_t(y.n) * y.hw() + kChunkPx - 1) / kChunkPx);
 }
@@ -71,6 +82,7 @@ int env_int(const char* name, int def) {
 // input (its source `up`-upsampled, zero-padded by `pad`) to `cout` channels of ho x wo.
 struct Packed {
   int k, stride, dil, pad, up, P, M, R;
+  int src_k;  // the weights' kernel size: k, or > k when only the centre tap is packed
   int n, cin, src_h, src_w, cout, ho, wo;
   uint32_t ncb, nob, hp, wp, gx, nby;  // nby: row blocks (of R rows) an image
   size_t weight_floats() const { return size_t(nob) * ncb * k * k * M * 8 * 8; }
@@ -82,6 +94,7 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
             int ho, int wo, int P, int M, int R = 1) {
   Packed g{};
   g.k = k;
+  g.src_k = k;
   g.stride = stride;
   g.dil = dil;
   g.pad = dil * (k - 1) / 2;
@@ -184,7 +197,7 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
   if (pack_weights) {
     const uint32_t total = uint32_t(g.weight_floats());
     struct {
-      uint32_t w_off, p_off, cout, cin, kk, m, ncb, transpose, total;
+      uint32_t w_off, p_off, cout, cin, kk, m, ncb, transpose, total, src_kk, centre;
     } pc{bind_offset(ctx, w),
          bind_offset(ctx, pw),
          uint32_t(g.cout),
@@ -193,7 +206,9 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
          uint32_t(g.M),
          g.ncb,
          transpose ? 1u : 0u,
-         total};
+         total,
+         uint32_t(g.src_k * g.src_k),
+         uint32_t(g.src_k * g.src_k - 1) / 2};
     const Kernel& k = ctx.kernels().get("conv2d_pack_weights", 2);
     rec.dispatch(k, {in(w), out(pw)}, pc, groups(total, 64));
   }
@@ -272,16 +287,22 @@ int conv_r(int k) {
 }
 
 // Plans for one slice of the batch (g.n samples).
-Packed forward_plan(const Shape& x, int cout, const Conv2dParams& p) {
-  return sliced(plan(p.k, p.stride, p.dilation, 1, 1, x.c, x.h, x.w, cout, p.out_size(x.h),
-                     p.out_size(x.w), conv_p(), conv_m(cout), conv_r(p.k)),
-                x.n);
+Packed forward_plan(const Shape& x, int cout, const Conv2dParams& p0) {
+  const Conv2dParams p = effective(x, p0);
+  Packed g = sliced(plan(p.k, p.stride, p.dilation, 1, 1, x.c, x.h, x.w, cout, p.out_size(x.h),
+                         p.out_size(x.w), conv_p(), conv_m(cout), conv_r(p.k)),
+                    x.n);
+  g.src_k = p0.k;
+  return g;
 }
 
 // grad input = a stride-1 conv of dy (upsampled by the stride) with transposed weights.
-Packed grad_input_plan(const Shape& x, int cout, const Conv2dParams& p) {
-  return plan(p.k, 1, p.dilation, p.stride, x.n, cout, p.out_size(x.h), p.out_size(x.w), x.c, x.h,
-              x.w, conv_p(), conv_m(x.c), conv_r(p.k));
+Packed grad_input_plan(const Shape& x, int cout, const Conv2dParams& p0) {
+  const Conv2dParams p = effective(x, p0);
+  Packed g = plan(p.k, 1, p.dilation, p.stride, x.n, cout, p.out_size(x.h), p.out_size(x.w), x.c,
+                  x.h, x.w, conv_p(), conv_m(x.c), conv_r(p.k));
+  g.src_k = p0.k;
+  return g;
 }
 
 }  // namespace
@@ -411,7 +432,8 @@ struct GradWeightPlan {
   size_t partial_floats() const { return size_t(chunks) * entries; }
 };
 
-GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p) {
+GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p0) {
+  const Conv2dParams p = effective(xs, p0);
   GradWeightPlan g{};
   const int P = env_int("OCCFLOW_CONV_GW_P", 2);
   g.x = plan(p.k, p.stride, p.dilation, 1, 1, xs.c, xs.h, xs.w, cout, p.out_size(xs.h),
@@ -437,15 +459,23 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
 }
 
 // conv2d_reduce_partials.comp: dw, db (+)= the fixed-order sum of the chunks' partials.
+// taps > 1: the partials hold only the centre tap of each of dw's k x k kernels (taps = k*k).
 void reduce_partials(Recorder& rec, const Tensor& part, const Tensor& dw, const Tensor& db,
-                     uint32_t nw, uint32_t ne, uint32_t nc, bool accumulate) {
+                     uint32_t nw, uint32_t ne, uint32_t nc, bool accumulate, uint32_t taps = 1) {
   Context& ctx = rec.context();
   struct {
-    uint32_t p_off, dw_off, db_off, n_w, n_entries, n_chunks, accumulate;
-  } pc{bind_offset(ctx, part), bind_offset(ctx, dw), bind_offset(ctx, db), nw, ne, nc,
-       accumulate ? 1u : 0u};
+    uint32_t p_off, dw_off, db_off, n_w, n_entries, n_chunks, accumulate, taps, centre;
+  } pc{bind_offset(ctx, part),
+       bind_offset(ctx, dw),
+       bind_offset(ctx, db),
+       nw,
+       ne,
+       nc,
+       accumulate ? 1u : 0u,
+       taps,
+       (taps - 1) / 2};
   const Kernel& k = ctx.kernels().get("conv2d_reduce_partials", 3);
-  rec.dispatch(k, {in(part), out(dw), out(db)}, pc, groups(ne, 64));
+  rec.dispatch(k, {in(part), out(dw), out(db)}, pc, groups(uint64_t(nw) * taps + (ne - nw), 64));
 }
 
 }  // namespace
@@ -479,15 +509,16 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
   Context& ctx = rec.context();
   if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
     GradWeightPlan g = grad_weight_plan(x.shape(), cout, p);
+    const Conv2dParams ep = effective(x.shape(), p);
     auto r = carve(ctx, op, scratch, {g.x.input_floats(), g.g_floats(), g.partial_floats()});
     const Tensor &px = r[0], &pg = r[1], &part = r[2];
     const Kernel& k1 =
-        ctx.kernels().get("conv2d_grad_weight", 3, {p.k, p.stride, p.dilation, g.x.P});
+        ctx.kernels().get("conv2d_grad_weight", 3, {ep.k, ep.stride, ep.dilation, g.x.P});
     uint32_t chunk0 = 0;
     for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
       const int cnt = std::min(g.x.n, x.n() - n0);
       pack_input(rec, x.batch(n0, cnt), Tensor{}, px, cnt, x.c(), x.h(), x.w(), g.x.ncb, g.x.hp,
-                 g.x.wp, p.pad(), 1);
+                 g.x.wp, ep.pad(), 1);
       pack_input(rec, dy.batch(n0, cnt), p.lrelu ? y.batch(n0, cnt) : Tensor{}, pg, cnt, cout, ys.h,
                  ys.w, g.ncb_g, uint32_t(ys.h), g.wpg, 0, 1);
       const uint32_t rows = uint32_t(cnt * ys.h);
@@ -512,11 +543,12 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
            rows,
            g.segs,
            g.entries,
-           uint32_t(dw.numel())};
-      rec.dispatch(k1, {in(px), in(pg), out(part)}, pc, chunks, g.ncb_g * g.x.ncb, uint32_t(p.k));
+           g.entries - uint32_t(cout)};
+      rec.dispatch(k1, {in(px), in(pg), out(part)}, pc, chunks, g.ncb_g * g.x.ncb, uint32_t(ep.k));
       chunk0 += chunks;
     }
-    reduce_partials(rec, part, dw, db, uint32_t(dw.numel()), g.entries, g.chunks, accumulate);
+    reduce_partials(rec, part, dw, db, g.entries - uint32_t(cout), g.entries, g.chunks, accumulate,
+                    uint32_t(p.k * p.k / (ep.k * ep.k)));
     return;
   }
   const uint32_t nw = uint32_t(dw.numel()), ne = nw + uint32_t(cout), nc = n_chunks(ys);

@@ -159,6 +159,24 @@ TEST(Synth, OptionsChangeTheFrames) {
   EXPECT_EQ(p.img1.data, b.img1.data);  // only frame 2 changes
   EXPECT_NE(p.img2.data, b.img2.data);
   EXPECT_EQ(p.flow.data, b.flow.data);
+  // Finer texture: same motion, more high-frequency content (sum |d/dx| of frame 1 over a
+  // few samples; one sample may be dominated by its edges).
+  SynthConfig fine = plain;
+  fine.detail = 4;
+  EXPECT_EQ(p.flow.data, generate(fine, 2, 1).flow.data);
+  auto roughness = [](const SynthConfig& cfg) {
+    double s = 0;
+    for (int i = 1; i <= 8; ++i) {
+      const auto im = generate(cfg, 2, uint64_t(i)).img1;
+      for (int c = 0; c < 3; ++c)
+        for (int y = 0; y < im.h; ++y)
+          for (int x = 1; x < im.w; ++x)
+            s += std::fabs(im.data[(size_t(c) * im.h + y) * im.w + x] -
+                           im.data[(size_t(c) * im.h + y) * im.w + x - 1]);
+    }
+    return s;
+  };
+  EXPECT_GT(roughness(fine), 1.3 * roughness(plain));
   SynthConfig still = plain;
   still.background = {0, 0, 0};
   still.min_shapes = still.max_shapes = 0;
@@ -198,7 +216,7 @@ TEST(Synth, CommandLine) {
   auto dir = occ::testing::temp_dir("synthcli");
   std::string cmd = bin + " synth --out " + dir.string() +
                     " --count 3 --size 24x40 --seed 5 --shapes 2-3 --noise 0.01 --blur 0.5 "
-                    "--brightness 0.1 > /dev/null";
+                    "--brightness 0.1 --detail 2 > /dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   auto ds = open_dataset("synth", dir);
   ASSERT_EQ(ds->size(), 3u);

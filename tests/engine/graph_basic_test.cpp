@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 
 #include "engine/graph.h"
@@ -138,6 +139,41 @@ TEST(Graph, MemoryIsReused) {
   g.upload("x", x);
   g.run();
   EXPECT_NEAR(g.read("y")[100], std::pow(1.01, 20), 1e-5);
+}
+
+TEST(Graph, DispatchProfileTimesEveryDispatch) {
+  // Off by default: no per-dispatch queries. On (at compile): one row per dispatch, in
+  // recording order, named after its kernel, inside the graph's segments.
+  auto chain = [](Graph& g) {
+    Value v = g.input("x", {1, 4, 16, 16});
+    for (int i = 0; i < 3; ++i) v = nn::scale(g, v, 2.0f);
+    g.keep(v, "y");
+    g.compile();
+    g.upload("x", std::vector<float>(4 * 16 * 16, 1.0f));
+    g.run();
+    EXPECT_FLOAT_EQ(g.read("y")[7], 8.0f);
+  };
+  Graph plain(testing::context());
+  chain(plain);
+  EXPECT_TRUE(plain.dispatch_times().empty());
+  setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1);
+  Graph probed(testing::context());
+  chain(probed);
+  unsetenv("OCCFLOW_PROFILE_DISPATCHES");
+  auto d = probed.dispatch_times();
+  if (!testing::context().timestamps_supported()) GTEST_SKIP() << "device has no timestamps";
+  ASSERT_GE(d.size(), 3u);
+  double segs = 0;
+  for (const auto& s : probed.segment_times()) segs += s.ms;
+  double sum = 0;
+  for (const auto& t : d) {
+    EXPECT_FALSE(t.kernel.empty());
+    EXPECT_FALSE(t.segment.empty());
+    EXPECT_GE(t.ms, 0.0);
+    EXPECT_GT(t.groups, 0u);
+    sum += t.ms;
+  }
+  EXPECT_LE(sum, segs * 1.01 + 0.05);  // dispatches run inside the segments' time
 }
 
 }  // namespace
