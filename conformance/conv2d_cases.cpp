@@ -48,6 +48,9 @@ std::vector<Case> cases(bool quick) {
   v.push_back({{2, 5, 7, 5}, 3, P{1, 1, 1, true}, 0, 0, false, true});
   v.push_back({{2, 3, 9, 11}, 7, P{5, 2, 1, true}, 1, 0, false, true});
   v.push_back({{2, 4, 7, 5}, 5, P{3, 1, 16, true}, 1, 1, true, true});
+  // Widths divisible by 4 (row-aligned views).
+  v.push_back({{2, 3, 5, 4}, 4, P{3, 1, 1, true}, 1, 0, false, true});
+  v.push_back({{2, 13, 8, 16}, 11, P{3, 1, 2, true}, 2, 1, true, false});
   // Dilation >= both sides: run as a 1x1 conv of the centre taps (d == side is the edge).
   v.push_back({{2, 6, 5, 5}, 7, P{3, 1, 5, true}, 0, 0, false, true});
   v.push_back({{2, 6, 5, 6}, 7, P{3, 1, 5, false}, 1, 0, false, true});
