@@ -7,7 +7,9 @@
 #
 # Environment: OCCFLOW (default build/occflow), PYTHON (default /usr/bin/python3, Debian's
 # python3-torch), THREADS (default nproc), STEPS (timed steps, default 5), WARMUP (default 2),
-# OUT (folder for the JSON files, default bench/out).
+# OUT (folder for the JSON files, default bench/out), ROUNDS (default 2: occflow, PyTorch,
+# occflow, PyTorch, ...; this machine's speed drifts within minutes, so the two sides are
+# interleaved and each side's median over the rounds is compared, with every round's ratio).
 set -u
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/.." && pwd)"
@@ -17,6 +19,7 @@ THREADS="${THREADS:-$(nproc)}"
 STEPS="${STEPS:-5}"
 WARMUP="${WARMUP:-2}"
 OUT="${OUT:-$here/out}"
+ROUNDS="${ROUNDS:-2}"
 ALL_ON="bdw=1,exclude_occlusion=1,inpainting=1,refine=1"
 mkdir -p "$OUT"
 
@@ -49,26 +52,38 @@ for c in "${configs[@]}"; do
   read -r preset batch size switches <<<"$c"
   tag="${preset}_b${batch}_${size}"
   echo "== $preset batch $batch $size, switches $switches, threads $THREADS"
-  occ_ms=""
-  if [ $have_occflow_bench = 1 ]; then
-    rm -f "$OUT/occflow_$tag.json"
-    if LP_NUM_THREADS="$THREADS" "$OCCFLOW" bench train --preset "$preset" --batch "$batch" --size "$size" \
-         --switches "$switches" --json "$OUT/occflow_$tag.json"; then
-      occ_ms="$(json_ms "$OUT/occflow_$tag.json")"
-    else
-      echo "occflow bench train failed" >&2; status=1
+  occ_list=(); pt_list=(); rounds_txt=""
+  for r in $(seq 1 "$ROUNDS"); do
+    o=""; p=""
+    if [ $have_occflow_bench = 1 ]; then
+      rm -f "$OUT/occflow_$tag.json"
+      if LP_NUM_THREADS="$THREADS" "$OCCFLOW" bench train --preset "$preset" --batch "$batch" --size "$size" \
+           --switches "$switches" --json "$OUT/occflow_$tag.json"; then
+        o="$(json_ms "$OUT/occflow_$tag.json")"
+        [ -n "$o" ] && occ_list+=("$o")
+      else
+        echo "occflow bench train failed" >&2; status=1
+      fi
     fi
-  fi
-  rm -f "$OUT/pytorch_$tag.json"
-  if "$PYTHON" "$here/torch_step.py" --preset "$preset" --batch "$batch" --size "$size" \
-       --switches "$switches" --threads "$THREADS" --steps "$STEPS" --warmup "$WARMUP" \
-       --json "$OUT/pytorch_$tag.json"; then
-    pt_ms="$(json_ms "$OUT/pytorch_$tag.json")"
-  else
-    echo "torch_step.py failed" >&2; status=1; pt_ms=""
-  fi
+    rm -f "$OUT/pytorch_$tag.json"
+    if "$PYTHON" "$here/torch_step.py" --preset "$preset" --batch "$batch" --size "$size" \
+         --switches "$switches" --threads "$THREADS" --steps "$STEPS" --warmup "$WARMUP" \
+         --json "$OUT/pytorch_$tag.json"; then
+      p="$(json_ms "$OUT/pytorch_$tag.json")"
+      [ -n "$p" ] && pt_list+=("$p")
+    else
+      echo "torch_step.py failed" >&2; status=1
+    fi
+    if [ -n "$o" ] && [ -n "$p" ]; then
+      rounds_txt+="$("$PYTHON" -c 'import sys; print(" %.2f" % (float(sys.argv[1]) / float(sys.argv[2])))' "$o" "$p")"
+    fi
+  done
+  median() { [ $# -gt 0 ] && "$PYTHON" -c 'import statistics,sys; print("%.1f" % statistics.median(map(float, sys.argv[1:])))' "$@"; }
+  occ_ms="$(median "${occ_list[@]}")"
+  pt_ms="$(median "${pt_list[@]}")"
   if [ -n "$occ_ms" ] && [ -n "$pt_ms" ]; then
     ratio="$("$PYTHON" -c 'import sys; print("%.3f" % (float(sys.argv[1]) / float(sys.argv[2])))' "$occ_ms" "$pt_ms")"
+    ratio+=" (per round:$rounds_txt)"
   else
     ratio="n/a"
   fi
