@@ -10,6 +10,7 @@
 #include "engine/checkpoint.h"
 #include "engine/graph.h"
 #include "engine/ops/copy.h"
+#include "engine/transfer.h"
 #include "net/model.h"
 #include "net/occlusion.h"
 
@@ -78,7 +79,31 @@ FlowPredictor::FlowPredictor(Context& ctx, const std::filesystem::path& checkpoi
   init(checkpoint, opts);
 }
 
+FlowPredictor::FlowPredictor(Context& ctx, const ModelConfig& cfg, const PredictorOptions& opts)
+    : ctx_(&ctx) {
+  cfg.validate();
+  info_.config = cfg;
+  if (opts.refine) refine_ = *opts.refine;
+  if (opts.alpha1) alpha1_ = *opts.alpha1;
+  if (opts.alpha2) alpha2_ = *opts.alpha2;
+}
+
 FlowPredictor::~FlowPredictor() = default;
+
+void FlowPredictor::use_weights_of(const Graph& source) {
+  source_ = &source;
+  if (graph_) copy_weights_from_source();
+}
+
+void FlowPredictor::set_refine(bool refine) {
+  if (refine != refine_) graph_.reset();
+  refine_ = refine;
+}
+
+void FlowPredictor::copy_weights_from_source() {
+  for (const auto& p : source_->parameters())
+    upload(*ctx_, graph_->parameter_named(p.name).data, download(*ctx_, p.data));
+}
 
 void FlowPredictor::init(const std::filesystem::path& checkpoint, const PredictorOptions& opts) {
   path_ = checkpoint;
@@ -123,8 +148,13 @@ void FlowPredictor::build(int w, int h, int n) {
   g->keep(flow, "flow");
   g->keep(occ, "occ");
   g->compile();
-  load_into(weights_, path_, *g, /*with_optimizer=*/false);
   graph_ = std::move(g);
+  if (source_)
+    copy_weights_from_source();
+  else if (path_.empty())
+    throw std::logic_error("FlowPredictor: no weights (call use_weights_of first)");
+  else
+    load_into(weights_, path_, *graph_, /*with_optimizer=*/false);
   w_ = w;
   h_ = h;
   n_ = n;

@@ -56,6 +56,10 @@ class FlowPredictor {
   // The same on a caller's context (which must outlive the predictor).
   FlowPredictor(Context& ctx, const std::filesystem::path& checkpoint,
                 const PredictorOptions& opts = {});
+  // No checkpoint: the model `cfg`, weights copied from a live graph that declares the same
+  // parameters (a training graph) by use_weights_of(), before the first predict(). refine
+  // and the alphas default to on / 0.05 / 0.5.
+  FlowPredictor(Context& ctx, const ModelConfig& cfg, const PredictorOptions& opts = {});
   ~FlowPredictor();
   FlowPredictor(const FlowPredictor&) = delete;
   FlowPredictor& operator=(const FlowPredictor&) = delete;
@@ -66,6 +70,12 @@ class FlowPredictor {
   std::vector<FlowPrediction> predict_batch(const std::vector<ImageView>& img1,
                                             const std::vector<ImageView>& img2,
                                             bool backward = false);
+
+  // Takes the weights from `source` now and at every graph rebuild (source must outlive the
+  // predictor or the next call). Call again after the source's weights change.
+  void use_weights_of(const Graph& source);
+  // Whether the refinement block runs; a change rebuilds the graph at the next predict().
+  void set_refine(bool refine);
 
   const ModelConfig& config() const { return info_.config; }
   const CheckpointInfo& info() const { return info_; }
@@ -88,11 +98,13 @@ class FlowPredictor {
  private:
   void init(const std::filesystem::path& checkpoint, const PredictorOptions& opts);
   void build(int w, int h, int n);
+  void copy_weights_from_source();
 
   std::unique_ptr<Context> owned_ctx_;
   Context* ctx_ = nullptr;
   std::filesystem::path path_;
   StFile weights_;
+  const Graph* source_ = nullptr;  // weights from a live graph instead of weights_
   CheckpointInfo info_;
   bool refine_ = true;
   float alpha1_ = 0.05f, alpha2_ = 0.5f;

@@ -8,10 +8,13 @@
 #include <cmath>
 #include <opencv2/videoio.hpp>
 
+#include "data/dataset.h"
 #include "data/flo_io.h"
 #include "data/flow_ops.h"
 #include "data/image_io.h"
 #include "data/kitti_png.h"
+#include "data/metrics.h"
+#include "data/synth/generator.h"
 #include "engine/graph.h"
 #include "net/inference.h"
 #include "net/model.h"
@@ -19,6 +22,7 @@
 #include "tests/common/test_context.h"
 #include "tests/common/test_data.h"
 #include "tests/infer/cli.h"
+#include "train/validator.h"
 
 namespace occ {
 
@@ -199,6 +203,44 @@ TEST(FlowPredictor, RebuildsOnlyWhenTheSizeChanges) {
   ASSERT_EQ(bp.size(), 2u);
   for (size_t i = 0; i < p1.flow.size(); ++i) ASSERT_NEAR(bp[0].flow[i], p1.flow[i], 1e-5);
   EXPECT_THROW(pred.predict(v(a), v(c)), std::invalid_argument);
+}
+
+TEST(FlowPredictor, WeightsFromALiveGraphAsInValidation) {
+  // The validator is a FlowPredictor fed from the training graph: on the same weights it
+  // gives the checkpoint predictor's flows and EPE exactly, at an odd size (70 x 50).
+  Graph g(testing::context());
+  net::OccInpFlow model(testing::tiny_config());
+  model.forward(g, g.input("images", {2, 3, 64, 64}), {true});
+  g.compile();
+  model.initialize(g, 7);  // the tiny checkpoint's seed
+  auto dir = testing::temp_dir("validator");
+  data::synth::SynthConfig sc;
+  sc.w = 70;
+  sc.h = 50;
+  sc.val_fraction = 0;
+  data::synth::write_synth_dataset(dir, 2, sc, 3);
+  std::shared_ptr<const data::Dataset> ds = data::open_dataset("synth", dir);
+  train::Validator val(testing::context(), model.config(), ds, 0.05f, 0.5f);
+  train::ValidationResult r = val.run(g, true);
+  net::FlowPredictor pred(testing::context(), checkpoint());
+  data::MetricsAccumulator acc;
+  for (size_t i = 0; i < ds->size(); ++i) {
+    data::Sample s = ds->get(i);
+    net::FlowPrediction p =
+        pred.predict({70, 50, s.img1.data.data()}, {70, 50, s.img2.data.data()});
+    EXPECT_EQ(val.predict(s.img1, s.img2).data, p.flow) << "pair " << i;
+    data::FlowField est(70, 50);
+    est.data = p.flow;
+    acc.add(est, *s.flow, s.occ ? &*s.occ : nullptr);
+  }
+  EXPECT_EQ(r.pairs, 2u);
+  EXPECT_EQ(r.metrics.epe, acc.result().epe);
+  EXPECT_GT(r.zero.epe, 0.0);
+  // Without weights there is nothing to predict with: a clear error, not zeros.
+  net::FlowPredictor bare(testing::context(), model.config());
+  EXPECT_THROW(
+      bare.predict({70, 50, ds->get(0).img1.data.data()}, {70, 50, ds->get(0).img2.data.data()}),
+      std::logic_error);
 }
 
 TEST(FlowPredictor, StoredRefineAndMissingFilesAreHonoured) {
