@@ -11,6 +11,8 @@
 // kk = 1) it packs only tap `centre` of k x k source weights: a dilated conv whose
 // off-centre taps all land in the zero padding is a 1x1 conv with the centre weights.
 #include "common.glsl"
+// One workgroup per (ob, cb, t, mm) block of 64 values (x = t * m + mm, y = cb, z = ob): the
+// index arithmetic is per workgroup (uniform), not a chain of divisions per element.
 layout(local_size_x = 64) in;
 TENSOR_BUFFER_RO(0, Wt)
 TENSOR_BUFFER_WO(1, Pk)
@@ -18,17 +20,11 @@ layout(push_constant) uniform PC {
   uint w_off, p_off, cout, cin, kk, m, ncb, transpose, total, src_kk, centre;
 } pc;
 void main() {
-  uint i = gl_GlobalInvocationID.x;
-  if (i >= pc.total) return;
-  uint c = i % 8u, r = i / 8u;
-  uint l = r % 8u;
-  r /= 8u;
-  uint mm = r % pc.m;
-  r /= pc.m;
-  uint t = r % pc.kk;
-  r /= pc.kk;
-  uint cb = r % pc.ncb, ob = r / pc.ncb;
-  uint o = (ob * pc.m + mm) * 8u + l, ci = cb * 8u + c;
+  const uint lid = gl_LocalInvocationID.x, l = lid / 8u, c = lid % 8u;
+  const uint t = gl_WorkGroupID.x / pc.m, mm = gl_WorkGroupID.x - t * pc.m;
+  const uint cb = gl_WorkGroupID.y, ob = gl_WorkGroupID.z;
+  const uint i = (((ob * pc.ncb + cb) * pc.kk + t) * pc.m + mm) * 64u + lid;
+  const uint o = (ob * pc.m + mm) * 8u + l, ci = cb * 8u + c;
   // cout/cin are those of the packed (possibly transposed) conv.
   float v = 0.0;
   if (o < pc.cout && ci < pc.cin) {

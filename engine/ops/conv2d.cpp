@@ -210,7 +210,7 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
          uint32_t(g.src_k * g.src_k),
          uint32_t(g.src_k * g.src_k - 1) / 2};
     const Kernel& k = ctx.kernels().get("conv2d_pack_weights", 2);
-    rec.dispatch(k, {in(w), out(pw)}, pc, groups(total, 64));
+    rec.dispatch(k, {in(w), out(pw)}, pc, uint32_t(g.k * g.k * g.M), g.ncb, g.nob);
   }
   pack_input(rec, src, yact, px, g.n, g.cin, g.src_h, g.src_w, g.ncb, g.hp, g.wp, g.pad, g.up);
   {
