@@ -95,6 +95,10 @@ int run_demo() {
   if (res.metrics.has_occ)
     fmt::print("  non-occluded {:.3f} px, occluded {:.3f} px\n", res.metrics.epe_noc,
                res.metrics.epe_occ);
+  if (res.metrics.epe > 0.9 * res.zero.epe)
+    fmt::print(
+        "  (this network needs thousands of steps to beat zero flow, even trained on the ground\n"
+        "   truth; see docs/TRAINING.md, \"Known behaviour in short runs\")\n");
   fmt::print("checkpoint: {}\nlog: {}\n", sum.last_checkpoint.string(), sum.log.string());
   for (auto& p : plots) fmt::print("plot: {}\n", p.string());
   fmt::print("panels: {}\ntotal time {:.0f} s\n", (fs::path(g_out) / "panels").string(), secs);
