@@ -3,6 +3,8 @@
 // d*(k-1)/2 (output ceil(H/s) x ceil(W/s)), bias, optional fused LReLU (slope 0.1).
 // Weights OIHW (cout x cin x k x k, contiguous), bias length cout (any contiguous tensor
 // of cout elements). x, y, dy, dx may be channel-slice views (a dense block's concat).
+// A stride-1 conv with dilation >= both input sides runs as a 1x1 conv of the centre taps
+// (every other tap reads only padding; their weight gradient is exactly 0).
 #include <cstddef>
 
 #include "engine/recorder.h"
