@@ -81,7 +81,6 @@ class Recorder {
   // was created with OCCFLOW_PROFILE_DISPATCHES=1 in the environment (a timestamp pair
   // around every dispatch; lavapipe runs dispatches one after another, so they add up).
   std::vector<DispatchTime> dispatch_times() const;
-  bool profiling() const { return profile_; }
   uint32_t dispatch_count() const { return total_dispatches_; }
   uint32_t barrier_count() const { return total_barriers_; }
 

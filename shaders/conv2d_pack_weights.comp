@@ -17,7 +17,7 @@ layout(local_size_x = 64) in;
 TENSOR_BUFFER_RO(0, Wt)
 TENSOR_BUFFER_WO(1, Pk)
 layout(push_constant) uniform PC {
-  uint w_off, p_off, cout, cin, kk, m, ncb, transpose, total, src_kk, centre;
+  uint w_off, p_off, cout, cin, kk, m, ncb, transpose, src_kk, centre;
 } pc;
 void main() {
   const uint lid = gl_LocalInvocationID.x, l = lid / 8u, c = lid % 8u;

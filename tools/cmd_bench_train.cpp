@@ -121,6 +121,8 @@ void report_kernels(const std::vector<occ::DispatchTime>& d) {
 template <class Build, class Step, class Segs>
 Timing measure(Build build, Step step, Segs segs) {
   using Clock = std::chrono::steady_clock;
+  // --kernels: the recorders built from here on time every dispatch.
+  if (b.kernels > 0) setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1);
   Timing t;
   auto t0 = Clock::now();
   build();
@@ -233,8 +235,7 @@ void common(CLI::App* s) {
   s->add_option("--warmup", b.warmup, "Untimed runs first (the first compiles the pipelines)");
   s->add_option("--repeats", b.repeats, "Timed runs (median reported)");
   s->add_option("--kernels", b.kernels,
-                "Also time every dispatch and list the N heaviest kernels (adds overhead)")
-      ->each([](const std::string&) { setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1); });
+                "Also time every dispatch and list the N heaviest kernels (adds overhead)");
   s->add_flag("--by-segment", b.by_segment, "With --kernels: one row per segment and kernel");
 }
 

@@ -195,9 +195,8 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
   auto regions = carve(ctx, op, scratch, {g.weight_floats(), g.input_floats()});
   const Tensor &pw = regions[0], &px = regions[1];
   if (pack_weights) {
-    const uint32_t total = uint32_t(g.weight_floats());
     struct {
-      uint32_t w_off, p_off, cout, cin, kk, m, ncb, transpose, total, src_kk, centre;
+      uint32_t w_off, p_off, cout, cin, kk, m, ncb, transpose, src_kk, centre;
     } pc{bind_offset(ctx, w),
          bind_offset(ctx, pw),
          uint32_t(g.cout),
@@ -206,7 +205,6 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
          uint32_t(g.M),
          g.ncb,
          transpose ? 1u : 0u,
-         total,
          uint32_t(g.src_k * g.src_k),
          uint32_t(g.src_k * g.src_k - 1) / 2};
     const Kernel& k = ctx.kernels().get("conv2d_pack_weights", 2);

@@ -161,7 +161,10 @@ TEST(Graph, DispatchProfileTimesEveryDispatch) {
   chain(probed);
   unsetenv("OCCFLOW_PROFILE_DISPATCHES");
   auto d = probed.dispatch_times();
-  if (!testing::context().timestamps_supported()) GTEST_SKIP() << "device has no timestamps";
+  if (!testing::context().timestamps_supported()) {  // profiling needs timestamps: stays off
+    EXPECT_TRUE(d.empty());
+    return;
+  }
   ASSERT_GE(d.size(), 3u);
   double segs = 0;
   for (const auto& s : probed.segment_times()) segs += s.ms;
