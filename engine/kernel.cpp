@@ -23,9 +23,9 @@ KernelCache::~KernelCache() {
 }
 
 const Kernel& KernelCache::get(const std::string& shader, uint32_t bindings,
-                               const std::vector<int32_t>& spec) {
+                               const std::vector<int32_t>& spec, uint32_t texel_mask) {
   std::lock_guard<std::mutex> lock(mutex_);
-  Key key{shader, bindings, spec};
+  Key key{shader, bindings, spec, texel_mask};
   if (auto it = kernels_.find(key); it != kernels_.end()) return *it->second;
   VkDevice d = ctx_.device();
 
@@ -46,10 +46,12 @@ const Kernel& KernelCache::get(const std::string& shader, uint32_t bindings,
   auto k = std::make_unique<Kernel>();
   k->name = shader;
   k->bindings = bindings;
+  k->texel_mask = texel_mask;
   std::vector<VkDescriptorSetLayoutBinding> binds(bindings);
   for (uint32_t i = 0; i < bindings; ++i) {
     binds[i].binding = i;
-    binds[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    binds[i].descriptorType = (texel_mask >> i) & 1u ? VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER
+                                                     : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
     binds[i].descriptorCount = 1;
     binds[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
   }

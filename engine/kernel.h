@@ -1,8 +1,9 @@
 #pragma once
 // Compute pipelines made from the embedded SPIR-V, keyed by shader name, specialization
-// constants (constant_id 0, 1, ... in order) and binding count. Every kernel binds
-// `bindings` storage buffers at set 0, bindings 0..n-1, and takes up to 128 bytes of push
-// constants.
+// constants (constant_id 0, 1, ... in order), binding count and texel mask. Every kernel
+// binds `bindings` buffers at set 0, bindings 0..n-1: storage buffers, except those whose
+// bit is set in `texel_mask`, which are uniform texel buffers (`samplerBuffer` in GLSL,
+// bound with Recorder's in_texels / in_texels4). It takes up to 128 bytes of push constants.
 #include <vulkan/vulkan.h>
 
 #include <cstdint>
@@ -22,6 +23,7 @@ constexpr uint32_t kMaxPushConstantBytes = 128;
 struct Kernel {
   std::string name;
   uint32_t bindings = 0;
+  uint32_t texel_mask = 0;  // bit i: binding i is a uniform texel buffer
   VkDescriptorSetLayout set_layout = VK_NULL_HANDLE;
   VkPipelineLayout layout = VK_NULL_HANDLE;
   VkPipeline pipeline = VK_NULL_HANDLE;
@@ -32,11 +34,11 @@ class KernelCache {
   explicit KernelCache(Context& ctx);
   ~KernelCache();
   const Kernel& get(const std::string& shader, uint32_t bindings,
-                    const std::vector<int32_t>& spec = {});
+                    const std::vector<int32_t>& spec = {}, uint32_t texel_mask = 0);
   size_t size() const { return kernels_.size(); }
 
  private:
-  using Key = std::tuple<std::string, uint32_t, std::vector<int32_t>>;
+  using Key = std::tuple<std::string, uint32_t, std::vector<int32_t>, uint32_t>;
   Context& ctx_;
   std::map<Key, std::unique_ptr<Kernel>> kernels_;
   std::map<std::string, VkShaderModule> modules_;

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
@@ -17,9 +18,12 @@ constexpr uint32_t kSetsPerPool = 512;
 constexpr uint32_t kMaxBindings = 16;
 constexpr uint32_t kProbeQueriesPerPool = 1024;
 
+// Binding starts satisfy both storage-buffer and texel-buffer offset alignment, so one
+// bind_offset serves either kind of binding.
 uint64_t alignment(const Context& ctx) {
-  uint64_t a = ctx.limits().minStorageBufferOffsetAlignment;
-  return a < 4 ? 4 : a;
+  uint64_t a = std::max<uint64_t>(ctx.limits().minStorageBufferOffsetAlignment,
+                                  ctx.limits().minTexelBufferOffsetAlignment);
+  return a < 16 ? 16 : a;
 }
 
 }  // namespace
@@ -41,6 +45,7 @@ Recorder::~Recorder() {
     if (s.queries) vkDestroyQueryPool(d, s.queries, nullptr);
   }
   for (auto p : pools_) vkDestroyDescriptorPool(d, p, nullptr);
+  for (auto& [key, v] : views_) vkDestroyBufferView(d, v, nullptr);
   for (auto p : probe_pools_) vkDestroyQueryPool(d, p, nullptr);
 }
 
@@ -124,12 +129,14 @@ void Recorder::hazard_check(const std::vector<Range>& reads, const std::vector<R
 
 VkDescriptorSet Recorder::allocate_set(VkDescriptorSetLayout layout) {
   if (pools_.empty() || sets_in_pool_ == kSetsPerPool) {
-    VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kSetsPerPool * kMaxBindings};
+    VkDescriptorPoolSize sizes[2] = {
+        {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kSetsPerPool * kMaxBindings},
+        {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, kSetsPerPool * kMaxBindings}};
     VkDescriptorPoolCreateInfo pi{};
     pi.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
     pi.maxSets = kSetsPerPool;
-    pi.poolSizeCount = 1;
-    pi.pPoolSizes = &size;
+    pi.poolSizeCount = 2;
+    pi.pPoolSizes = sizes;
     VkDescriptorPool pool = VK_NULL_HANDLE;
     vk_check(vkCreateDescriptorPool(ctx_.device(), &pi, nullptr, &pool), "vkCreateDescriptorPool");
     pools_.push_back(pool);
@@ -144,6 +151,22 @@ VkDescriptorSet Recorder::allocate_set(VkDescriptorSetLayout layout) {
   vk_check(vkAllocateDescriptorSets(ctx_.device(), &ai, &set), "vkAllocateDescriptorSets");
   ++sets_in_pool_;
   return set;
+}
+
+VkBufferView Recorder::texel_view(VkBuffer buf, uint64_t offset, uint64_t range,
+                                  uint32_t texel_floats) {
+  auto key = std::make_tuple(buf, offset, range, texel_floats);
+  if (auto it = views_.find(key); it != views_.end()) return it->second;
+  VkBufferViewCreateInfo vi{};
+  vi.sType = VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO;
+  vi.buffer = buf;
+  vi.format = texel_floats == 4 ? VK_FORMAT_R32G32B32A32_SFLOAT : VK_FORMAT_R32_SFLOAT;
+  vi.offset = offset;
+  vi.range = range;
+  VkBufferView v = VK_NULL_HANDLE;
+  vk_check(vkCreateBufferView(ctx_.device(), &vi, nullptr, &v), "vkCreateBufferView");
+  views_.emplace(key, v);
+  return v;
 }
 
 void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings, const void* pc,
@@ -165,17 +188,41 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
 
   const uint64_t a = alignment(ctx_);
   std::vector<VkDescriptorBufferInfo> infos;
+  std::vector<VkBufferView> views(bindings.size(), VK_NULL_HANDLE);
   std::vector<Range> reads, writes;
   infos.reserve(bindings.size());
+  uint32_t i = 0;
   for (const Access& acc : bindings) {
     const Tensor& t = acc.tensor;
     if (!t.defined())
       throw std::invalid_argument(fmt::format("kernel '{}': an undefined tensor bound", k.name));
+    const bool texel = (k.texel_mask >> i) & 1u;
+    if (texel != (acc.texel_floats != 0) || (texel && acc.write))
+      throw std::invalid_argument(fmt::format(
+          "kernel '{}': binding {} must be {}", k.name, i,
+          texel ? "read as texels (in_texels / in_texels4)" : "a storage buffer (in / out)"));
     uint64_t lo = t.offset() / a * a;
     uint64_t hi = t.offset() + t.byte_extent();
     if (hi > t.buffer()->size())
       throw std::out_of_range(fmt::format("kernel '{}': tensor {} runs past buffer '{}'", k.name,
                                           t.shape().str(), t.buffer()->label()));
+    if (texel) {
+      const uint64_t tb = 4ull * acc.texel_floats;
+      uint64_t range = std::max<uint64_t>((hi - lo + tb - 1) / tb * tb, tb);
+      if ((t.offset() - lo) % tb != 0 || lo + range > t.buffer()->size())
+        throw std::invalid_argument(
+            fmt::format("kernel '{}': tensor {} is not whole {}-float texels", k.name,
+                        t.shape().str(), acc.texel_floats));
+      if (range / tb > lim.maxTexelBufferElements)
+        throw std::runtime_error(fmt::format(
+            "kernel '{}': a texel binding of {} texels exceeds maxTexelBufferElements ({})", k.name,
+            range / tb, lim.maxTexelBufferElements));
+      views[i] = texel_view(t.buffer()->handle(), lo, range, acc.texel_floats);
+      infos.push_back({t.buffer()->handle(), lo, range});
+      reads.push_back({t.buffer()->handle(), lo, lo + range});
+      ++i;
+      continue;
+    }
     uint64_t range = ((hi - lo + 3) / 4) * 4;
     if (range == 0) range = 4;
     if (range > lim.maxStorageBufferRange)
@@ -184,6 +231,7 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
           range / 1048576.0, lim.maxStorageBufferRange / 1048576.0));
     infos.push_back({t.buffer()->handle(), lo, range});
     (acc.write ? writes : reads).push_back({t.buffer()->handle(), lo, lo + range});
+    ++i;
   }
   hazard_check(reads, writes);
 
@@ -195,8 +243,13 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
     w[i].dstSet = set;
     w[i].dstBinding = i;
     w[i].descriptorCount = 1;
-    w[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    w[i].pBufferInfo = &infos[i];
+    if (views[i]) {
+      w[i].descriptorType = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+      w[i].pTexelBufferView = &views[i];
+    } else {
+      w[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+      w[i].pBufferInfo = &infos[i];
+    }
   }
   vkUpdateDescriptorSets(ctx_.device(), static_cast<uint32_t>(w.size()), w.data(), 0, nullptr);
   vkCmdBindPipeline(s.cb, VK_PIPELINE_BIND_POINT_COMPUTE, k.pipeline);

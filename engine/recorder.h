@@ -8,7 +8,9 @@
 
 #include <cstdint>
 #include <initializer_list>
+#include <map>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "engine/kernel.h"
@@ -21,13 +23,26 @@ class Context;
 struct Access {
   Tensor tensor;
   bool write = false;
+  // Read through a uniform texel buffer view of this many floats a texel (1: R32_SFLOAT,
+  // 4: R32G32B32A32_SFLOAT); 0: a storage buffer. On lavapipe a texel fetch is a vector
+  // gather, 2-4x cheaper than a storage-buffer load (a per-lane loop with bounds checks),
+  // and a view may span maxTexelBufferElements texels, far past maxStorageBufferRange.
+  uint32_t texel_floats = 0;
 };
 inline Access in(const Tensor& t) {
-  return {t, false};
+  return {t, false, 0};
 }
 inline Access out(const Tensor& t) {
-  return {t, true};
+  return {t, true, 0};
 }  // written (or read and written)
+inline Access in_texels(const Tensor& t) {
+  return {t, false, 1};
+}
+// The view starts at the binding's aligned start; the tensor's bind_offset must be a
+// multiple of 4 floats and its extent whole texels.
+inline Access in_texels4(const Tensor& t) {
+  return {t, false, 4};
+}
 
 // The element offset a shader must add for `t` after binding its aligned range.
 uint32_t bind_offset(const Context& ctx, const Tensor& t);
@@ -106,12 +121,14 @@ class Recorder {
   void hazard_check(const std::vector<Range>& reads, const std::vector<Range>& writes);
   void barrier();
   VkDescriptorSet allocate_set(VkDescriptorSetLayout layout);
+  VkBufferView texel_view(VkBuffer buf, uint64_t offset, uint64_t range, uint32_t texel_floats);
 
   Context& ctx_;
   std::vector<Segment> segments_;
   bool open_ = false, finished_ = false;
   std::vector<Range> pending_reads_, pending_writes_;
   std::vector<VkDescriptorPool> pools_;
+  std::map<std::tuple<VkBuffer, uint64_t, uint64_t, uint32_t>, VkBufferView> views_;
   uint32_t sets_in_pool_ = 0;
   uint32_t total_dispatches_ = 0, total_barriers_ = 0;
   bool ran_ = false;

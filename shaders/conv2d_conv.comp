@@ -3,7 +3,6 @@
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_shuffle : require
 #extension GL_EXT_control_flow_attributes : require
-#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 // Register-blocked conv2d on packed operands (the forward pass, and the gradient by the
 // input as a stride-1 conv of dy with transposed, flipped weights).
 //   input:   conv2d_pack_input.comp layout: zero-padded, 8 channels a pixel (no bounds checks)
@@ -24,10 +23,10 @@ layout(constant_id = 2) const int DIL = 1;
 layout(constant_id = 3) const int P = 4;
 layout(constant_id = 4) const int M = 2;
 layout(constant_id = 5) const int R = 1;  // output rows an invocation: oy0 + r * RSTEP
-// Both packed operands are read 32 bytes (8 floats) a load: lavapipe runs a per-lane loop
-// for every buffer load, so the widest load (u64vec4) halves its cost per float.
-layout(std430, set = 0, binding = 0) readonly buffer XP_buf { u64vec4 XP[]; };
-layout(std430, set = 0, binding = 1) readonly buffer WP_buf { u64vec4 WP[]; };
+// Both packed operands are uniform texel buffers (RGBA32F) read 8 floats at a time: on
+// lavapipe a texel fetch is a vector gather, while a storage-buffer load is a per-lane loop.
+layout(set = 0, binding = 0) uniform samplerBuffer XP;
+layout(set = 0, binding = 1) uniform samplerBuffer WP;
 TENSOR_BUFFER_RO(2, Bs)
 TENSOR_BUFFER(3, Y)
 layout(push_constant) uniform PC {
@@ -42,12 +41,11 @@ layout(push_constant) uniform PC {
 #define MAXC (8 * MAXM)
 #define MAXR 8
 
-void unpack8(u64vec4 q, out float f[8]) {
-  uvec2 a = unpack32(q.x), b = unpack32(q.y), c = unpack32(q.z), d = unpack32(q.w);
-  f[0] = uintBitsToFloat(a.x); f[1] = uintBitsToFloat(a.y);
-  f[2] = uintBitsToFloat(b.x); f[3] = uintBitsToFloat(b.y);
-  f[4] = uintBitsToFloat(c.x); f[5] = uintBitsToFloat(c.y);
-  f[6] = uintBitsToFloat(d.x); f[7] = uintBitsToFloat(d.y);
+// The 8 floats of block i (texels 2i, 2i + 1).
+void load8(samplerBuffer t, uint i, out float f[8]) {
+  vec4 a = texelFetch(t, int(2u * i)), b = texelFetch(t, int(2u * i + 1u));
+  f[0] = a.x; f[1] = a.y; f[2] = a.z; f[3] = a.w;
+  f[4] = b.x; f[5] = b.y; f[6] = b.z; f[7] = b.w;
 }
 
 void main() {
@@ -78,20 +76,20 @@ void main() {
     if (STRIDE == 1) {
       [[unroll]] for (int t = 0; t < R + K - 1; ++t)
         [[unroll]] for (int m = 0; m < P + K - 1; ++m)
-          unpack8(XP[cbase + uint(t * DIL) * pc.wp + uint(m * DIL)], xin[t][m]);
+          load8(XP, cbase + uint(t * DIL) * pc.wp + uint(m * DIL), xin[t][m]);
     }
     [[unroll]] for (int ky = 0; ky < K; ++ky) {
       [[unroll]] for (int kx = 0; kx < K; ++kx) {
         const uint wt = wbase + ((cb * uint(K * K) + uint(ky * K + kx)) * uint(M)) * 8u;
         float wv[MAXM][8];
-        [[unroll]] for (int mm = 0; mm < M; ++mm) unpack8(WP[wt + uint(mm) * 8u], wv[mm]);
+        [[unroll]] for (int mm = 0; mm < M; ++mm) load8(WP, wt + uint(mm) * 8u, wv[mm]);
         [[unroll]] for (int r = 0; r < R; ++r) {
           float xv[MAXP][8];
           [[unroll]] for (int j = 0; j < P; ++j) {
             if (STRIDE == 1)
               xv[j] = xin[r + ky][j + kx];
             else
-              unpack8(XP[cbase + uint(STRIDE * r + ky * DIL) * pc.wp + uint(STRIDE * j + kx * DIL)], xv[j]);
+              load8(XP, cbase + uint(STRIDE * r + ky * DIL) * pc.wp + uint(STRIDE * j + kx * DIL), xv[j]);
           }
           [[unroll]] for (int mm = 0; mm < M; ++mm) {
             [[unroll]] for (int c = 0; c < 8; ++c) {

@@ -3,7 +3,6 @@
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_shuffle : require
 #extension GL_EXT_control_flow_attributes : require
-#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 // Register-blocked conv2d weight/bias gradient, pass 1 of 2 (conv2d_reduce_partials.comp
 // sums the chunks in a fixed order). Operands packed by conv2d_pack_input.comp, 8 channels
 // a pixel: x zero-padded by the conv's padding, g = dy * LReLU'(y) unpadded (zero columns
@@ -20,8 +19,9 @@ layout(constant_id = 0) const int K = 3;
 layout(constant_id = 1) const int STRIDE = 1;
 layout(constant_id = 2) const int DIL = 1;
 layout(constant_id = 3) const int P = 4;
-layout(std430, set = 0, binding = 0) readonly buffer XP_buf { u64vec4 XP[]; };
-layout(std430, set = 0, binding = 1) readonly buffer GP_buf { u64vec4 GP[]; };
+// Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
+layout(set = 0, binding = 0) uniform samplerBuffer XP;
+layout(set = 0, binding = 1) uniform samplerBuffer GP;
 TENSOR_BUFFER(2, Part)
 layout(push_constant) uniform PC {
   uint xp_off8, gp_off8, part_off;
@@ -32,12 +32,11 @@ layout(push_constant) uniform PC {
 #define MAXK 5
 #define MAXP 8
 
-void unpack8(u64vec4 q, out float f[8]) {
-  uvec2 a = unpack32(q.x), b = unpack32(q.y), c = unpack32(q.z), d = unpack32(q.w);
-  f[0] = uintBitsToFloat(a.x); f[1] = uintBitsToFloat(a.y);
-  f[2] = uintBitsToFloat(b.x); f[3] = uintBitsToFloat(b.y);
-  f[4] = uintBitsToFloat(c.x); f[5] = uintBitsToFloat(c.y);
-  f[6] = uintBitsToFloat(d.x); f[7] = uintBitsToFloat(d.y);
+// The 8 floats of block i (texels 2i, 2i + 1).
+void load8(samplerBuffer t, uint i, out float f[8]) {
+  vec4 a = texelFetch(t, int(2u * i)), b = texelFetch(t, int(2u * i + 1u));
+  f[0] = a.x; f[1] = a.y; f[2] = a.z; f[3] = a.w;
+  f[4] = b.x; f[5] = b.y; f[6] = b.z; f[7] = b.w;
 }
 
 void main() {
@@ -63,14 +62,14 @@ void main() {
       const uint inv = seg * 8u + lane;
       const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL) : inv * uint(P);
       float g[MAXP][8];
-      [[unroll]] for (int j = 0; j < P; ++j) unpack8(GP[grow + x0 + uint(j) * PSTEP], g[j]);
+      [[unroll]] for (int j = 0; j < P; ++j) load8(GP, grow + x0 + uint(j) * PSTEP, g[j]);
       if (do_bias) {
         [[unroll]] for (int j = 0; j < P; ++j)
           [[unroll]] for (int o = 0; o < 8; ++o) accb[o] += g[j][o];
       }
       float xin[MAXP + MAXK - 1][8];
       if (STRIDE == 1) {
-        [[unroll]] for (int m = 0; m < P + K - 1; ++m) unpack8(XP[xrow + x0 + uint(m * DIL)], xin[m]);
+        [[unroll]] for (int m = 0; m < P + K - 1; ++m) load8(XP, xrow + x0 + uint(m * DIL), xin[m]);
       }
       [[unroll]] for (int kx = 0; kx < K; ++kx) {
         [[unroll]] for (int j = 0; j < P; ++j) {
@@ -78,7 +77,7 @@ void main() {
           if (STRIDE == 1)
             xv = xin[j + kx];
           else
-            unpack8(XP[xrow + uint(STRIDE) * (x0 + uint(j)) + uint(kx * DIL)], xv);
+            load8(XP, xrow + uint(STRIDE) * (x0 + uint(j)) + uint(kx * DIL), xv);
           [[unroll]] for (int o = 0; o < 8; ++o)
             [[unroll]] for (int i = 0; i < 8; ++i) acc[kx][o][i] = fma(g[j][o], xv[i], acc[kx][o][i]);
         }

@@ -143,7 +143,7 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
   auto vs = view_pc(ctx, src), vy = view_pc(ctx, yy);
   const uint32_t total = uint32_t(n) * ncb * hp * wp;
   struct {
-    uint32_t s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off4;
+    uint32_t s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off8;
     uint32_t n, c, h, w, ncb, hp, wp, pad, up, lrelu_grad;
   } pc{vs.off,
        vs.cs,
@@ -151,7 +151,7 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
        vy.off,
        vy.cs,
        vy.ns,
-       bind_offset(ctx, dst) / 4,
+       bind_offset(ctx, dst) / 8,
        uint32_t(n),
        uint32_t(c),
        uint32_t(h),
@@ -162,8 +162,8 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
        uint32_t(pad),
        uint32_t(up),
        lg ? 1u : 0u};
-  const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3);
-  rec.dispatch(k, {in(src), in(yy), out(dst)}, pc, groups(total, 64));
+  const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3, {}, 0b011);
+  rec.dispatch(k, {in_texels(src), in_texels(yy), out(dst)}, pc, groups(total, 64));
 }
 
 // Carves 32-byte aligned regions of the given float counts out of a scratch tensor.
@@ -235,8 +235,10 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
          hb ? 1u : 0u,
          lrelu ? 1u : 0u,
          accumulate ? 1u : 0u};
-    const Kernel& k = ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R});
-    rec.dispatch(k, {in(px), in(pw), in(bb), out(dst)}, pc, g.gx, uint32_t(g.n) * g.nby, g.nob);
+    const Kernel& k =
+        ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R}, 0b0011);
+    rec.dispatch(k, {in_texels4(px), in_texels4(pw), in(bb), out(dst)}, pc, g.gx,
+                 uint32_t(g.n) * g.nby, g.nob);
   }
 }
 
@@ -511,7 +513,7 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
     auto r = carve(ctx, op, scratch, {g.x.input_floats(), g.g_floats(), g.partial_floats()});
     const Tensor &px = r[0], &pg = r[1], &part = r[2];
     const Kernel& k1 =
-        ctx.kernels().get("conv2d_grad_weight", 3, {ep.k, ep.stride, ep.dilation, g.x.P});
+        ctx.kernels().get("conv2d_grad_weight", 3, {ep.k, ep.stride, ep.dilation, g.x.P}, 0b011);
     uint32_t chunk0 = 0;
     for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
       const int cnt = std::min(g.x.n, x.n() - n0);
@@ -542,7 +544,8 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
            g.segs,
            g.entries,
            g.entries - uint32_t(cout)};
-      rec.dispatch(k1, {in(px), in(pg), out(part)}, pc, chunks, g.ncb_g * g.x.ncb, uint32_t(ep.k));
+      rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(part)}, pc, chunks, g.ncb_g * g.x.ncb,
+                   uint32_t(ep.k));
       chunk0 += chunks;
     }
     reduce_partials(rec, part, dw, db, g.entries - uint32_t(cout), g.entries, g.chunks, accumulate,
