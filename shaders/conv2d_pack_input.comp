@@ -11,7 +11,13 @@
 // is set the value is multiplied by LReLU'(y) (y a view of the source's shape), so the
 // fused LReLU's backward costs nothing extra.
 #include "common.glsl"
+// Workgroup (x, y): 64 pixels of the padded plane of image n = y / ncb, channel block
+// cb = y % ncb (a 2-D grid: a 1-D one would pass maxComputeWorkGroupCount at full
+// resolution). The row u = r / wp is divided in float and corrected; UP and LRELU_GRAD
+// are spec constants.
 layout(local_size_x = 64) in;
+layout(constant_id = 0) const int UP = 1;
+layout(constant_id = 1) const bool LRELU_GRAD = false;
 // Sources read as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
 layout(set = 0, binding = 0) uniform samplerBuffer S;
 layout(set = 0, binding = 1) uniform samplerBuffer Yf;
@@ -20,31 +26,36 @@ layout(set = 0, binding = 1) uniform samplerBuffer Yf;
 layout(std430, set = 0, binding = 2) writeonly buffer P_buf { u64vec4 Pk[]; };
 layout(push_constant) uniform PC {
   uint s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off8;
-  uint n, c, h, w, ncb, hp, wp, pad, up, lrelu_grad;
+  uint c, h, w, ncb, hp, wp, pad;
+  float inv_wp;  // 1 / wp
 } pc;
 void main() {
-  uint i = gl_GlobalInvocationID.x;
-  uint plane = pc.hp * pc.wp;
-  if (i >= pc.n * pc.ncb * plane) return;
-  uint nc = i / plane, r = i - nc * plane, u = r / pc.wp, v = r - u * pc.wp;
-  uint n = nc / pc.ncb, cb = nc - n * pc.ncb;
-  int t = int(u) - int(pc.pad), s = int(v) - int(pc.pad);
-  float val[8] = float[8](0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-  int up = int(pc.up);
-  if (t >= 0 && s >= 0 && t % up == 0 && s % up == 0 && t / up < int(pc.h) &&
-      s / up < int(pc.w)) {
-    uint px = uint(t / up) * pc.w + uint(s / up);
-    for (uint c = 0; c < 8u; ++c) {
-      uint ch = cb * 8u + c;
-      if (ch >= pc.c) break;
-      float x = texelFetch(S, int(pc.s_off + n * pc.s_ns + ch * pc.s_cs + px)).x;
-      if (pc.lrelu_grad != 0u)
-        x *= lrelu_grad_from_output(texelFetch(Yf, int(pc.y_off + n * pc.y_ns + ch * pc.y_cs + px)).x);
-      val[c] = x;
-    }
+  const uint plane = pc.hp * pc.wp;
+  const uint nc = gl_WorkGroupID.y, n = nc / pc.ncb, cb = nc - n * pc.ncb;
+  const uint r = gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x;
+  if (r >= plane) return;
+  // r < 2^24 (checked on the host), so float(r) is exact and u is off by one at most.
+  uint u = uint(float(r) * pc.inv_wp);
+  u = u * pc.wp > r ? u - 1u : (u + 1u) * pc.wp <= r ? u + 1u : u;
+  const uint v = r - u * pc.wp;
+  const int t = int(u) - int(pc.pad), s = int(v) - int(pc.pad);
+  const int ts = UP == 1 ? t : t / UP, ss = UP == 1 ? s : s / UP;
+  const bool inside = t >= 0 && s >= 0 && (UP == 1 || (t % UP == 0 && s % UP == 0)) &&
+                      ts < int(pc.h) && ss < int(pc.w);
+  const uint px = inside ? uint(ts) * pc.w + uint(ss) : 0u;
+  float val[8];
+  [[unroll]] for (int c = 0; c < 8; ++c) {
+    const uint ch = cb * 8u + uint(c);
+    const bool ok = inside && ch < pc.c;
+    const uint chk = ok ? ch : 0u;
+    float x = texelFetch(S, int(ok ? pc.s_off + n * pc.s_ns + chk * pc.s_cs + px : 0u)).x;
+    if (LRELU_GRAD)
+      x *= lrelu_grad_from_output(
+          texelFetch(Yf, int(ok ? pc.y_off + n * pc.y_ns + chk * pc.y_cs + px : 0u)).x);
+    val[c] = ok ? x : 0.0;
   }
   u64vec4 q;
   [[unroll]] for (int k = 0; k < 4; ++k)
     q[k] = packUint2x32(uvec2(floatBitsToUint(val[2 * k]), floatBitsToUint(val[2 * k + 1])));
-  Pk[pc.p_off8 + i] = q;
+  Pk[pc.p_off8 + nc * plane + r] = q;
 }

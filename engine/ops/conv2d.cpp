@@ -141,29 +141,17 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
   const bool lg = yact.defined();
   const Tensor& yy = lg ? yact : src;
   auto vs = view_pc(ctx, src), vy = view_pc(ctx, yy);
-  const uint32_t total = uint32_t(n) * ncb * hp * wp;
+  require(uint64_t(hp) * wp < (1u << 24), "conv2d", "padded plane too large for the packing");
   struct {
     uint32_t s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off8;
-    uint32_t n, c, h, w, ncb, hp, wp, pad, up, lrelu_grad;
-  } pc{vs.off,
-       vs.cs,
-       vs.ns,
-       vy.off,
-       vy.cs,
-       vy.ns,
-       bind_offset(ctx, dst) / 8,
-       uint32_t(n),
-       uint32_t(c),
-       uint32_t(h),
-       uint32_t(w),
-       ncb,
-       hp,
-       wp,
-       uint32_t(pad),
-       uint32_t(up),
-       lg ? 1u : 0u};
-  const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3, {}, 0b011);
-  rec.dispatch(k, {in_texels(src), in_texels(yy), out(dst)}, pc, groups(total, 64));
+    uint32_t c, h, w, ncb, hp, wp, pad;
+    float inv_wp;
+  } pc{vs.off,          vs.cs,       vs.ns,       vy.off, vy.cs, vy.ns, bind_offset(ctx, dst) / 8,
+       uint32_t(c),     uint32_t(h), uint32_t(w), ncb,    hp,    wp,    uint32_t(pad),
+       1.0f / float(wp)};
+  const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3, {up, lg ? 1 : 0}, 0b011);
+  rec.dispatch(k, {in_texels(src), in_texels(yy), out(dst)}, pc, groups(uint64_t(hp) * wp, 64),
+               uint32_t(n) * ncb);
 }
 
 // Carves 32-byte aligned regions of the given float counts out of a scratch tensor.
@@ -249,8 +237,11 @@ void run_packed(Recorder& rec, const char* op, const Packed& g, const Tensor& sr
                 const Tensor& yact, const Tensor& w, bool transpose, const Tensor& bias,
                 const Tensor& dst, bool lrelu, bool accumulate, const Tensor& scratch) {
   const int n = src.n();
-  for (int n0 = 0; n0 < n; n0 += g.n) {
-    const int cnt = std::min(g.n, n - n0);
+  // The output's binding must fit maxStorageBufferRange too (a channel view of a wide
+  // concat tensor spans the whole tensor per sample).
+  const int step = std::min(g.n, samples_fitting(rec.context(), dst));
+  for (int n0 = 0; n0 < n; n0 += step) {
+    const int cnt = std::min(step, n - n0);
     Packed gs = g;
     gs.n = cnt;
     run_packed_slice(rec, op, gs, src.batch(n0, cnt), yact.defined() ? yact.batch(n0, cnt) : yact,

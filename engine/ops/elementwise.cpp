@@ -24,15 +24,18 @@ void launch(Recorder& rec, const char* op, const Tensor& a, float alpha, const T
           fmt::format("second input {} does not match {} (or broadcast 1 channel)", b.shape().str(),
                       s.str()));
   Context& ctx = rec.context();
-  auto va = view_pc(ctx, a), vb = view_pc(ctx, b), vy = view_pc(ctx, y);
-  AxpbyPC pc{va.off,          vb.off,        vy.off,
-             uint32_t(s.n),   uint32_t(s.c), uint32_t(s.hw()),
-             va.cs,           va.ns,         vb.cs,
-             vb.ns,           vy.cs,         vy.ns,
-             uint32_t(b.c()), mode,          accumulate ? 1u : 0u,
-             alpha,           beta};
   const Kernel& k = ctx.kernels().get("axpby", 3);
-  rec.dispatch(k, {in(a), in(b), out(y)}, pc, groups(uint64_t(s.numel()), 256));
+  over_batch_slices(ctx, {a, b, y}, s.n, [&](int n0, int cnt) {
+    const Tensor as = a.batch(n0, cnt), bs = b.batch(n0, cnt), ys = y.batch(n0, cnt);
+    auto va = view_pc(ctx, as), vb = view_pc(ctx, bs), vy = view_pc(ctx, ys);
+    AxpbyPC pc{va.off,          vb.off,        vy.off,
+               uint32_t(cnt),   uint32_t(s.c), uint32_t(s.hw()),
+               va.cs,           va.ns,         vb.cs,
+               vb.ns,           vy.cs,         vy.ns,
+               uint32_t(b.c()), mode,          accumulate ? 1u : 0u,
+               alpha,           beta};
+    rec.dispatch(k, {in(as), in(bs), out(ys)}, pc, groups(uint64_t(as.numel()), 256));
+  });
 }
 
 }  // namespace

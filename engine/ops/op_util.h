@@ -1,6 +1,8 @@
 #pragma once
 // Small helpers shared by the host side of every op.
+#include <algorithm>
 #include <cstdint>
+#include <initializer_list>
 #include <stdexcept>
 #include <string>
 
@@ -20,6 +22,25 @@ inline ViewPC view_pc(const Context& ctx, const Tensor& t) {
 
 inline uint32_t groups(uint64_t n, uint32_t local) {
   return uint32_t((n + local - 1) / local);
+}
+
+// Samples of t (from the first) whose binding fits maxStorageBufferRange; at least 1.
+inline int samples_fitting(const Context& ctx, const Tensor& t) {
+  const uint64_t limit = ctx.limits().maxStorageBufferRange - 256;  // room for alignment
+  const uint64_t one = t.batch(0, 1).byte_extent(), ns = 4ull * uint64_t(t.nstride());
+  if (t.n() <= 1 || one >= limit || ns == 0) return 1;
+  return int(std::min<uint64_t>(uint64_t(t.n()), (limit - one) / ns + 1));
+}
+
+// Calls fn(n0, count) over slices of an n-sample batch such that each tensor's slice binds
+// within maxStorageBufferRange (a wide concat tensor at full resolution can exceed it with
+// two samples). Ops whose samples are independent launch per slice through this.
+template <class F>
+void over_batch_slices(const Context& ctx, std::initializer_list<Tensor> ts, int n, F fn) {
+  int step = n;
+  for (const Tensor& t : ts)
+    if (t.defined()) step = std::min(step, samples_fitting(ctx, t));
+  for (int n0 = 0; n0 < n; n0 += std::max(step, 1)) fn(n0, std::min(std::max(step, 1), n - n0));
 }
 
 // Throws std::invalid_argument naming the op when cond is false.

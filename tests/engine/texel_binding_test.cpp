@@ -17,10 +17,12 @@ namespace occ {
 namespace {
 
 // conv2d_pack_input reads its source and LReLU operand as R32F texels: with pad 0, up 1
-// and no LReLU it copies channels into 8-channel pixels, which makes it a texel-read probe.
+// and no LReLU it copies channels into 8-channel pixels (one workgroup: 35 pixels, one
+// image, one channel block), which makes it a texel-read probe.
 struct PackPC {
   uint32_t s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off8;
-  uint32_t n, c, h, w, ncb, hp, wp, pad, up, lrelu_grad;
+  uint32_t c, h, w, ncb, hp, wp, pad;
+  float inv_wp;
 };
 
 std::string what_of(const std::function<void()>& f) {
@@ -50,7 +52,6 @@ TEST(TexelBinding, ReadsAViewAtAnUnalignedOffset) {
             uint32_t(h * w),
             uint32_t(c * h * w),
             bind_offset(ctx, dst) / 8,
-            1,
             uint32_t(c),
             uint32_t(h),
             uint32_t(w),
@@ -58,10 +59,9 @@ TEST(TexelBinding, ReadsAViewAtAnUnalignedOffset) {
             uint32_t(h),
             uint32_t(w),
             0,
-            1,
-            0};
+            1.0f / float(w)};
   const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3, {}, 0b011);
-  rec.dispatch(k, {in_texels(src), in_texels(src), out(dst)}, pc, 1);
+  rec.dispatch(k, {in_texels(src), in_texels(src), out(dst)}, pc, 1, 1);
   rec.run();
   std::vector<float> got = download(ctx, dst);
   for (int px = 0; px < h * w; ++px)
