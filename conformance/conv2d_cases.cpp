@@ -11,6 +11,7 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/conv2d.h"
+#include "engine/ops/op_util.h"
 #include "engine/recorder.h"
 #include "reference/conv2d_ref.h"
 
@@ -24,7 +25,10 @@ struct Case {
   int pad_x = 0, pad_y = 0;  // channel padding around x/dx and y/dy (views when > 0)
   bool acc = false;          // backward accumulates into existing dx / dw / db
   bool fd = false;           // also check the reference backward by finite differences
-  uint64_t max_packed = 0;   // > 0: force batch slicing (conv2d_set_max_packed_bytes)
+  uint64_t max_packed = 0;   // > 0: force batch slicing or channel chunks of the packing
+                             // (conv2d_set_max_packed_bytes)
+  uint64_t max_binding = 0;  // > 0: plan bindings as if this were the device's limit
+                             // (output-channel chunks and batch slices of dy / dx)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -32,10 +36,12 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}", c.x.str(), c.cout, c.p.k, c.p.stride,
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}", c.x.str(), c.cout, c.p.k, c.p.stride,
                      c.p.dilation, c.p.lrelu ? " lrelu" : "",
                      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
-                     c.acc ? " acc" : "", c.max_packed ? " sliced" : "");
+                     c.acc ? " acc" : "",
+                     c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
+                     c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -77,7 +83,13 @@ std::vector<Case> cases(bool quick) {
     v.push_back({{4, 41, 4, 4}, 18, P{3, 1, 4, false}, 3, 0, true});
   }
   // Batch slices (as for packed operands past 64 MiB), forced by a small limit.
+  // Packing budgets: 4096 bytes is under one sample (channel chunks of one block, whose
+  // sums accumulate, bias first, LReLU last); 40000 fits two of the three samples.
   v.push_back({{3, 10, 13, 11}, 12, P{3, 1, 2, true}, 1, 2, true, false, 4096});
+  v.push_back({{3, 10, 13, 11}, 12, P{3, 1, 1, true}, 0, 1, false, false, 40000});
+  // A binding budget under one output channel: output-channel chunks of 16, samples one by
+  // one (as for a wide concat tensor at full resolution).
+  v.push_back({{2, 19, 13, 11}, 40, P{3, 1, 1, true}, 2, 1, true, false, 0, 2000});
   if (!quick) v.push_back({{3, 9, 13, 11}, 10, P{3, 2, 1, true}, 2, 0, false, false, 4096});
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
@@ -143,6 +155,11 @@ void run_case(SuiteRun& run, const Case& c) {
       if (old) ops::conv2d_set_max_packed_bytes(old);
     }
   } limit(c.max_packed);
+  struct BindingLimit {
+    uint64_t old;
+    explicit BindingLimit(uint64_t b) : old(b ? ops::set_binding_limit_for_tests(b) : 0) {}
+    ~BindingLimit() { ops::set_binding_limit_for_tests(old); }
+  } binding_limit(c.max_binding);
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

@@ -5,6 +5,7 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/elementwise.h"
+#include "engine/ops/op_util.h"
 #include "engine/recorder.h"
 
 namespace occ::conf {
@@ -48,6 +49,21 @@ OCCFLOW_CONFORMANCE_SUITE(elementwise) {
           run.record("multiply", "forward", shape, ref::rel_error(run.read(ty2), r2.d), 1e-6);
         }
       }
+    }
+    // With a binding budget under one sample the ops launch sample by sample (as for a
+    // wide concat tensor at full resolution): same results.
+    if (s.n > 1) {
+      ref::RefTensor a = run.rng().tensor(s), b = run.rng().tensor(s), y0 = run.rng().tensor(s);
+      Tensor ta = run.input(a, 2), tb = run.input(b, 1), ty = run.input(y0, 2);
+      const uint64_t old = ops::set_binding_limit_for_tests(64);
+      Recorder rec(ctx);
+      ops::axpby(rec, ta, 0.5f, tb, 2.0f, ty, true);
+      ops::set_binding_limit_for_tests(old);
+      rec.run();
+      ref::RefTensor r(s);
+      for (size_t i = 0; i < r.d.size(); ++i) r.d[i] = y0.d[i] + 0.5 * a.d[i] + 2.0 * b.d[i];
+      run.record("axpby", "forward", s.str() + " view acc sliced",
+                 ref::rel_error(run.read(ty), r.d), 1e-6);
     }
     // fill on a view must leave the neighbouring channels alone.
     Tensor t = run.output(s, 1);

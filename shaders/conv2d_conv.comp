@@ -31,8 +31,10 @@ TENSOR_BUFFER_RO(2, Bs)
 TENSOR_BUFFER(3, Y)
 layout(push_constant) uniform PC {
   uint xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
-  uint ncb, hp, wp, cout, ho, wo, nby;
-  uint has_bias, lrelu, accumulate;
+  // ncb channel blocks packed (from block cb0 of the w_ncb the weights hold); output block
+  // z of this dispatch is block ob0 + z of the weights and bias, channel z * C + ch of Y.
+  uint ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
+  uint has_bias, lrelu, accumulate;  // Y = lrelu?(conv + bias? + (accumulate ? Y : 0))
 } pc;
 
 #define MAXP 8
@@ -68,7 +70,7 @@ void main() {
       [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) acc[r][j][ch] = 0.0;
 
   const uint xbase = pc.xp_off8 + n * pc.ncb * plane + oy0 * uint(STRIDE) * pc.wp + x0 * uint(STRIDE);
-  const uint wbase = pc.wp_off8 + ob * pc.ncb * uint(K * K * M * 8) + lane;
+  const uint wbase = pc.wp_off8 + ((pc.ob0 + ob) * pc.w_ncb + pc.cb0) * uint(K * K * M * 8) + lane;
   for (uint cb = 0; cb < pc.ncb; ++cb) {
     const uint cbase = xbase + cb * plane;
     // Input pixel (t, m): row oy0 * S + t * RSTEP' ... loaded once, used by every (r, ky, kx).
@@ -111,7 +113,7 @@ void main() {
   [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) {
     const uint co = ob * uint(8 * M) + uint(ch);
     if (co >= pc.cout) continue;
-    const float bias = pc.has_bias != 0u ? Bs[pc.b_off + co] : 0.0;
+    const float bias = pc.has_bias != 0u ? Bs[pc.b_off + pc.ob0 * uint(8 * M) + co] : 0.0;
     [[unroll]] for (int r = 0; r < R; ++r) {
       const uint oy = oy0 + uint(r) * RSTEP;
       if (oy >= pc.ho) continue;
@@ -119,10 +121,11 @@ void main() {
       [[unroll]] for (int j = 0; j < P; ++j) {
         const uint ox = x0 + uint(j) * PSTEP;
         if (ox >= pc.wo) continue;
-        float v = acc[r][j][ch] + bias;
-        if (pc.lrelu != 0u) v = lrelu(v);
         const uint yi = yb + ox;
-        Y[yi] = pc.accumulate != 0u ? Y[yi] + v : v;
+        float v = acc[r][j][ch] + bias;
+        if (pc.accumulate != 0u) v += Y[yi];
+        if (pc.lrelu != 0u) v = lrelu(v);
+        Y[yi] = v;
       }
     }
   }

@@ -25,7 +25,7 @@ layout(set = 0, binding = 1) uniform samplerBuffer GP;
 TENSOR_BUFFER(2, Part)
 layout(push_constant) uniform PC {
   uint xp_off8, gp_off8, part_off;
-  uint ncb_x, hp, wp, ncb_g, ho, wpg, wo;
+  uint ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;  // x packed: ncb_x blocks from block cb0
   uint cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
 } pc;
 
@@ -44,7 +44,7 @@ void main() {
   const uint chunk = gl_WorkGroupID.x, ky = gl_WorkGroupID.z;
   const uint ob = gl_WorkGroupID.y / pc.ncb_x, cb = gl_WorkGroupID.y - ob * pc.ncb_x;
   const uint PSTEP = STRIDE == 1 ? uint(DIL) : 1u;
-  const bool do_bias = cb == 0u && ky == 0u;
+  const bool do_bias = pc.cb0 + cb == 0u && ky == 0u;
 
   float acc[MAXK][8][8];  // [kx][co][ci]
   float accb[8];
@@ -95,7 +95,7 @@ void main() {
         v += subgroupShuffleXor(v, 1u);
         v += subgroupShuffleXor(v, 2u);
         v += subgroupShuffleXor(v, 4u);
-        const uint ci = cb * 8u + uint(i);
+        const uint ci = (pc.cb0 + cb) * 8u + uint(i);
         if (lane == uint(i) && co < pc.cout && ci < pc.cin)
           Part[pbase + ((co * pc.cin + ci) * uint(K) + ky) * uint(K) + uint(kx)] = v;
       }

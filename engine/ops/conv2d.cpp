@@ -85,8 +85,11 @@ struct Packed {
   int src_k;  // the weights' kernel size: k, or > k when only the centre tap is packed
   int n, cin, src_h, src_w, cout, ho, wo;
   uint32_t ncb, nob, hp, wp, gx, nby;  // nby: row blocks (of R rows) an image
+  // Channel blocks packed at a time: ncb, or fewer when one sample's packed input would
+  // pass g_max_packed_bytes (the partial sums of the chunks accumulate in the output).
+  uint32_t cbc;
   size_t weight_floats() const { return size_t(nob) * ncb * k * k * M * 8 * 8; }
-  size_t input_floats() const { return size_t(n) * ncb * hp * wp * 8; }
+  size_t input_floats() const { return size_t(n) * cbc * hp * wp * 8; }
   size_t floats() const { return weight_floats() + input_floats(); }
 };
 
@@ -109,6 +112,7 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
   g.ho = ho;
   g.wo = wo;
   g.ncb = uint32_t((cin + 7) / 8);
+  g.cbc = g.ncb;
   g.nob = uint32_t((cout + 8 * g.M - 1) / (8 * g.M));
   // Invocations a row (as the shader maps them), rounded up to whole subgroups.
   int n_inv = stride == 1 ? (wo + P * dil - 1) / (P * dil) * dil : (wo + P - 1) / P;
@@ -198,35 +202,52 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
     const Kernel& k = ctx.kernels().get("conv2d_pack_weights", 2);
     rec.dispatch(k, {in(w), out(pw)}, pc, uint32_t(g.k * g.k * g.M), g.ncb, g.nob);
   }
-  pack_input(rec, src, yact, px, g.n, g.cin, g.src_h, g.src_w, g.ncb, g.hp, g.wp, g.pad, g.up);
-  {
-    const bool hb = bias.defined();
-    const Tensor& bb = hb ? bias : pw;
-    auto vo = view_pc(ctx, dst);
-    struct {
-      uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
-      uint32_t ncb, hp, wp, cout, ho, wo, nby;
-      uint32_t has_bias, lrelu, accumulate;
-    } pc{bind_offset(ctx, px) / 8,
-         bind_offset(ctx, pw) / 8,
-         bind_offset(ctx, bb),
-         vo.off,
-         vo.cs,
-         vo.ns,
-         g.ncb,
-         g.hp,
-         g.wp,
-         uint32_t(g.cout),
-         uint32_t(g.ho),
-         uint32_t(g.wo),
-         g.nby,
-         hb ? 1u : 0u,
-         lrelu ? 1u : 0u,
-         accumulate ? 1u : 0u};
-    const Kernel& k =
-        ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R}, 0b0011);
-    rec.dispatch(k, {in_texels4(px), in_texels4(pw), in(bb), out(dst)}, pc, g.gx,
-                 uint32_t(g.n) * g.nby, g.nob);
+  // Input channels in chunks of g.cbc blocks (each chunk's products accumulate into dst;
+  // the bias goes with the first, the LReLU with the last), output channels in chunks
+  // whose view of dst fits a binding.
+  const bool hb = bias.defined();
+  const Tensor& bb = hb ? bias : pw;
+  const int C = 8 * g.M;
+  const uint32_t obc = uint32_t(std::max(1, channels_fitting(ctx, dst) / C));
+  const Kernel& k =
+      ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R}, 0b0011);
+  for (uint32_t cb0 = 0; cb0 < g.ncb; cb0 += g.cbc) {
+    const uint32_t nc = std::min(g.cbc, g.ncb - cb0);
+    const int c0 = int(cb0) * 8, cc = std::min(int(nc) * 8, g.cin - c0);
+    const bool first = cb0 == 0, last = cb0 + nc == g.ncb;
+    pack_input(rec, src.channels(c0, cc), yact.defined() ? yact.channels(c0, cc) : yact, px, g.n,
+               cc, g.src_h, g.src_w, nc, g.hp, g.wp, g.pad, g.up);
+    for (uint32_t ob0 = 0; ob0 < g.nob; ob0 += obc) {
+      const uint32_t nb = std::min(obc, g.nob - ob0);
+      const int o0 = int(ob0) * C, oc = std::min(int(nb) * C, g.cout - o0);
+      const Tensor d = dst.channels(o0, oc);
+      auto vo = view_pc(ctx, d);
+      struct {
+        uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
+        uint32_t ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
+        uint32_t has_bias, lrelu, accumulate;
+      } pc{bind_offset(ctx, px) / 8,
+           bind_offset(ctx, pw) / 8,
+           bind_offset(ctx, bb),
+           vo.off,
+           vo.cs,
+           vo.ns,
+           nc,
+           g.ncb,
+           cb0,
+           ob0,
+           g.hp,
+           g.wp,
+           uint32_t(oc),
+           uint32_t(g.ho),
+           uint32_t(g.wo),
+           g.nby,
+           hb && first ? 1u : 0u,
+           lrelu && last ? 1u : 0u,
+           accumulate || !first ? 1u : 0u};
+      rec.dispatch(k, {in_texels4(px), in_texels4(pw), in(bb), out(d)}, pc, g.gx,
+                   uint32_t(g.n) * g.nby, nb);
+    }
   }
 }
 
@@ -256,9 +277,17 @@ int slice_n(int n, size_t per_sample_floats) {
   return int(std::clamp<uint64_t>(fit, 1, uint64_t(n)));
 }
 
+// g1 plans one sample: slices of whole samples, or of one sample in channel chunks when a
+// sample alone passes g_max_packed_bytes.
 Packed sliced(const Packed& g1, int n) {
   Packed g = g1;
-  g.n = slice_n(n, g1.input_floats());
+  const uint64_t fit_cb = g_max_packed_bytes / (4ull * g.hp * g.wp * 8);
+  if (fit_cb < g.ncb) {
+    g.n = 1;
+    g.cbc = uint32_t(std::max<uint64_t>(fit_cb, 1));
+  } else {
+    g.n = slice_n(n, g1.input_floats());
+  }
   return g;
 }
 
@@ -290,8 +319,9 @@ Packed forward_plan(const Shape& x, int cout, const Conv2dParams& p0) {
 // grad input = a stride-1 conv of dy (upsampled by the stride) with transposed weights.
 Packed grad_input_plan(const Shape& x, int cout, const Conv2dParams& p0) {
   const Conv2dParams p = effective(x, p0);
-  Packed g = plan(p.k, 1, p.dilation, p.stride, x.n, cout, p.out_size(x.h), p.out_size(x.w), x.c,
-                  x.h, x.w, conv_p(), conv_m(x.c), conv_r(p.k));
+  Packed g = sliced(plan(p.k, 1, p.dilation, p.stride, 1, cout, p.out_size(x.h), p.out_size(x.w),
+                         x.c, x.h, x.w, conv_p(), conv_m(x.c), conv_r(p.k)),
+                    x.n);
   g.src_k = p0.k;
   return g;
 }
@@ -434,18 +464,36 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   const int max_ox = p.stride == 1 ? (last / d) * P * d + last % d + (P - 1) * d : last * P + P - 1;
   g.wpg = uint32_t(max_ox + 1);
   g.ncb_g = uint32_t((cout + 7) / 8);
-  g.x.n = slice_n(xs.n, g.x.input_floats() + g.g_floats());
+  // x in channel chunks when one sample's packed x would take more than half the packing
+  // budget (the other half is for g).
+  const uint64_t fit_cb = g_max_packed_bytes / 2 / (4ull * g.x.hp * g.x.wp * 8);
+  if (fit_cb < g.x.ncb) {
+    g.x.cbc = uint32_t(std::max<uint64_t>(fit_cb, 1));
+    g.x.n = 1;
+  } else {
+    g.x.n = slice_n(xs.n, g.x.input_floats() + g.g_floats());
+  }
   g.batch = xs.n;
+  g.entries = uint32_t(cout) * xs.c * p.k * p.k + uint32_t(cout);
   // About 2048 output pixels a chunk: plenty of workgroups, a few thousand loop
-  // iterations an invocation at most. Chunks never straddle slices.
-  g.rows_per_chunk = uint32_t(std::max(1, 2048 / g.x.wo));
+  // iterations an invocation at most. Chunks never straddle slices. Longer chunks where
+  // the partial sums (chunks x entries) would not fit one binding (a storage binding of
+  // 128 MiB is Vulkan's guaranteed minimum).
   auto chunks_of = [&](int cnt) {
     return (uint32_t(cnt * g.x.ho) + g.rows_per_chunk - 1) / g.rows_per_chunk;
   };
+  auto all_chunks = [&] {
+    uint32_t c = 0;
+    for (int n0 = 0; n0 < xs.n; n0 += g.x.n) c += chunks_of(std::min(g.x.n, xs.n - n0));
+    return c;
+  };
+  constexpr uint64_t kPartialBytes = (128ull << 20) - 256;
+  g.rows_per_chunk = uint32_t(std::max(1, 2048 / g.x.wo));
+  while (4ull * all_chunks() * g.entries > kPartialBytes &&
+         g.rows_per_chunk < uint32_t(xs.n * g.x.ho))
+    g.rows_per_chunk *= 2;
   g.chunks_per_slice = chunks_of(g.x.n);
-  g.chunks = 0;
-  for (int n0 = 0; n0 < xs.n; n0 += g.x.n) g.chunks += chunks_of(std::min(g.x.n, xs.n - n0));
-  g.entries = uint32_t(cout) * xs.c * p.k * p.k + uint32_t(cout);
+  g.chunks = all_chunks();
   return g;
 }
 
@@ -508,35 +556,41 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
     uint32_t chunk0 = 0;
     for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
       const int cnt = std::min(g.x.n, x.n() - n0);
-      pack_input(rec, x.batch(n0, cnt), Tensor{}, px, cnt, x.c(), x.h(), x.w(), g.x.ncb, g.x.hp,
-                 g.x.wp, ep.pad(), 1);
       pack_input(rec, dy.batch(n0, cnt), p.lrelu ? y.batch(n0, cnt) : Tensor{}, pg, cnt, cout, ys.h,
                  ys.w, g.ncb_g, uint32_t(ys.h), g.wpg, 0, 1);
       const uint32_t rows = uint32_t(cnt * ys.h);
       const uint32_t chunks = (rows + g.rows_per_chunk - 1) / g.rows_per_chunk;
-      struct {
-        uint32_t xp_off8, gp_off8, part_off;
-        uint32_t ncb_x, hp, wp, ncb_g, ho, wpg, wo;
-        uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
-      } pc{bind_offset(ctx, px) / 8,
-           bind_offset(ctx, pg) / 8,
-           bind_offset(ctx, part) + chunk0 * g.entries,
-           g.x.ncb,
-           g.x.hp,
-           g.x.wp,
-           g.ncb_g,
-           uint32_t(ys.h),
-           g.wpg,
-           uint32_t(ys.w),
-           uint32_t(x.c()),
-           uint32_t(cout),
-           g.rows_per_chunk,
-           rows,
-           g.segs,
-           g.entries,
-           g.entries - uint32_t(cout)};
-      rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(part)}, pc, chunks, g.ncb_g * g.x.ncb,
-                   uint32_t(ep.k));
+      // x in chunks of g.x.cbc channel blocks: each writes its own input channels' entries.
+      for (uint32_t cb0 = 0; cb0 < g.x.ncb; cb0 += g.x.cbc) {
+        const uint32_t nc = std::min(g.x.cbc, g.x.ncb - cb0);
+        const int c0 = int(cb0) * 8, cc = std::min(int(nc) * 8, x.c() - c0);
+        pack_input(rec, x.batch(n0, cnt).channels(c0, cc), Tensor{}, px, cnt, cc, x.h(), x.w(), nc,
+                   g.x.hp, g.x.wp, ep.pad(), 1);
+        struct {
+          uint32_t xp_off8, gp_off8, part_off;
+          uint32_t ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;
+          uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
+        } pc{bind_offset(ctx, px) / 8,
+             bind_offset(ctx, pg) / 8,
+             bind_offset(ctx, part) + chunk0 * g.entries,
+             nc,
+             cb0,
+             g.x.hp,
+             g.x.wp,
+             g.ncb_g,
+             uint32_t(ys.h),
+             g.wpg,
+             uint32_t(ys.w),
+             uint32_t(x.c()),
+             uint32_t(cout),
+             g.rows_per_chunk,
+             rows,
+             g.segs,
+             g.entries,
+             g.entries - uint32_t(cout)};
+        rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(part)}, pc, chunks, g.ncb_g * nc,
+                     uint32_t(ep.k));
+      }
       chunk0 += chunks;
     }
     reduce_partials(rec, part, dw, db, g.entries - uint32_t(cout), g.entries, g.chunks, accumulate,

@@ -24,12 +24,26 @@ inline uint32_t groups(uint64_t n, uint32_t local) {
   return uint32_t((n + local - 1) / local);
 }
 
-// Samples of t (from the first) whose binding fits maxStorageBufferRange; at least 1.
+// The largest storage binding ops plan for: maxStorageBufferRange less room for alignment,
+// or a smaller figure set by tests (set_binding_limit_for_tests) to exercise slicing on
+// small shapes. Returns the previous override (0: none).
+uint64_t binding_limit(const Context& ctx);
+uint64_t set_binding_limit_for_tests(uint64_t bytes);
+
+// Samples of t (from the first) whose binding fits binding_limit; at least 1.
 inline int samples_fitting(const Context& ctx, const Tensor& t) {
-  const uint64_t limit = ctx.limits().maxStorageBufferRange - 256;  // room for alignment
+  const uint64_t limit = binding_limit(ctx);
   const uint64_t one = t.batch(0, 1).byte_extent(), ns = 4ull * uint64_t(t.nstride());
   if (t.n() <= 1 || one >= limit || ns == 0) return 1;
   return int(std::min<uint64_t>(uint64_t(t.n()), (limit - one) / ns + 1));
+}
+
+// Channels of t (from the first) whose binding fits binding_limit; at least 1.
+inline int channels_fitting(const Context& ctx, const Tensor& t) {
+  const uint64_t limit = binding_limit(ctx);
+  const uint64_t one = t.channels(0, 1).byte_extent(), cs = 4ull * uint64_t(t.cstride());
+  if (t.c() <= 1 || one >= limit || cs == 0) return 1;
+  return int(std::min<uint64_t>(uint64_t(t.c()), (limit - one) / cs + 1));
 }
 
 // Calls fn(n0, count) over slices of an n-sample batch such that each tensor's slice binds
