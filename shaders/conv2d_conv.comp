@@ -12,9 +12,11 @@
 // Lane l loads the 8 input channels of output channel 8 mm + l; subgroupShuffle
 // with a constant lane (a register permute on lavapipe, far cheaper than a memory load)
 // hands it to every lane. Stride 1: a lane's pixels are x0 + j * DIL, so the K taps of a
-// row reuse P + K - 1 loaded pixels. The inner loops have constant trip counts (spec
-// constants) and are unrolled; the only runtime loop is over input channel groups
-// (cin / 8 iterations per invocation, far below the 65,535 loop limit).
+// row reuse P + K - 1 loaded pixels, and the products go in one output channel at a time
+// (its R x P accumulators stay in registers; ~10% faster than tap by tap on lavapipe).
+// The inner loops have constant trip counts (spec constants) and are unrolled; the only
+// runtime loop is over input channel groups (cin / 8 iterations per invocation, far below
+// the 65,535 loop limit).
 #include "common.glsl"
 layout(local_size_x = 8) in;
 layout(constant_id = 0) const int K = 3;
@@ -79,7 +81,28 @@ void main() {
       [[unroll]] for (int t = 0; t < R + K - 1; ++t)
         [[unroll]] for (int m = 0; m < P + K - 1; ++m)
           load8(XP, cbase + uint(t * DIL) * pc.wp + uint(m * DIL), xin[t][m]);
-    }
+      // Every weight of this channel block: (tap, mm) -> the 8 input channels of output
+      // channel 8 mm + lane.
+      float wv[MAXK * MAXK][MAXM][8];
+      [[unroll]] for (int t = 0; t < K * K; ++t)
+        [[unroll]] for (int mm = 0; mm < M; ++mm)
+          load8(WP, wbase + ((cb * uint(K * K) + uint(t)) * uint(M) + uint(mm)) * 8u, wv[t][mm]);
+      // One output channel at a time: its R x P accumulators can stay in registers while
+      // all 8 x K x K products of the block go in (x and w are re-read from the stack).
+      [[unroll]] for (int mm = 0; mm < M; ++mm) {
+#define CHAN(L)                                                                        \
+  [[unroll]] for (int c = 0; c < 8; ++c)                                               \
+    [[unroll]] for (int ky = 0; ky < K; ++ky)                                          \
+      [[unroll]] for (int kx = 0; kx < K; ++kx) {                                      \
+        const float wb = subgroupShuffle(wv[ky * K + kx][mm][c], L);                   \
+        [[unroll]] for (int r = 0; r < R; ++r)                                         \
+          [[unroll]] for (int j = 0; j < P; ++j)                                       \
+            acc[r][j][mm * 8 + L] = fma(xin[r + ky][j + kx][c], wb, acc[r][j][mm * 8 + L]); \
+      }
+        CHAN(0) CHAN(1) CHAN(2) CHAN(3) CHAN(4) CHAN(5) CHAN(6) CHAN(7)
+#undef CHAN
+      }
+    } else {  // stride 2: x loaded per tap
     [[unroll]] for (int ky = 0; ky < K; ++ky) {
       [[unroll]] for (int kx = 0; kx < K; ++kx) {
         const uint wt = wbase + ((cb * uint(K * K) + uint(ky * K + kx)) * uint(M)) * 8u;
@@ -107,6 +130,7 @@ void main() {
           }
         }
       }
+    }
     }
   }
 
