@@ -15,11 +15,12 @@ layout(push_constant) uniform PC {
   uint b_channels, mode, accumulate;
   float alpha, beta;
 } pc;
+// Workgroup (x, y): 256 pixels of plane y = n * c + channel (a 2-D grid: a flat one
+// passes maxComputeWorkGroupCount on a full-resolution wide tensor).
 void main() {
-  uint i = gl_GlobalInvocationID.x;
-  uint per_n = pc.c * pc.hw;
-  if (i >= pc.n * per_n) return;
-  uint n = i / per_n, r = i - n * per_n, c = r / pc.hw, p = r - c * pc.hw;
+  const uint p = gl_WorkGroupID.x * 256u + gl_LocalInvocationID.x;
+  if (p >= pc.hw) return;
+  const uint n = gl_WorkGroupID.y / pc.c, c = gl_WorkGroupID.y - n * pc.c;
   uint bc = pc.b_channels == 1u ? 0u : c;
   float a = A[pc.a_off + n * pc.a_ns + c * pc.a_cs + p];
   float b = B[pc.b_off + n * pc.b_ns + bc * pc.b_cs + p];

@@ -34,7 +34,8 @@ void launch(Recorder& rec, const char* op, const Tensor& a, float alpha, const T
                vb.ns,           vy.cs,         vy.ns,
                uint32_t(b.c()), mode,          accumulate ? 1u : 0u,
                alpha,           beta};
-    rec.dispatch(k, {in(as), in(bs), out(ys)}, pc, groups(uint64_t(as.numel()), 256));
+    rec.dispatch(k, {in(as), in(bs), out(ys)}, pc, groups(uint64_t(s.hw()), 256),
+                 uint32_t(cnt) * uint32_t(s.c));
   });
 }
 
