@@ -208,7 +208,8 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
   const bool hb = bias.defined();
   const Tensor& bb = hb ? bias : pw;
   const int C = 8 * g.M;
-  const uint32_t obc = uint32_t(std::max(1, channels_fitting(ctx, dst) / C));
+  const int fit = channels_fitting(ctx, dst);
+  const uint32_t obc = fit >= dst.c() ? g.nob : uint32_t(std::max(1, fit / C));
   const Kernel& k =
       ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R}, 0b0011);
   for (uint32_t cb0 = 0; cb0 < g.ncb; cb0 += g.cbc) {
