@@ -85,20 +85,24 @@ void main() {
     }
   }
 
-  // Butterfly over the 8 lanes (fixed order), then lane l stores the entries i == l.
+  // Butterfly over the 8 lanes (fixed order); lane l keeps entry i == l, and one store a
+  // (kx, o) writes all 8 (a storage-buffer store costs a per-lane loop however many lanes
+  // are active: 8x fewer stores than one per entry).
   const uint pbase = pc.part_off + chunk * pc.n_entries;
+  const uint ci = (pc.cb0 + cb) * 8u + lane;
   [[unroll]] for (int kx = 0; kx < K; ++kx)
     [[unroll]] for (int o = 0; o < 8; ++o) {
       const uint co = ob * 8u + uint(o);
+      float mine = 0.0;
       [[unroll]] for (int i = 0; i < 8; ++i) {
         float v = acc[kx][o][i];
         v += subgroupShuffleXor(v, 1u);
         v += subgroupShuffleXor(v, 2u);
         v += subgroupShuffleXor(v, 4u);
-        const uint ci = (pc.cb0 + cb) * 8u + uint(i);
-        if (lane == uint(i) && co < pc.cout && ci < pc.cin)
-          Part[pbase + ((co * pc.cin + ci) * uint(K) + ky) * uint(K) + uint(kx)] = v;
+        mine = lane == uint(i) ? v : mine;
       }
+      if (co < pc.cout && ci < pc.cin)
+        Part[pbase + ((co * pc.cin + ci) * uint(K) + ky) * uint(K) + uint(kx)] = mine;
     }
   if (do_bias) {
     [[unroll]] for (int o = 0; o < 8; ++o) {
