@@ -206,9 +206,10 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
     if (hi > t.buffer()->size())
       throw std::out_of_range(fmt::format("kernel '{}': tensor {} runs past buffer '{}'", k.name,
                                           t.shape().str(), t.buffer()->label()));
+    uint64_t range;
     if (texel) {
       const uint64_t tb = 4ull * acc.texel_floats;
-      uint64_t range = std::max<uint64_t>((hi - lo + tb - 1) / tb * tb, tb);
+      range = std::max<uint64_t>((hi - lo + tb - 1) / tb * tb, tb);
       if ((t.offset() - lo) % tb != 0 || lo + range > t.buffer()->size())
         throw std::invalid_argument(
             fmt::format("kernel '{}': tensor {} is not whole {}-float texels", k.name,
@@ -218,17 +219,13 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
             "kernel '{}': a texel binding of {} texels exceeds maxTexelBufferElements ({})", k.name,
             range / tb, lim.maxTexelBufferElements));
       views[i] = texel_view(t.buffer()->handle(), lo, range, acc.texel_floats);
-      infos.push_back({t.buffer()->handle(), lo, range});
-      reads.push_back({t.buffer()->handle(), lo, lo + range});
-      ++i;
-      continue;
+    } else {
+      range = std::max<uint64_t>((hi - lo + 3) / 4 * 4, 4);
+      if (range > lim.maxStorageBufferRange)
+        throw std::runtime_error(fmt::format(
+            "kernel '{}': a binding of {:.1f} MiB exceeds maxStorageBufferRange ({:.1f} MiB)",
+            k.name, range / 1048576.0, lim.maxStorageBufferRange / 1048576.0));
     }
-    uint64_t range = ((hi - lo + 3) / 4) * 4;
-    if (range == 0) range = 4;
-    if (range > lim.maxStorageBufferRange)
-      throw std::runtime_error(fmt::format(
-          "kernel '{}': a binding of {:.1f} MiB exceeds maxStorageBufferRange ({:.1f} MiB)", k.name,
-          range / 1048576.0, lim.maxStorageBufferRange / 1048576.0));
     infos.push_back({t.buffer()->handle(), lo, range});
     (acc.write ? writes : reads).push_back({t.buffer()->handle(), lo, lo + range});
     ++i;

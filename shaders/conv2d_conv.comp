@@ -75,9 +75,9 @@ void main() {
   const uint wbase = pc.wp_off8 + ((pc.ob0 + ob) * pc.w_ncb + pc.cb0) * uint(K * K * M * 8) + lane;
   for (uint cb = 0; cb < pc.ncb; ++cb) {
     const uint cbase = xbase + cb * plane;
-    // Input pixel (t, m): row oy0 * S + t * RSTEP' ... loaded once, used by every (r, ky, kx).
-    float xin[MAXR + MAXK - 1][MAXP + MAXK - 1][8];
     if (STRIDE == 1) {
+      // Input pixel (t, m): loaded once, used by every (r, ky, kx).
+      float xin[MAXR + MAXK - 1][MAXP + MAXK - 1][8];
       [[unroll]] for (int t = 0; t < R + K - 1; ++t)
         [[unroll]] for (int m = 0; m < P + K - 1; ++m)
           load8(XP, cbase + uint(t * DIL) * pc.wp + uint(m * DIL), xin[t][m]);
@@ -110,12 +110,8 @@ void main() {
         [[unroll]] for (int mm = 0; mm < M; ++mm) load8(WP, wt + uint(mm) * 8u, wv[mm]);
         [[unroll]] for (int r = 0; r < R; ++r) {
           float xv[MAXP][8];
-          [[unroll]] for (int j = 0; j < P; ++j) {
-            if (STRIDE == 1)
-              xv[j] = xin[r + ky][j + kx];
-            else
-              load8(XP, cbase + uint(STRIDE * r + ky * DIL) * pc.wp + uint(STRIDE * j + kx * DIL), xv[j]);
-          }
+          [[unroll]] for (int j = 0; j < P; ++j)
+            load8(XP, cbase + uint(STRIDE * r + ky * DIL) * pc.wp + uint(STRIDE * j + kx * DIL), xv[j]);
           [[unroll]] for (int mm = 0; mm < M; ++mm) {
             [[unroll]] for (int c = 0; c < 8; ++c) {
 #define LANE(L)                                                                  \

@@ -105,13 +105,15 @@ void main() {
         Part[pbase + ((co * pc.cin + ci) * uint(K) + ky) * uint(K) + uint(kx)] = mine;
     }
   if (do_bias) {
+    float mine = 0.0;
     [[unroll]] for (int o = 0; o < 8; ++o) {
       float v = accb[o];
       v += subgroupShuffleXor(v, 1u);
       v += subgroupShuffleXor(v, 2u);
       v += subgroupShuffleXor(v, 4u);
-      const uint co = ob * 8u + uint(o);
-      if (lane == uint(o) && co < pc.cout) Part[pbase + pc.n_w + co] = v;
+      mine = lane == uint(o) ? v : mine;
     }
+    const uint co = ob * 8u + lane;
+    if (co < pc.cout) Part[pbase + pc.n_w + co] = mine;
   }
 }

@@ -278,17 +278,21 @@ int slice_n(int n, size_t per_sample_floats) {
   return int(std::clamp<uint64_t>(fit, 1, uint64_t(n)));
 }
 
+// When one sample's packed input would pass `budget` bytes: one sample at a time, in
+// chunks of as many channel blocks as fit (at least one). Returns whether it chunked.
+bool chunk_channel_blocks(Packed& g, uint64_t budget) {
+  const uint64_t fit_cb = budget / (4ull * g.hp * g.wp * 8);
+  if (fit_cb >= g.ncb) return false;
+  g.n = 1;
+  g.cbc = uint32_t(std::max<uint64_t>(fit_cb, 1));
+  return true;
+}
+
 // g1 plans one sample: slices of whole samples, or of one sample in channel chunks when a
 // sample alone passes g_max_packed_bytes.
 Packed sliced(const Packed& g1, int n) {
   Packed g = g1;
-  const uint64_t fit_cb = g_max_packed_bytes / (4ull * g.hp * g.wp * 8);
-  if (fit_cb < g.ncb) {
-    g.n = 1;
-    g.cbc = uint32_t(std::max<uint64_t>(fit_cb, 1));
-  } else {
-    g.n = slice_n(n, g1.input_floats());
-  }
+  if (!chunk_channel_blocks(g, g_max_packed_bytes)) g.n = slice_n(n, g1.input_floats());
   return g;
 }
 
@@ -467,13 +471,8 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   g.ncb_g = uint32_t((cout + 7) / 8);
   // x in channel chunks when one sample's packed x would take more than half the packing
   // budget (the other half is for g).
-  const uint64_t fit_cb = g_max_packed_bytes / 2 / (4ull * g.x.hp * g.x.wp * 8);
-  if (fit_cb < g.x.ncb) {
-    g.x.cbc = uint32_t(std::max<uint64_t>(fit_cb, 1));
-    g.x.n = 1;
-  } else {
+  if (!chunk_channel_blocks(g.x, g_max_packed_bytes / 2))
     g.x.n = slice_n(xs.n, g.x.input_floats() + g.g_floats());
-  }
   g.batch = xs.n;
   g.entries = uint32_t(cout) * xs.c * p.k * p.k + uint32_t(cout);
   // About 2048 output pixels a chunk: plenty of workgroups, a few thousand loop

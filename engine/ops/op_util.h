@@ -30,20 +30,19 @@ inline uint32_t groups(uint64_t n, uint32_t local) {
 uint64_t binding_limit(const Context& ctx);
 uint64_t set_binding_limit_for_tests(uint64_t bytes);
 
-// Samples of t (from the first) whose binding fits binding_limit; at least 1.
-inline int samples_fitting(const Context& ctx, const Tensor& t) {
-  const uint64_t limit = binding_limit(ctx);
-  const uint64_t one = t.batch(0, 1).byte_extent(), ns = 4ull * uint64_t(t.nstride());
-  if (t.n() <= 1 || one >= limit || ns == 0) return 1;
-  return int(std::min<uint64_t>(uint64_t(t.n()), (limit - one) / ns + 1));
+// How many of `count` items spaced `stride` elements apart, the first spanning `one` bytes,
+// fit one binding of `limit` bytes; at least 1.
+inline int items_fitting(uint64_t limit, uint64_t one, int64_t stride, int count) {
+  const uint64_t step = 4ull * uint64_t(stride);
+  if (count <= 1 || one >= limit || step == 0) return 1;
+  return int(std::min<uint64_t>(uint64_t(count), (limit - one) / step + 1));
 }
-
-// Channels of t (from the first) whose binding fits binding_limit; at least 1.
+// Samples / channels of t (from the first) whose binding fits binding_limit; at least 1.
+inline int samples_fitting(const Context& ctx, const Tensor& t) {
+  return items_fitting(binding_limit(ctx), t.batch(0, 1).byte_extent(), t.nstride(), t.n());
+}
 inline int channels_fitting(const Context& ctx, const Tensor& t) {
-  const uint64_t limit = binding_limit(ctx);
-  const uint64_t one = t.channels(0, 1).byte_extent(), cs = 4ull * uint64_t(t.cstride());
-  if (t.c() <= 1 || one >= limit || cs == 0) return 1;
-  return int(std::min<uint64_t>(uint64_t(t.c()), (limit - one) / cs + 1));
+  return items_fitting(binding_limit(ctx), t.channels(0, 1).byte_extent(), t.cstride(), t.c());
 }
 
 // Calls fn(n0, count) over slices of an n-sample batch such that each tensor's slice binds
