@@ -188,9 +188,9 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
   const Tensor &pw = regions[0], &px = regions[1];
   if (pack_weights) {
     struct {
-      uint32_t w_off, p_off, cout, cin, kk, m, ncb, transpose, src_kk, centre;
+      uint32_t w_off, p_off8, cout, cin, kk, m, ncb, transpose, src_kk, centre;
     } pc{bind_offset(ctx, w),
-         bind_offset(ctx, pw),
+         bind_offset(ctx, pw) / 8,
          uint32_t(g.cout),
          uint32_t(g.cin),
          uint32_t(g.k * g.k),
@@ -199,8 +199,9 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
          transpose ? 1u : 0u,
          uint32_t(g.src_k * g.src_k),
          uint32_t(g.src_k * g.src_k - 1) / 2};
-    const Kernel& k = ctx.kernels().get("conv2d_pack_weights", 2);
-    rec.dispatch(k, {in(w), out(pw)}, pc, uint32_t(g.k * g.k * g.M), g.ncb, g.nob);
+    const Kernel& k = ctx.kernels().get("conv2d_pack_weights", 2, {}, 0b01);
+    rec.dispatch(k, {in_texels(w), out(pw)}, pc, groups(uint64_t(g.k) * g.k * g.M * 8, 64), g.ncb,
+                 g.nob);
   }
   // Input channels in chunks of g.cbc blocks (each chunk's products accumulate into dst;
   // the bias goes with the first, the LReLU with the last), output channels in chunks
