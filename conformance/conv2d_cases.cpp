@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "conformance/harness.h"
 #include "engine/ops/conv2d.h"
@@ -29,6 +30,9 @@ struct Case {
                              // (conv2d_set_max_packed_bytes)
   uint64_t max_binding = 0;  // > 0: plan bindings as if this were the device's limit
                              // (output-channel chunks and batch slices of dy / dx)
+  int mirror = 0;  // > 0: x is the first x.c channels of a tensor with this many more, read
+                   // through a mirror packed in three pieces (the last after the forward,
+                   // as a dense block's next conv output lands in x's last block)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -36,12 +40,13 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}", c.x.str(), c.cout, c.p.k, c.p.stride,
-                     c.p.dilation, c.p.lrelu ? " lrelu" : "",
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
+                     c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
                      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
                      c.acc ? " acc" : "",
                      c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
-                     c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "");
+                     c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
+                     c.mirror ? fmt::format(" mirror+{}", c.mirror) : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -91,6 +96,15 @@ std::vector<Case> cases(bool quick) {
   // one (as for a wide concat tensor at full resolution).
   v.push_back({{2, 19, 13, 11}, 40, P{3, 1, 1, true}, 2, 1, true, false, 0, 2000});
   if (!quick) v.push_back({{3, 9, 13, 11}, 10, P{3, 2, 1, true}, 2, 0, false, false, 4096});
+  // Inputs read through a mirror (a dense block's packed prefix), the blocks straddling the
+  // pieces' boundaries; with a binding budget that chunks and slices the mirror's packing,
+  // and a packing budget that slices the weight gradient's samples.
+  v.push_back({{2, 19, 13, 11}, 12, P{3, 1, 1, true}, 0, 0, false, false, 0, 0, 13});
+  v.push_back({{3, 27, 9, 14}, 16, P{3, 1, 2, false}, 1, 1, true, false, 0, 0, 5});
+  v.push_back({{2, 10, 13, 11}, 8, P{3, 2, 1, true}, 0, 1, false, false, 0, 0, 6});
+  v.push_back({{2, 20, 7, 9}, 17, P{1, 1, 1, true}, 2, 0, true, false, 0, 0, 4});
+  v.push_back({{2, 21, 13, 11}, 40, P{3, 1, 1, true}, 2, 1, false, false, 0, 2000, 11});
+  v.push_back({{3, 10, 13, 11}, 12, P{3, 1, 1, true}, 0, 1, true, false, 4096, 0, 3});
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;
@@ -183,23 +197,49 @@ void run_case(SuiteRun& run, const Case& c) {
     for (size_t i = 0; i < db.d.size(); ++i) db.d[i] += db0.d[i];
   }
 
-  Tensor tx = run.input(x, c.pad_x), tw = run.input(w), tb = run.input(b);
+  // With a mirror: x is a channel prefix of X (x, then c.mirror random channels).
+  ref::RefTensor X = x;
+  if (c.mirror) {
+    const ref::RefTensor extra = run.rng().tensor(Shape{c.x.n, c.mirror, c.x.h, c.x.w});
+    X = ref::RefTensor(Shape{c.x.n, c.x.c + c.mirror, c.x.h, c.x.w});
+    for (int n = 0; n < c.x.n; ++n)
+      for (int ch = 0; ch < X.s.c; ++ch)
+        for (int yy = 0; yy < c.x.h; ++yy)
+          for (int xx = 0; xx < c.x.w; ++xx)
+            X.at(n, ch, yy, xx) =
+                ch < c.x.c ? x.at(n, ch, yy, xx) : extra.at(n, ch - c.x.c, yy, xx);
+  }
+  const std::optional<Shape> ms =
+      c.mirror ? ops::conv2d_mirror_shape(ctx, X.s, c.p) : std::optional<Shape>{};
+  if (c.mirror && !ms) {  // only devices without the blocked kernels
+    run.record("conv2d", "mirror (not supported here)", describe(c), 0.0);
+    return;
+  }
+  Tensor tX = run.input(X, c.pad_x), tw = run.input(w), tb = run.input(b);
+  Tensor tx = tX.channels(0, c.x.c);
+  Tensor tm = ms ? run.output(*ms) : Tensor{};  // NaN-poisoned: every block read is written
   Tensor ty = run.output(ys, c.pad_y);
   Tensor tyf = run.input(yf, c.pad_y), tdy = run.input(dy, c.pad_y);
   Tensor tdx = c.acc ? run.input(dx0, c.pad_x) : run.output(c.x, c.pad_x);
   Tensor tdw = c.acc ? run.input(dw0) : run.output(ws);
   Tensor tdb = c.acc ? run.input(db0) : run.output(bs);
-  size_t scratch_n = ops::conv2d_grad_weight_scratch_floats(c.x, c.cout, c.p);
+  size_t scratch_n = ops::conv2d_grad_weight_scratch_floats(c.x, c.cout, c.p, ms.has_value());
   Tensor scratch = run.output(Shape{1, 1, 1, int(scratch_n)});
 
-  Tensor fscratch =
-      run.output(Shape{1, 1, 1, int(ops::conv2d_forward_scratch_floats(c.x, c.cout, c.p))});
+  Tensor fscratch = run.output(
+      Shape{1, 1, 1, int(ops::conv2d_forward_scratch_floats(c.x, c.cout, c.p, ms.has_value()))});
   Tensor iscratch =
       run.output(Shape{1, 1, 1, int(ops::conv2d_grad_input_scratch_floats(c.x, c.cout, c.p))});
   Recorder rec(ctx);
-  ops::conv2d_forward(rec, tx, tw, tb, ty, c.p, fscratch);
+  if (ms) {
+    const int a = c.x.c / 2;
+    ops::conv2d_pack_mirror(rec, tX, 0, a, tm, c.p);
+    ops::conv2d_pack_mirror(rec, tX, a, c.x.c, tm, c.p);
+  }
+  ops::conv2d_forward(rec, tx, tw, tb, ty, c.p, fscratch, tm);
+  if (ms) ops::conv2d_pack_mirror(rec, tX, c.x.c, X.s.c, tm, c.p);
   ops::conv2d_grad_input(rec, tdy, tyf, tw, tdx, c.p, c.acc, iscratch);
-  ops::conv2d_grad_weight(rec, tdy, tyf, tx, tdw, tdb, c.p, c.acc, scratch);
+  ops::conv2d_grad_weight(rec, tdy, tyf, tx, tdw, tdb, c.p, c.acc, scratch, tm);
   rec.run();
 
   const std::string shape = describe(c);

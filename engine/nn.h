@@ -33,6 +33,31 @@ namespace occ::nn {
 // y = conv(x, w, b) (+ LReLU), written into `y` when given (a view, e.g. a dense block's
 // slice), else into a new tensor. w: OIHW parameter, b: [cout] parameter.
 Value conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Value y = {});
+namespace detail {
+// nn::conv2d reading x packed from `mirror` (a DenseInput's) when valid.
+Value conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Value y,
+             Value mirror);
+}  // namespace detail
+
+// The input of a dense block: convs that read channel prefixes [0, c) of one tensor x.
+// Where the kernels allow (ops::conv2d_mirror_shape), x gets a packed mirror: each channel
+// is packed once, when a conv first reads it, and the convs (forward and weight gradient)
+// of geometry `p` read the mirror instead of packing their whole prefix anew. Other convs
+// (another dilation, say) fall back to nn::conv2d.
+class DenseInput {
+ public:
+  DenseInput(Graph& g, Value x, const ops::Conv2dParams& p);
+  // y = conv(x[:, 0:c], w, b) (+ LReLU), into `y` when given.
+  Value conv2d(int c, Value w, Value b, const ops::Conv2dParams& p, Value y = {});
+  bool mirrored() const { return mirror_.valid(); }
+
+ private:
+  Graph& g_;
+  Value x_, mirror_;
+  ops::Conv2dParams p_;
+  int packed_ = 0;  // channels [0, packed_) are in the mirror
+};
+
 // Cost volume of fa against fb (radius r, optional fused LReLU), into y when given.
 Value correlation(Graph& g, Value fa, Value fb, int radius, bool lrelu, Value y = {});
 // Bilinear resize to out_h x out_w (factor = out / in), flow mode scales the values.

@@ -10,6 +10,11 @@
 namespace occ::nn {
 
 Value conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Value y) {
+  return detail::conv2d(g, x, w, b, p, y, Value{});
+}
+
+Value detail::conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Value y,
+                     Value mirror) {
   const Shape xs = g.shape(x), ws = g.shape(w);
   int cout = ws.n;
   if (ws.c != xs.c || ws.h != p.k || ws.w != p.k)
@@ -20,19 +25,23 @@ Value conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Va
   if (!(g.shape(y) == ys))
     throw std::invalid_argument(fmt::format("nn::conv2d: output view {} but the conv gives {}",
                                             g.shape(y).str(), ys.str()));
+  const bool m = mirror.valid();
   OpDef op;
   op.name = "conv2d";
   op.inputs = {x, w, b};
+  if (m) op.inputs.push_back(g.stop_gradient(mirror));  // read, never differentiated
   op.outputs = {y};
   auto floats = [](size_t n) { return Shape{1, 1, 1, int(std::max<size_t>(1, n))}; };
-  op.forward_scratch = {floats(ops::conv2d_forward_scratch_floats(xs, cout, p))};
+  op.forward_scratch = {floats(ops::conv2d_forward_scratch_floats(xs, cout, p, m))};
   // One scratch serves both backward passes (the recorder orders its reuse).
   op.backward_scratch = {floats(std::max(ops::conv2d_grad_input_scratch_floats(xs, cout, p),
-                                         ops::conv2d_grad_weight_scratch_floats(xs, cout, p)))};
-  op.forward = [p](Recorder& rec, const NodeIO& io) {
-    ops::conv2d_forward(rec, io.in(0), io.in(1), io.in(2), io.out(0), p, io.scratch(0));
+                                         ops::conv2d_grad_weight_scratch_floats(xs, cout, p, m)))};
+  auto mirror_of = [m](const NodeIO& io) { return m ? io.in(3) : Tensor{}; };
+  op.forward = [p, mirror_of](Recorder& rec, const NodeIO& io) {
+    ops::conv2d_forward(rec, io.in(0), io.in(1), io.in(2), io.out(0), p, io.scratch(0),
+                        mirror_of(io));
   };
-  op.backward = [p](Recorder& rec, const NodeIO& io) {
+  op.backward = [p, mirror_of](Recorder& rec, const NodeIO& io) {
     if (io.needs_grad(0))
       ops::conv2d_grad_input(rec, io.grad_out(0), io.out(0), io.in(1), io.grad_in(0), p,
                              io.accumulate(0), io.scratch(0));
@@ -40,7 +49,7 @@ Value conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Va
       if (!io.needs_grad(1) || !io.needs_grad(2) || io.accumulate(1) != io.accumulate(2))
         throw std::logic_error("nn::conv2d: weight and bias gradients must be written together");
       ops::conv2d_grad_weight(rec, io.grad_out(0), io.out(0), io.in(0), io.grad_in(1),
-                              io.grad_in(2), p, io.accumulate(1), io.scratch(0));
+                              io.grad_in(2), p, io.accumulate(1), io.scratch(0), mirror_of(io));
     }
   };
   g.add(std::move(op));

@@ -26,24 +26,32 @@ Value OccInpFlow::conv(Graph& g, const std::string& name, Value x, Value into) {
   return nn::conv2d(g, x, it->second.w, it->second.b, {s.k, s.stride, s.dilation, s.lrelu}, into);
 }
 
+Value OccInpFlow::conv(const std::string& name, nn::DenseInput& dense, int c, Value into) {
+  auto it = convs_.find(name);
+  if (it == convs_.end()) throw std::logic_error("model: no conv " + name + " (declare() first)");
+  const ConvSpec& s = it->second.spec;
+  return dense.conv2d(c, it->second.w, it->second.b, {s.k, s.stride, s.dilation, s.lrelu}, into);
+}
+
 // Dense estimator + dilated context on a preallocated tensor X whose first `c0` channels
 // hold the input; returns the final flow (prev + r + r'). X has room for every dense
-// output and the 2 channels of the first estimate (cat(x5, U0) is a prefix of X).
-static Value dense_and_context(Graph& g, Value X, int c0, Value prev, const std::string& prefix,
-                               const std::vector<int>& widths, const std::vector<int>& ctx_widths,
-                               const std::function<Value(const std::string&, Value, Value)>& conv) {
+// output and the 2 channels of the first estimate (cat(x5, U0) is a prefix of X). The
+// convs reading prefixes of X share its packed mirror (nn::DenseInput).
+Value OccInpFlow::dense_and_context(Graph& g, Value X, int c0, Value prev,
+                                    const std::string& prefix, const std::vector<int>& widths,
+                                    const std::vector<int>& ctx_widths) {
+  nn::DenseInput dense(g, X, ops::Conv2dParams{3, 1, 1, true});
   int c = c0;
   for (size_t t = 0; t < widths.size(); ++t) {
-    conv(fmt::format("{}estimator.{}", prefix, t), g.slice_channels(X, 0, c),
-         g.slice_channels(X, c, widths[t]));
+    conv(fmt::format("{}estimator.{}", prefix, t), dense, c, g.slice_channels(X, c, widths[t]));
     c += widths[t];
   }
-  Value r = conv(prefix + "estimator.predict", g.slice_channels(X, 0, c), {});
+  Value r = conv(prefix + "estimator.predict", dense, c);
   Value u0 = nn::add(g, prev, r, g.slice_channels(X, c, 2));
-  Value y = X;
-  for (size_t t = 0; t < ctx_widths.size(); ++t)
-    y = conv(fmt::format("{}context.{}", prefix, t), y, {});
-  Value r2 = conv(prefix + "context.predict", y, {});
+  Value y = conv(prefix + "context.0", dense, g.shape(X).c);
+  for (size_t t = 1; t < ctx_widths.size(); ++t)
+    y = conv(g, fmt::format("{}context.{}", prefix, t), y);
+  Value r2 = conv(g, prefix + "context.predict", y);
   return nn::add(g, u0, r2);
 }
 
@@ -57,9 +65,8 @@ Value OccInpFlow::appflow_decoder(Graph& g, Value a, const std::string& reduce, 
     nn::copy_into(g, a_prev, g.slice_channels(Y, 32, 2));
   else
     a_prev = nn::zeros(g, {}, g.slice_channels(Y, 32, 2));
-  auto c = [&](const std::string& n, Value x, Value into) { return conv(g, n, x, into); };
   return dense_and_context(g, Y, 34, a_prev, "appflow.", cfg_.appflow_estimator,
-                           cfg_.appflow_context, c);
+                           cfg_.appflow_context);
 }
 
 Value OccInpFlow::appflow(Graph& g, Value x) {
@@ -133,9 +140,8 @@ ModelOutputs OccInpFlow::forward(Graph& g, Value images, const ModelOptions& opt
     nn::correlation(g, Fa, Fw, cfg_.search_radius, true, g.slice_channels(X, 0, nk));
     Value fprime = conv(g, fmt::format("reduce.{}", i), Fa, g.slice_channels(X, nk, cfg_.nc));
     if (i > 0) nn::copy_into(g, Vh, g.slice_channels(X, nk + cfg_.nc, 2));
-    auto c = [&](const std::string& n, Value xx, Value into) { return conv(g, n, xx, into); };
     Value U = dense_and_context(g, X, cfg_.estimator_in(), Vh, "", cfg_.estimator_widths,
-                                cfg_.context_widths, c);
+                                cfg_.context_widths);
     if (opt.refine) {
       LevelOutputs lo = refine(g, U, fprime, imgs[l], opt, i);
       V = lo.V;

@@ -13,6 +13,10 @@
 #include "net/config.h"
 #include "net/layout.h"
 
+namespace occ::nn {
+class DenseInput;
+}
+
 namespace occ::net {
 
 struct LevelOutputs {
@@ -54,6 +58,10 @@ class OccInpFlow {
     ConvSpec spec;
   };
   Value conv(Graph& g, const std::string& name, Value x, Value into = {});
+  // The conv `name` of the first c channels of a dense block's input.
+  Value conv(const std::string& name, nn::DenseInput& dense, int c, Value into = {});
+  Value dense_and_context(Graph& g, Value X, int c0, Value prev, const std::string& prefix,
+                          const std::vector<int>& widths, const std::vector<int>& ctx_widths);
   Value appflow(Graph& g, Value x);
   Value appflow_decoder(Graph& g, Value a, const std::string& reduce, Value a_prev);
   LevelOutputs refine(Graph& g, Value U, Value fprime, Value image, const ModelOptions& opt,

@@ -37,6 +37,7 @@ layout(push_constant) uniform PC {
   // z of this dispatch is block ob0 + z of the weights and bias, channel z * C + ch of Y.
   uint ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
   uint has_bias, lrelu, accumulate;  // Y = lrelu?(conv + bias? + (accumulate ? Y : 0))
+  uint x_sncb;  // channel blocks a sample of XP holds (ncb, or more in a dense block's mirror)
 } pc;
 
 #define MAXP 8
@@ -71,7 +72,7 @@ void main() {
     [[unroll]] for (int j = 0; j < P; ++j)
       [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) acc[r][j][ch] = 0.0;
 
-  const uint xbase = pc.xp_off8 + n * pc.ncb * plane + oy0 * uint(STRIDE) * pc.wp + x0 * uint(STRIDE);
+  const uint xbase = pc.xp_off8 + n * pc.x_sncb * plane + oy0 * uint(STRIDE) * pc.wp + x0 * uint(STRIDE);
   const uint wbase = pc.wp_off8 + ((pc.ob0 + ob) * pc.w_ncb + pc.cb0) * uint(K * K * M * 8) + lane;
   for (uint cb = 0; cb < pc.ncb; ++cb) {
     const uint cbase = xbase + cb * plane;

@@ -27,6 +27,7 @@ layout(push_constant) uniform PC {
   uint xp_off8, gp_off8, part_off;
   uint ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;  // x packed: ncb_x blocks from block cb0
   uint cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
+  uint x_sncb;  // channel blocks a sample of XP holds (ncb_x, or more in a dense block's mirror)
 } pc;
 
 #define MAXK 5
@@ -56,7 +57,7 @@ void main() {
   const uint r0 = chunk * pc.rows_per_chunk, r1 = min(pc.total_rows, r0 + pc.rows_per_chunk);
   for (uint r = r0; r < r1; ++r) {
     const uint n = r / pc.ho, oy = r - n * pc.ho;
-    const uint xrow = pc.xp_off8 + ((n * pc.ncb_x + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
+    const uint xrow = pc.xp_off8 + ((n * pc.x_sncb + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
     const uint grow = pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.ho + oy) * pc.wpg;
     for (uint seg = 0; seg < pc.segs; ++seg) {
       const uint inv = seg * 8u + lane;

@@ -4,7 +4,7 @@
 #extension GL_EXT_control_flow_attributes : require
 // Packs a conv input (any NCHW view) into the layout the register-blocked conv kernel
 // reads: zero-padded, channels in groups of 8 (32 bytes a pixel, two RGBA32F texels),
-//   packed[(((n * ncb + cb) * hp + u) * wp + v) * 8 + c] = src[n][8 cb + c][t / up][s / up]
+//   packed[(((n * p_sncb + cb) * hp + u) * wp + v) * 8 + c] = src[n][8 cb + c][t / up][s / up]
 // with t = u - pad, s = v - pad, where t, s >= 0, divisible by `up` and inside the source,
 // else 0 (also for channels past c). up = 2 inserts zeros between the rows and columns of
 // the source: the input of a stride-2 conv's gradient as a stride-1 conv. When lrelu_grad
@@ -28,6 +28,7 @@ layout(push_constant) uniform PC {
   uint s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off8;
   uint c, h, w, ncb, hp, wp, pad;
   float inv_wp;  // 1 / wp
+  uint p_sncb;   // channel blocks a sample of the destination holds (ncb, or more: a mirror)
 } pc;
 void main() {
   const uint plane = pc.hp * pc.wp;
@@ -57,5 +58,5 @@ void main() {
   u64vec4 q;
   [[unroll]] for (int k = 0; k < 4; ++k)
     q[k] = packUint2x32(uvec2(floatBitsToUint(val[2 * k]), floatBitsToUint(val[2 * k + 1])));
-  Pk[pc.p_off8 + nc * plane + r] = q;
+  Pk[pc.p_off8 + (n * pc.p_sncb + cb) * plane + r] = q;
 }

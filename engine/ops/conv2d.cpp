@@ -139,8 +139,10 @@ size_t align4(size_t v) {
 }
 
 // conv2d_pack_input.comp: src (times LReLU'(yact) when yact is given) into dst.
+// dst holds p_sncb channel blocks a sample (0: ncb); the ncb packed go to its first blocks.
 void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tensor& dst, int n,
-                int c, int h, int w, uint32_t ncb, uint32_t hp, uint32_t wp, int pad, int up) {
+                int c, int h, int w, uint32_t ncb, uint32_t hp, uint32_t wp, int pad, int up,
+                uint32_t p_sncb = 0) {
   Context& ctx = rec.context();
   const bool lg = yact.defined();
   const Tensor& yy = lg ? yact : src;
@@ -150,9 +152,23 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
     uint32_t s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off8;
     uint32_t c, h, w, ncb, hp, wp, pad;
     float inv_wp;
-  } pc{vs.off,          vs.cs,       vs.ns,       vy.off, vy.cs, vy.ns, bind_offset(ctx, dst) / 8,
-       uint32_t(c),     uint32_t(h), uint32_t(w), ncb,    hp,    wp,    uint32_t(pad),
-       1.0f / float(wp)};
+    uint32_t p_sncb;
+  } pc{vs.off,
+       vs.cs,
+       vs.ns,
+       vy.off,
+       vy.cs,
+       vy.ns,
+       bind_offset(ctx, dst) / 8,
+       uint32_t(c),
+       uint32_t(h),
+       uint32_t(w),
+       ncb,
+       hp,
+       wp,
+       uint32_t(pad),
+       1.0f / float(wp),
+       p_sncb ? p_sncb : ncb};
   const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3, {up, lg ? 1 : 0}, 0b011);
   rec.dispatch(k, {in_texels(src), in_texels(yy), out(dst)}, pc, groups(uint64_t(hp) * wp, 64),
                uint32_t(n) * ncb);
@@ -178,14 +194,22 @@ std::vector<Tensor> carve(Context& ctx, const char* op, const Tensor& scratch,
   return out;
 }
 
+// The channel blocks a sample of a packed view holds (its sample stride in blocks).
+uint32_t sample_blocks(const Tensor& packed) {
+  return uint32_t(packed.nstride() / (size_t(packed.h()) * packed.w()));
+}
+
 // Packs w (transposed or not), packs src (times LReLU'(yact) when given), runs the conv.
+// With `prepacked` (src already packed in g's layout) only the weights are packed.
 void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tensor& src,
                       const Tensor& yact, const Tensor& w, bool transpose, const Tensor& bias,
                       const Tensor& dst, bool lrelu, bool accumulate, const Tensor& scratch,
-                      bool pack_weights) {
+                      bool pack_weights, const Tensor& prepacked) {
   Context& ctx = rec.context();
-  auto regions = carve(ctx, op, scratch, {g.weight_floats(), g.input_floats()});
-  const Tensor &pw = regions[0], &px = regions[1];
+  const bool pre = prepacked.defined();
+  auto regions = carve(ctx, op, scratch, {g.weight_floats(), pre ? 0 : g.input_floats()});
+  const Tensor& pw = regions[0];
+  const Tensor& px = pre ? prepacked : regions[1];
   if (pack_weights) {
     struct {
       uint32_t w_off, p_off8, cout, cin, kk, m, ncb, transpose, src_kk, centre;
@@ -217,8 +241,9 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
     const uint32_t nc = std::min(g.cbc, g.ncb - cb0);
     const int c0 = int(cb0) * 8, cc = std::min(int(nc) * 8, g.cin - c0);
     const bool first = cb0 == 0, last = cb0 + nc == g.ncb;
-    pack_input(rec, src.channels(c0, cc), yact.defined() ? yact.channels(c0, cc) : yact, px, g.n,
-               cc, g.src_h, g.src_w, nc, g.hp, g.wp, g.pad, g.up);
+    if (!pre)
+      pack_input(rec, src.channels(c0, cc), yact.defined() ? yact.channels(c0, cc) : yact, px, g.n,
+                 cc, g.src_h, g.src_w, nc, g.hp, g.wp, g.pad, g.up);
     for (uint32_t ob0 = 0; ob0 < g.nob; ob0 += obc) {
       const uint32_t nb = std::min(obc, g.nob - ob0);
       const int o0 = int(ob0) * C, oc = std::min(int(nb) * C, g.cout - o0);
@@ -227,7 +252,7 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
       struct {
         uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
         uint32_t ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
-        uint32_t has_bias, lrelu, accumulate;
+        uint32_t has_bias, lrelu, accumulate, x_sncb;
       } pc{bind_offset(ctx, px) / 8,
            bind_offset(ctx, pw) / 8,
            bind_offset(ctx, bb),
@@ -246,7 +271,8 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
            g.nby,
            hb && first ? 1u : 0u,
            lrelu && last ? 1u : 0u,
-           accumulate || !first ? 1u : 0u};
+           accumulate || !first ? 1u : 0u,
+           pre ? sample_blocks(px) : nc};
       rec.dispatch(k, {in_texels4(px), in_texels4(pw), in(bb), out(d)}, pc, g.gx,
                    uint32_t(g.n) * g.nby, nb);
     }
@@ -258,7 +284,8 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
 // regions are reused by each slice (the recorder orders the reuse).
 void run_packed(Recorder& rec, const char* op, const Packed& g, const Tensor& src,
                 const Tensor& yact, const Tensor& w, bool transpose, const Tensor& bias,
-                const Tensor& dst, bool lrelu, bool accumulate, const Tensor& scratch) {
+                const Tensor& dst, bool lrelu, bool accumulate, const Tensor& scratch,
+                const Tensor& prepacked = {}) {
   const int n = src.n();
   // The output's binding must fit maxStorageBufferRange too (a channel view of a wide
   // concat tensor spans the whole tensor per sample).
@@ -268,7 +295,8 @@ void run_packed(Recorder& rec, const char* op, const Packed& g, const Tensor& sr
     Packed gs = g;
     gs.n = cnt;
     run_packed_slice(rec, op, gs, src.batch(n0, cnt), yact.defined() ? yact.batch(n0, cnt) : yact,
-                     w, transpose, bias, dst.batch(n0, cnt), lrelu, accumulate, scratch, n0 == 0);
+                     w, transpose, bias, dst.batch(n0, cnt), lrelu, accumulate, scratch, n0 == 0,
+                     prepacked.defined() ? prepacked.batch(n0, cnt) : prepacked);
   }
 }
 
@@ -332,7 +360,57 @@ Packed grad_input_plan(const Shape& x, int cout, const Conv2dParams& p0) {
   return g;
 }
 
+// The geometry of a mirror (conv2d_mirror_shape) of inputs of shape x: the forward plan's,
+// for the whole batch and every channel block (readers bind it whole as texels).
+Packed mirror_plan(const Shape& x, int cout, const Conv2dParams& p) {
+  return plan(p.k, p.stride, p.dilation, 1, x.n, x.c, x.h, x.w, cout, p.out_size(x.h),
+              p.out_size(x.w), conv_p(), conv_m(cout), conv_r(p.k));
+}
+
+void check_mirror(const char* op, const Tensor& mirror, const Packed& g) {
+  require(mirror.n() == g.n && mirror.c() >= int(g.ncb) && mirror.h() == int(g.hp) &&
+              mirror.w() == int(g.wp) * 8,
+          op,
+          fmt::format("mirror {} does not hold {} samples of {} channel blocks of {}x{} pixels",
+                      mirror.shape().str(), g.n, g.ncb, g.hp, g.wp));
+}
+
 }  // namespace
+
+std::optional<Shape> conv2d_mirror_shape(Context& ctx, Shape x, const Conv2dParams& p) {
+  check_params("conv2d_mirror_shape", p);
+  if (!blocked_supported(ctx) || env_int("OCCFLOW_CONV_NAIVE", 0) || reduces_to_1x1(x, p))
+    return std::nullopt;
+  const Packed g = mirror_plan(x, 8, p);
+  if (uint64_t(g.hp) * g.wp >= (1u << 24)) return std::nullopt;  // the packing's row division
+  const Shape s{x.n, int(g.ncb), int(g.hp), int(g.wp) * 8};
+  if (uint64_t(s.numel()) / 4 > ctx.limits().maxTexelBufferElements) return std::nullopt;
+  return s;
+}
+
+void conv2d_pack_mirror(Recorder& rec, const Tensor& x, int c0, int c1, const Tensor& mirror,
+                        const Conv2dParams& p) {
+  const char* op = "conv2d_pack_mirror";
+  check_params(op, p);
+  require(0 <= c0 && c0 < c1 && c1 <= x.c(), op,
+          fmt::format("channels [{}, {}) of {}", c0, c1, x.shape().str()));
+  Packed g = mirror_plan(x.shape(), 8, p);
+  check_mirror(op, mirror, g);
+  Context& ctx = rec.context();
+  const int b0 = c0 / 8, nb = (c1 + 7) / 8 - b0;
+  const Tensor dst = mirror.channels(b0, nb);
+  // Each dispatch's destination must bind within maxStorageBufferRange: blocks in chunks
+  // when one sample's pass it, samples in slices.
+  const int bfit = std::min(nb, channels_fitting(ctx, dst.batch(0, 1)));
+  for (int cb = 0; cb < nb; cb += bfit) {
+    const int bn = std::min(bfit, nb - cb), ch0 = 8 * (b0 + cb), chn = std::min(8 * bn, c1 - ch0);
+    const Tensor d = dst.channels(cb, bn);
+    over_batch_slices(ctx, {d}, x.n(), [&](int n0, int cnt) {
+      pack_input(rec, x.batch(n0, cnt).channels(ch0, chn), Tensor{}, d.batch(n0, cnt), cnt, chn,
+                 x.h(), x.w(), uint32_t(bn), g.hp, g.wp, g.pad, 1, sample_blocks(mirror));
+    });
+  }
+}
 
 uint64_t conv2d_set_max_packed_bytes(uint64_t bytes) {
   uint64_t old = g_max_packed_bytes;
@@ -340,12 +418,14 @@ uint64_t conv2d_set_max_packed_bytes(uint64_t bytes) {
   return old;
 }
 
-size_t conv2d_forward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p) {
+size_t conv2d_forward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p, bool mirror) {
+  if (mirror) return mirror_plan(x_shape, cout, p).weight_floats() + kSlack + 16;
   return forward_plan(x_shape, cout, p).floats() + kSlack + 16;
 }
 
 void conv2d_forward(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor& b,
-                    const Tensor& y, const Conv2dParams& p, const Tensor& scratch) {
+                    const Tensor& y, const Conv2dParams& p, const Tensor& scratch,
+                    const Tensor& mirror) {
   const char* op = "conv2d_forward";
   check_params(op, p);
   const int cout = w.n();
@@ -356,6 +436,14 @@ void conv2d_forward(Recorder& rec, const Tensor& x, const Tensor& w, const Tenso
           fmt::format("output {} != expected {} for input {}", y.shape().str(), ys.str(),
                       x.shape().str()));
   Context& ctx = rec.context();
+  if (mirror.defined()) {
+    require(conv2d_mirror_shape(ctx, x.shape(), p).has_value(), op,
+            "this conv cannot read a mirror (see conv2d_mirror_shape)");
+    const Packed g = mirror_plan(x.shape(), cout, p);
+    check_mirror(op, mirror, g);
+    run_packed(rec, op, g, x, Tensor{}, w, false, b, y, p.lrelu, false, scratch, mirror);
+    return;
+  }
   if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
     run_packed(rec, op, forward_plan(x.shape(), cout, p), x, Tensor{}, w, false, b, y, p.lrelu,
                false, scratch);
@@ -459,7 +547,13 @@ struct GradWeightPlan {
   size_t partial_floats() const { return size_t(chunks) * entries; }
 };
 
-GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p0) {
+// Whether grad-weight can read a mirror of x: its packed x has the mirror's columns (the
+// same P) and no more rows. (OCCFLOW_CONV_GW_P may differ from the forward's P.)
+bool grad_weight_reads_mirror(const Shape& xs, int cout, const Conv2dParams& p);
+
+// mirror: x is read from a mirror (not packed, so not counted in the budget).
+GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p0,
+                                bool mirror = false) {
   const Conv2dParams p = effective(xs, p0);
   GradWeightPlan g{};
   const int P = env_int("OCCFLOW_CONV_GW_P", 2);
@@ -472,7 +566,9 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   g.ncb_g = uint32_t((cout + 7) / 8);
   // x in channel chunks when one sample's packed x would take more than half the packing
   // budget (the other half is for g).
-  if (!chunk_channel_blocks(g.x, g_max_packed_bytes / 2))
+  if (mirror)
+    g.x.n = slice_n(xs.n, g.g_floats());
+  else if (!chunk_channel_blocks(g.x, g_max_packed_bytes / 2))
     g.x.n = slice_n(xs.n, g.x.input_floats() + g.g_floats());
   g.batch = xs.n;
   g.entries = uint32_t(cout) * xs.c * p.k * p.k + uint32_t(cout);
@@ -498,6 +594,11 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   return g;
 }
 
+bool grad_weight_reads_mirror(const Shape& xs, int cout, const Conv2dParams& p) {
+  const Packed m = mirror_plan(xs, cout, p), gx = grad_weight_plan(xs, cout, p, true).x;
+  return m.wp == gx.wp && m.hp >= gx.hp;
+}
+
 // conv2d_reduce_partials.comp: dw, db (+)= the fixed-order sum of the chunks' partials.
 // taps > 1: the partials hold only the centre tap of each of dw's k x k kernels (taps = k*k).
 void reduce_partials(Recorder& rec, const Tensor& part, const Tensor& dw, const Tensor& db,
@@ -520,18 +621,20 @@ void reduce_partials(Recorder& rec, const Tensor& part, const Tensor& dw, const 
 
 }  // namespace
 
-size_t conv2d_grad_weight_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p) {
+size_t conv2d_grad_weight_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p,
+                                         bool mirror) {
   Shape ys = out_shape(x_shape, cout, p);
   size_t entries = size_t(cout) * x_shape.c * p.k * p.k + cout;
-  GradWeightPlan g = grad_weight_plan(x_shape, cout, p);
-  size_t blocked = align4(g.x.input_floats()) + align4(g.g_floats()) + align4(g.partial_floats()) +
-                   3 * 8 + kSlack;
+  mirror = mirror && grad_weight_reads_mirror(x_shape, cout, p);
+  GradWeightPlan g = grad_weight_plan(x_shape, cout, p, mirror);
+  size_t blocked = (mirror ? 0 : align4(g.x.input_floats())) + align4(g.g_floats()) +
+                   align4(g.partial_floats()) + 3 * 8 + kSlack;
   return std::max(entries * n_chunks(ys), blocked);
 }
 
 void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& x,
                         const Tensor& dw, const Tensor& db, const Conv2dParams& p, bool accumulate,
-                        const Tensor& scratch) {
+                        const Tensor& scratch, const Tensor& mirror) {
   const char* op = "conv2d_grad_weight";
   check_params(op, p);
   const int cout = dw.n();
@@ -542,16 +645,24 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
           fmt::format("output gradient {} != expected {} for input {}", dy.shape().str(), ys.str(),
                       x.shape().str()));
   require(!p.lrelu || y.shape() == ys, op, "forward output y required for the fused LReLU");
-  size_t need = conv2d_grad_weight_scratch_floats(x.shape(), cout, p);
+  const bool use_mirror = mirror.defined() && grad_weight_reads_mirror(x.shape(), cout, p) &&
+                          conv2d_mirror_shape(rec.context(), x.shape(), p).has_value();
+  size_t need = conv2d_grad_weight_scratch_floats(x.shape(), cout, p, use_mirror);
   require(scratch.defined() && size_t(scratch.numel()) >= need && scratch.contiguous(), op,
           fmt::format("scratch must be contiguous with >= {} floats", need));
   const Tensor& yy = p.lrelu ? y : dy;
   Context& ctx = rec.context();
   if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
-    GradWeightPlan g = grad_weight_plan(x.shape(), cout, p);
+    GradWeightPlan g = grad_weight_plan(x.shape(), cout, p, use_mirror);
     const Conv2dParams ep = effective(x.shape(), p);
-    auto r = carve(ctx, op, scratch, {g.x.input_floats(), g.g_floats(), g.partial_floats()});
-    const Tensor &px = r[0], &pg = r[1], &part = r[2];
+    if (use_mirror) {
+      Packed m = mirror_plan(x.shape(), cout, p);
+      check_mirror(op, mirror, m);
+      g.x.cbc = g.x.ncb;
+    }
+    auto r = carve(ctx, op, scratch,
+                   {use_mirror ? 0 : g.x.input_floats(), g.g_floats(), g.partial_floats()});
+    const Tensor &pg = r[1], &part = r[2];
     const Kernel& k1 =
         ctx.kernels().get("conv2d_grad_weight", 3, {ep.k, ep.stride, ep.dilation, g.x.P}, 0b011);
     uint32_t chunk0 = 0;
@@ -565,18 +676,21 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
       for (uint32_t cb0 = 0; cb0 < g.x.ncb; cb0 += g.x.cbc) {
         const uint32_t nc = std::min(g.x.cbc, g.x.ncb - cb0);
         const int c0 = int(cb0) * 8, cc = std::min(int(nc) * 8, x.c() - c0);
-        pack_input(rec, x.batch(n0, cnt).channels(c0, cc), Tensor{}, px, cnt, cc, x.h(), x.w(), nc,
-                   g.x.hp, g.x.wp, ep.pad(), 1);
+        const Tensor px = use_mirror ? mirror.batch(n0, cnt) : r[0];
+        if (!use_mirror)
+          pack_input(rec, x.batch(n0, cnt).channels(c0, cc), Tensor{}, px, cnt, cc, x.h(), x.w(),
+                     nc, g.x.hp, g.x.wp, ep.pad(), 1);
         struct {
           uint32_t xp_off8, gp_off8, part_off;
           uint32_t ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;
           uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
+          uint32_t x_sncb;
         } pc{bind_offset(ctx, px) / 8,
              bind_offset(ctx, pg) / 8,
              bind_offset(ctx, part) + chunk0 * g.entries,
              nc,
              cb0,
-             g.x.hp,
+             use_mirror ? uint32_t(mirror.h()) : g.x.hp,
              g.x.wp,
              g.ncb_g,
              uint32_t(ys.h),
@@ -588,7 +702,8 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
              rows,
              g.segs,
              g.entries,
-             g.entries - uint32_t(cout)};
+             g.entries - uint32_t(cout),
+             use_mirror ? sample_blocks(px) : nc};
         rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(part)}, pc, chunks, g.ncb_g * nc,
                      uint32_t(ep.k));
       }

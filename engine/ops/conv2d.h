@@ -6,6 +6,7 @@
 // A stride-1 conv with dilation >= both input sides runs as a 1x1 conv of the centre taps
 // (every other tap reads only padding; their weight gradient is exactly 0).
 #include <cstddef>
+#include <optional>
 
 #include "engine/recorder.h"
 #include "engine/tensor.h"
@@ -19,12 +20,33 @@ struct Conv2dParams {
   int out_size(int in) const { return (in - 1) / stride + 1; }
 };
 
-// Scratch floats conv2d_forward needs (a packed copy of the weights).
-size_t conv2d_forward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p);
+// ---- A packed input kept across ops (a dense block's mirror)
+// The convs of a dense block read channel prefixes [0, c) of one tensor, and their weight
+// gradients read them again: packing each conv's input anew costs ~2x the block's channels
+// a conv. A mirror holds the tensor in the kernels' packed layout (channel blocks of 8 as
+// its channels: n x ceil(c/8) x hp x 8 wp), packed block by block as channels are written;
+// every conv with the same geometry (k, stride, dilation, size) reads it.
+//
+// The mirror's shape for conv inputs of shape x (x.c: all the channels it will hold), or
+// nullopt where the convs cannot read a mirror (plain kernels, a conv reduced to 1x1, a
+// mirror past one texel binding).
+std::optional<Shape> conv2d_mirror_shape(Context& ctx, Shape x, const Conv2dParams& p);
 
-// y = [LReLU](conv(x, w) + b). y: n x cout x ceil(h/s) x ceil(w/s).
+// Packs channels [c0, c1) of x (rounded out to whole blocks of 8; channels past c1 in the
+// last block are 0) into `mirror` (conv2d_mirror_shape(x) or a batch slice of it).
+void conv2d_pack_mirror(Recorder& rec, const Tensor& x, int c0, int c1, const Tensor& mirror,
+                        const Conv2dParams& p);
+
+// Scratch floats conv2d_forward needs (packed weights, and the packed input unless it
+// reads a mirror).
+size_t conv2d_forward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p,
+                                     bool mirror = false);
+
+// y = [LReLU](conv(x, w) + b). y: n x cout x ceil(h/s) x ceil(w/s). `mirror`, when
+// defined: x packed (channel blocks [0, ceil(cin/8)) of a conv2d_mirror_shape view).
 void conv2d_forward(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor& b,
-                    const Tensor& y, const Conv2dParams& p, const Tensor& scratch);
+                    const Tensor& y, const Conv2dParams& p, const Tensor& scratch,
+                    const Tensor& mirror = {});
 
 // Scratch floats conv2d_grad_input needs (packed weights and packed dy).
 size_t conv2d_grad_input_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p);
@@ -37,15 +59,17 @@ void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const T
 
 // Scratch floats conv2d_grad_weight needs for a forward input of shape x_shape and cout
 // output channels (per-chunk partial sums of the N*Ho*Wo reduction).
-size_t conv2d_grad_weight_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p);
+size_t conv2d_grad_weight_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p,
+                                         bool mirror = false);
 
 // dw (+)= sum_{n,oy,ox} g * x (patch), db (+)= sum g, g = dy * LReLU'(y) when p.lrelu.
 // Two passes (per-chunk partial sums into `scratch`, then a fixed-order sum): deterministic,
 // no atomics. scratch: any tensor of >= conv2d_grad_weight_scratch_floats(...) elements,
-// used only while this work runs (it may be shared with other ops' scratch).
+// used only while this work runs (it may be shared with other ops' scratch). `mirror`,
+// when defined: x packed, as for conv2d_forward (then x is not packed again).
 void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& x,
                         const Tensor& dw, const Tensor& db, const Conv2dParams& p, bool accumulate,
-                        const Tensor& scratch);
+                        const Tensor& scratch, const Tensor& mirror = {});
 
 // The packed operands of one dispatch stay under this many bytes (default 64 MiB, so
 // every binding fits maxStorageBufferRange): bigger batches run in slices of samples.
