@@ -23,7 +23,7 @@ Value DenseInput::conv2d(int c, Value w, Value b, const ops::Conv2dParams& p, Va
     throw std::invalid_argument(
         fmt::format("nn::DenseInput: prefix of {} channels of {}", c, xs0.str()));
   const Value x = g_.slice_channels(x_, 0, c);
-  if (!mirror_.valid() || !same_geometry(p, p_)) return nn::conv2d(g_, x, w, b, p, y);
+  if (!mirror_.valid() || !same_geometry(p, p_)) return detail::conv2d(g_, x, w, b, p, y, Value{});
   // Pack the channels no conv read yet: blocks from packed_ / 8 (that block is repacked
   // whole; its channels past packed_ were zero) to ceil(c / 8).
   if (c > packed_) {

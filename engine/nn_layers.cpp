@@ -9,8 +9,10 @@
 
 namespace occ::nn {
 
+// x is packed into a mirror of its own (where the kernels allow), which the weight
+// gradient reads again instead of packing x a second time.
 Value conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Value y) {
-  return detail::conv2d(g, x, w, b, p, y, Value{});
+  return DenseInput(g, x, p).conv2d(g.shape(x).c, w, b, p, y);
 }
 
 Value detail::conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParams& p, Value y,

@@ -62,12 +62,18 @@ occ::train::StageConfig stage_from_switches() {
   return s;
 }
 
-void report(const occ::Context& ctx, const Timing& t, const char* what, int h, int w) {
+void report(const occ::Context& ctx, const Timing& t, const char* what, int h, int w,
+            const occ::MemoryReport& mem) {
   fmt::print(
       "device: {}\n{} {} batch {} {}x{}: median {:.1f} ms ({:.3f} steps/s); build {:.0f} ms, first "
       "run {:.0f} ms\n",
       ctx.info().name, what, b.preset, b.batch, h, w, t.median_ms, 1000.0 / t.median_ms, t.build_ms,
       t.first_ms);
+  constexpr double MiB = 1024.0 * 1024.0;
+  fmt::print(
+      "memory: activations {:.0f} MiB (planned peak; {:.0f} MiB without reuse), {:.0f} MiB "
+      "persistent, parameters {:.1f} MiB\n",
+      mem.planned_peak / MiB, mem.planned_naive / MiB, mem.persistent / MiB, mem.parameters / MiB);
   fmt::print("{:<28} {:>10}\n", "segment", "median ms");
   nlohmann::json segs = nlohmann::json::array();
   for (const auto& name : t.order) {
@@ -87,6 +93,7 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
                         {"w", w},
                         {"median_step_ms", t.median_ms},
                         {"steps_per_s", 1000.0 / t.median_ms},
+                        {"activation_peak_bytes", mem.planned_peak},
                         {"segments", segs}}
              .dump(2)
       << "\n";
@@ -190,7 +197,7 @@ int run_bench_train() {
         sg->run(1e-5f);
       },
       [&] { return sg->graph().segment_times(); });
-  report(ctx, t, "train step", h, w);
+  report(ctx, t, "train step", h, w, sg->graph().memory_report());
   report_kernels(sg->graph().dispatch_times());
   return 0;
 }
@@ -221,7 +228,7 @@ int run_bench_infer() {
         (void)g->read("flow");
       },
       [&] { return g->segment_times(); });
-  report(ctx, t, "inference", h, w);
+  report(ctx, t, "inference", h, w, g->memory_report());
   report_kernels(g->dispatch_times());
   return 0;
 }

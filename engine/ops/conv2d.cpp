@@ -379,7 +379,10 @@ void check_mirror(const char* op, const Tensor& mirror, const Packed& g) {
 
 std::optional<Shape> conv2d_mirror_shape(Context& ctx, Shape x, const Conv2dParams& p) {
   check_params("conv2d_mirror_shape", p);
-  if (!blocked_supported(ctx) || env_int("OCCFLOW_CONV_NAIVE", 0) || reduces_to_1x1(x, p))
+  // OCCFLOW_CONV_MIRROR=0 turns mirrors off (each conv packs its input, as for A/B timing
+  // or to save the memory a mirror holds from the forward to the weight gradient).
+  if (!blocked_supported(ctx) || env_int("OCCFLOW_CONV_NAIVE", 0) ||
+      !env_int("OCCFLOW_CONV_MIRROR", 1) || reduces_to_1x1(x, p))
     return std::nullopt;
   const Packed g = mirror_plan(x, 8, p);
   if (uint64_t(g.hp) * g.wp >= (1u << 24)) return std::nullopt;  // the packing's row division
