@@ -3,7 +3,8 @@
 // differences of sum(y * g). Sweeps k = 1/3/5, stride 1/2 with odd sizes, dilations up to
 // 16 (most taps in the padding), channel counts not multiples of 4, batch 2-3, channel-slice
 // views for x, y, dy and dx, accumulate on/off, fused LReLU on/off, and a weight gradient
-// whose N*H*W reduction is past lavapipe's 65,535-iteration loop limit.
+// whose N*H*W reduction is past lavapipe's 65,535-iteration loop limit. The fused backward
+// (conv2d_backward) is checked on every case beside the separate passes.
 #include <fmt/format.h>
 
 #include <cmath>
@@ -242,7 +243,21 @@ void run_case(SuiteRun& run, const Case& c) {
   ops::conv2d_grad_weight(rec, tdy, tyf, tx, tdw, tdb, c.p, c.acc, scratch, tm);
   rec.run();
 
+  // The fused backward (conv2d_backward: dy packed once for both passes where it can be)
+  // into fresh outputs.
+  Tensor tdx2 = c.acc ? run.input(dx0, c.pad_x) : run.output(c.x, c.pad_x);
+  Tensor tdw2 = c.acc ? run.input(dw0) : run.output(ws);
+  Tensor tdb2 = c.acc ? run.input(db0) : run.output(bs);
+  Tensor bscratch = run.output(Shape{
+      1, 1, 1, int(ops::conv2d_backward_scratch_floats(c.x, c.cout, c.p, ms.has_value()))});
+  Recorder rec2(ctx);
+  ops::conv2d_backward(rec2, tdy, tyf, tx, tw, tdx2, tdw2, tdb2, c.p, c.acc, c.acc, bscratch, tm);
+  rec2.run();
+
   const std::string shape = describe(c);
+  run.record("conv2d", "backward dx", shape, ref::rel_error(run.read(tdx2), dx.d));
+  run.record("conv2d", "backward dw", shape, ref::rel_error(run.read(tdw2), dw.d));
+  run.record("conv2d", "backward db", shape, ref::rel_error(run.read(tdb2), db.d));
   run.record("conv2d", "forward", shape, ref::rel_error(run.read(ty), y.d));
   run.record("conv2d", "grad_input", shape, ref::rel_error(run.read(tdx), dx.d));
   run.record("conv2d", "grad_weight", shape, ref::rel_error(run.read(tdw), dw.d));

@@ -35,24 +35,21 @@ Value detail::conv2d(Graph& g, Value x, Value w, Value b, const ops::Conv2dParam
   op.outputs = {y};
   auto floats = [](size_t n) { return Shape{1, 1, 1, int(std::max<size_t>(1, n))}; };
   op.forward_scratch = {floats(ops::conv2d_forward_scratch_floats(xs, cout, p, m))};
-  // One scratch serves both backward passes (the recorder orders its reuse).
-  op.backward_scratch = {floats(std::max(ops::conv2d_grad_input_scratch_floats(xs, cout, p),
-                                         ops::conv2d_grad_weight_scratch_floats(xs, cout, p, m)))};
+  op.backward_scratch = {floats(ops::conv2d_backward_scratch_floats(xs, cout, p, m))};
   auto mirror_of = [m](const NodeIO& io) { return m ? io.in(3) : Tensor{}; };
   op.forward = [p, mirror_of](Recorder& rec, const NodeIO& io) {
     ops::conv2d_forward(rec, io.in(0), io.in(1), io.in(2), io.out(0), p, io.scratch(0),
                         mirror_of(io));
   };
   op.backward = [p, mirror_of](Recorder& rec, const NodeIO& io) {
-    if (io.needs_grad(0))
-      ops::conv2d_grad_input(rec, io.grad_out(0), io.out(0), io.in(1), io.grad_in(0), p,
-                             io.accumulate(0), io.scratch(0));
-    if (io.needs_grad(1) || io.needs_grad(2)) {
-      if (!io.needs_grad(1) || !io.needs_grad(2) || io.accumulate(1) != io.accumulate(2))
-        throw std::logic_error("nn::conv2d: weight and bias gradients must be written together");
-      ops::conv2d_grad_weight(rec, io.grad_out(0), io.out(0), io.in(0), io.grad_in(1),
-                              io.grad_in(2), p, io.accumulate(1), io.scratch(0), mirror_of(io));
-    }
+    if (io.needs_grad(1) != io.needs_grad(2) ||
+        (io.needs_grad(1) && io.accumulate(1) != io.accumulate(2)))
+      throw std::logic_error("nn::conv2d: weight and bias gradients must be written together");
+    const bool dw = io.needs_grad(1);
+    ops::conv2d_backward(rec, io.grad_out(0), io.out(0), io.in(0), io.in(1), io.grad_in(0),
+                         dw ? io.grad_in(1) : Tensor{}, dw ? io.grad_in(2) : Tensor{}, p,
+                         io.needs_grad(0) && io.accumulate(0), dw && io.accumulate(1),
+                         io.scratch(0), mirror_of(io));
   };
   g.add(std::move(op));
   return y;

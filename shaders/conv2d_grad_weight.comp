@@ -28,6 +28,7 @@ layout(push_constant) uniform PC {
   uint ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;  // x packed: ncb_x blocks from block cb0
   uint cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
   uint x_sncb;  // channel blocks a sample of XP holds (ncb_x, or more in a dense block's mirror)
+  uint g_hp;    // rows a plane of GP (ho, or more: grad-input's zero-padded packing)
 } pc;
 
 #define MAXK 5
@@ -58,7 +59,7 @@ void main() {
   for (uint r = r0; r < r1; ++r) {
     const uint n = r / pc.ho, oy = r - n * pc.ho;
     const uint xrow = pc.xp_off8 + ((n * pc.x_sncb + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
-    const uint grow = pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.ho + oy) * pc.wpg;
+    const uint grow = pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.g_hp + oy) * pc.wpg;
     for (uint seg = 0; seg < pc.segs; ++seg) {
       const uint inv = seg * 8u + lane;
       const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL) : inv * uint(P);

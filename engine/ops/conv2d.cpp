@@ -485,10 +485,10 @@ size_t conv2d_grad_input_scratch_floats(Shape x_shape, int cout, const Conv2dPar
   return grad_input_plan(x_shape, cout, p).floats() + kSlack + 16;
 }
 
-void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& w,
-                       const Tensor& dx, const Conv2dParams& p, bool accumulate,
-                       const Tensor& scratch) {
-  const char* op = "conv2d_grad_input";
+namespace {
+
+void check_grad_input(const char* op, const Tensor& dy, const Tensor& y, const Tensor& w,
+                      const Tensor& dx, const Conv2dParams& p) {
   check_params(op, p);
   const int cout = w.n();
   check_weights(op, w, Tensor{}, dx.c(), cout, p);
@@ -497,6 +497,17 @@ void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const T
           fmt::format("output gradient {} != expected {} for input {}", dy.shape().str(), ys.str(),
                       dx.shape().str()));
   require(!p.lrelu || y.shape() == ys, op, "forward output y required for the fused LReLU");
+}
+
+}  // namespace
+
+void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& w,
+                       const Tensor& dx, const Conv2dParams& p, bool accumulate,
+                       const Tensor& scratch) {
+  const char* op = "conv2d_grad_input";
+  check_grad_input(op, dy, y, w, dx, p);
+  const int cout = w.n();
+  const Shape ys = out_shape(dx.shape(), cout, p);
   const Tensor& yy = p.lrelu ? y : dy;
   Context& ctx = rec.context();
   if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
@@ -635,10 +646,93 @@ size_t conv2d_grad_weight_scratch_floats(Shape x_shape, int cout, const Conv2dPa
   return std::max(entries * n_chunks(ys), blocked);
 }
 
-void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& x,
-                        const Tensor& dw, const Tensor& db, const Conv2dParams& p, bool accumulate,
-                        const Tensor& scratch, const Tensor& mirror) {
-  const char* op = "conv2d_grad_weight";
+namespace {
+
+// dy * LReLU'(y) as grad-input packed it (stride 1: zero-padded by `pad`, hp x wp planes,
+// the whole batch), which grad-weight reads instead of packing it again.
+struct SharedDy {
+  Tensor packed;
+  uint32_t hp, wp, pad;
+};
+
+// The blocked kernels' weight gradient (conv2d_grad_weight.comp + the fixed-order sum).
+void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const Tensor& y,
+                         const Tensor& x, const Tensor& dw, const Tensor& db, const Conv2dParams& p,
+                         bool accumulate, const Tensor& scratch, const Tensor& mirror,
+                         bool use_mirror, const SharedDy* shared) {
+  Context& ctx = rec.context();
+  const int cout = dw.n();
+  const Shape ys = out_shape(x.shape(), cout, p);
+  GradWeightPlan g = grad_weight_plan(x.shape(), cout, p, use_mirror);
+  const Conv2dParams ep = effective(x.shape(), p);
+  if (use_mirror) {
+    Packed m = mirror_plan(x.shape(), cout, p);
+    check_mirror(op, mirror, m);
+    g.x.cbc = g.x.ncb;
+  }
+  auto r =
+      carve(ctx, op, scratch,
+            {use_mirror ? 0 : g.x.input_floats(), shared ? 0 : g.g_floats(), g.partial_floats()});
+  const Tensor &pg = shared ? shared->packed : r[1], &part = r[2];
+  // g's planes: unpadded (ho x wpg), or grad-input's zero-padded ones (read from (pad, pad)).
+  const uint32_t g_hp = shared ? shared->hp : uint32_t(ys.h), g_wp = shared ? shared->wp : g.wpg;
+  const uint32_t g_pad = shared ? shared->pad : 0;
+  const Kernel& k1 =
+      ctx.kernels().get("conv2d_grad_weight", 3, {ep.k, ep.stride, ep.dilation, g.x.P}, 0b011);
+  uint32_t chunk0 = 0;
+  for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
+    const int cnt = std::min(g.x.n, x.n() - n0);
+    if (!shared)
+      pack_input(rec, dy.batch(n0, cnt), p.lrelu ? y.batch(n0, cnt) : Tensor{}, pg, cnt, cout, ys.h,
+                 ys.w, g.ncb_g, uint32_t(ys.h), g.wpg, 0, 1);
+    const uint32_t g_off8 =
+        (shared ? uint32_t(n0) * g.ncb_g * g_hp * g_wp : 0u) + g_pad * g_wp + g_pad;
+    const uint32_t rows = uint32_t(cnt * ys.h);
+    const uint32_t chunks = (rows + g.rows_per_chunk - 1) / g.rows_per_chunk;
+    // x in chunks of g.x.cbc channel blocks: each writes its own input channels' entries.
+    for (uint32_t cb0 = 0; cb0 < g.x.ncb; cb0 += g.x.cbc) {
+      const uint32_t nc = std::min(g.x.cbc, g.x.ncb - cb0);
+      const int c0 = int(cb0) * 8, cc = std::min(int(nc) * 8, x.c() - c0);
+      const Tensor px = use_mirror ? mirror.batch(n0, cnt) : r[0];
+      if (!use_mirror)
+        pack_input(rec, x.batch(n0, cnt).channels(c0, cc), Tensor{}, px, cnt, cc, x.h(), x.w(), nc,
+                   g.x.hp, g.x.wp, ep.pad(), 1);
+      struct {
+        uint32_t xp_off8, gp_off8, part_off;
+        uint32_t ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;
+        uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
+        uint32_t x_sncb, g_hp;
+      } pc{bind_offset(ctx, px) / 8,
+           bind_offset(ctx, pg) / 8 + g_off8,
+           bind_offset(ctx, part) + chunk0 * g.entries,
+           nc,
+           cb0,
+           use_mirror ? uint32_t(mirror.h()) : g.x.hp,
+           g.x.wp,
+           g.ncb_g,
+           uint32_t(ys.h),
+           g_wp,
+           uint32_t(ys.w),
+           uint32_t(x.c()),
+           uint32_t(cout),
+           g.rows_per_chunk,
+           rows,
+           g.segs,
+           g.entries,
+           g.entries - uint32_t(cout),
+           use_mirror ? sample_blocks(px) : nc,
+           g_hp};
+      rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(part)}, pc, chunks, g.ncb_g * nc,
+                   uint32_t(ep.k));
+    }
+    chunk0 += chunks;
+  }
+  reduce_partials(rec, part, dw, db, g.entries - uint32_t(cout), g.entries, g.chunks, accumulate,
+                  uint32_t(p.k * p.k / (ep.k * ep.k)));
+}
+
+void check_grad_weight(const char* op, const Tensor& dy, const Tensor& y, const Tensor& x,
+                       const Tensor& dw, const Tensor& db, const Conv2dParams& p) {
   check_params(op, p);
   const int cout = dw.n();
   check_weights(op, dw, db, x.c(), cout, p);
@@ -648,72 +742,48 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
           fmt::format("output gradient {} != expected {} for input {}", dy.shape().str(), ys.str(),
                       x.shape().str()));
   require(!p.lrelu || y.shape() == ys, op, "forward output y required for the fused LReLU");
-  const bool use_mirror = mirror.defined() && grad_weight_reads_mirror(x.shape(), cout, p) &&
-                          conv2d_mirror_shape(rec.context(), x.shape(), p).has_value();
+}
+
+bool reads_mirror(Context& ctx, const Tensor& mirror, const Shape& xs, int cout,
+                  const Conv2dParams& p) {
+  return mirror.defined() && grad_weight_reads_mirror(xs, cout, p) &&
+         conv2d_mirror_shape(ctx, xs, p).has_value();
+}
+
+// Whether conv2d_backward's geometry lets grad-weight read grad-input's packing of dy:
+// stride 1 (after a 1x1 reduction), the whole batch packed in one piece, the same P (then
+// grad-input's planes are grad-weight's, zero-padded by `pad` on every side).
+bool shares_dy_geometry(const Shape& xs, int cout, const Conv2dParams& p) {
+  if (effective(xs, p).stride != 1) return false;
+  const Packed gi = grad_input_plan(xs, cout, p);
+  const GradWeightPlan gw = grad_weight_plan(xs, cout, p);
+  return gi.n == xs.n && gi.cbc == gi.ncb && gi.P == gw.x.P &&
+         gi.wp == gw.wpg + 2 * uint32_t(gi.pad) && gi.hp >= uint32_t(gi.ho + 2 * gi.pad);
+}
+
+// Scratch floats of grad-input's part of conv2d_backward's scratch (rounded to 256 bytes).
+size_t backward_input_part(const Shape& xs, int cout, const Conv2dParams& p) {
+  return (conv2d_grad_input_scratch_floats(xs, cout, p) + 63) / 64 * 64;
+}
+
+}  // namespace
+
+void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& x,
+                        const Tensor& dw, const Tensor& db, const Conv2dParams& p, bool accumulate,
+                        const Tensor& scratch, const Tensor& mirror) {
+  const char* op = "conv2d_grad_weight";
+  check_grad_weight(op, dy, y, x, dw, db, p);
+  const int cout = dw.n();
+  const Shape ys = out_shape(x.shape(), cout, p);
+  const bool use_mirror = reads_mirror(rec.context(), mirror, x.shape(), cout, p);
   size_t need = conv2d_grad_weight_scratch_floats(x.shape(), cout, p, use_mirror);
   require(scratch.defined() && size_t(scratch.numel()) >= need && scratch.contiguous(), op,
           fmt::format("scratch must be contiguous with >= {} floats", need));
   const Tensor& yy = p.lrelu ? y : dy;
   Context& ctx = rec.context();
   if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
-    GradWeightPlan g = grad_weight_plan(x.shape(), cout, p, use_mirror);
-    const Conv2dParams ep = effective(x.shape(), p);
-    if (use_mirror) {
-      Packed m = mirror_plan(x.shape(), cout, p);
-      check_mirror(op, mirror, m);
-      g.x.cbc = g.x.ncb;
-    }
-    auto r = carve(ctx, op, scratch,
-                   {use_mirror ? 0 : g.x.input_floats(), g.g_floats(), g.partial_floats()});
-    const Tensor &pg = r[1], &part = r[2];
-    const Kernel& k1 =
-        ctx.kernels().get("conv2d_grad_weight", 3, {ep.k, ep.stride, ep.dilation, g.x.P}, 0b011);
-    uint32_t chunk0 = 0;
-    for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
-      const int cnt = std::min(g.x.n, x.n() - n0);
-      pack_input(rec, dy.batch(n0, cnt), p.lrelu ? y.batch(n0, cnt) : Tensor{}, pg, cnt, cout, ys.h,
-                 ys.w, g.ncb_g, uint32_t(ys.h), g.wpg, 0, 1);
-      const uint32_t rows = uint32_t(cnt * ys.h);
-      const uint32_t chunks = (rows + g.rows_per_chunk - 1) / g.rows_per_chunk;
-      // x in chunks of g.x.cbc channel blocks: each writes its own input channels' entries.
-      for (uint32_t cb0 = 0; cb0 < g.x.ncb; cb0 += g.x.cbc) {
-        const uint32_t nc = std::min(g.x.cbc, g.x.ncb - cb0);
-        const int c0 = int(cb0) * 8, cc = std::min(int(nc) * 8, x.c() - c0);
-        const Tensor px = use_mirror ? mirror.batch(n0, cnt) : r[0];
-        if (!use_mirror)
-          pack_input(rec, x.batch(n0, cnt).channels(c0, cc), Tensor{}, px, cnt, cc, x.h(), x.w(),
-                     nc, g.x.hp, g.x.wp, ep.pad(), 1);
-        struct {
-          uint32_t xp_off8, gp_off8, part_off;
-          uint32_t ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;
-          uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
-          uint32_t x_sncb;
-        } pc{bind_offset(ctx, px) / 8,
-             bind_offset(ctx, pg) / 8,
-             bind_offset(ctx, part) + chunk0 * g.entries,
-             nc,
-             cb0,
-             use_mirror ? uint32_t(mirror.h()) : g.x.hp,
-             g.x.wp,
-             g.ncb_g,
-             uint32_t(ys.h),
-             g.wpg,
-             uint32_t(ys.w),
-             uint32_t(x.c()),
-             uint32_t(cout),
-             g.rows_per_chunk,
-             rows,
-             g.segs,
-             g.entries,
-             g.entries - uint32_t(cout),
-             use_mirror ? sample_blocks(px) : nc};
-        rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(part)}, pc, chunks, g.ncb_g * nc,
-                     uint32_t(ep.k));
-      }
-      chunk0 += chunks;
-    }
-    reduce_partials(rec, part, dw, db, g.entries - uint32_t(cout), g.entries, g.chunks, accumulate,
-                    uint32_t(p.k * p.k / (ep.k * ep.k)));
+    grad_weight_blocked(rec, op, dy, y, x, dw, db, p, accumulate, scratch, mirror, use_mirror,
+                        nullptr);
     return;
   }
   const uint32_t nw = uint32_t(dw.numel()), ne = nw + uint32_t(cout), nc = n_chunks(ys);
@@ -749,6 +819,47 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
   const Kernel& k1 = ctx.kernels().get("conv2d_naive_grad_weight", 4);
   rec.dispatch(k1, {in(dy), in(yy), in(x), out(part)}, pc, groups(ne, 64), nc);
   reduce_partials(rec, part, dw, db, nw, ne, nc, accumulate);
+}
+
+size_t conv2d_backward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p, bool mirror) {
+  const size_t gw = conv2d_grad_weight_scratch_floats(x_shape, cout, p, mirror);
+  if (!shares_dy_geometry(x_shape, cout, p))
+    return std::max(conv2d_grad_input_scratch_floats(x_shape, cout, p), gw);
+  return backward_input_part(x_shape, cout, p) + gw;
+}
+
+void conv2d_backward(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& x,
+                     const Tensor& w, const Tensor& dx, const Tensor& dw, const Tensor& db,
+                     const Conv2dParams& p, bool accumulate_dx, bool accumulate_w,
+                     const Tensor& scratch, const Tensor& mirror) {
+  const char* op = "conv2d_backward";
+  Context& ctx = rec.context();
+  const int cout = w.n();
+  const bool shared = dx.defined() && dw.defined() && blocked_supported(ctx) &&
+                      !env_int("OCCFLOW_CONV_NAIVE", 0) && shares_dy_geometry(x.shape(), cout, p) &&
+                      samples_fitting(ctx, dx) >= x.n();
+  if (!shared) {
+    if (dx.defined()) conv2d_grad_input(rec, dy, y, w, dx, p, accumulate_dx, scratch);
+    if (dw.defined()) conv2d_grad_weight(rec, dy, y, x, dw, db, p, accumulate_w, scratch, mirror);
+    return;
+  }
+  check_grad_input(op, dy, y, w, dx, p);
+  check_grad_weight(op, dy, y, x, dw, db, p);
+  const bool use_mirror = reads_mirror(ctx, mirror, x.shape(), cout, p);
+  const size_t need = conv2d_backward_scratch_floats(x.shape(), cout, p, use_mirror);
+  require(scratch.defined() && scratch.contiguous() && size_t(scratch.numel()) >= need, op,
+          fmt::format("scratch must be contiguous with >= {} floats", need));
+  // Grad-input's part of the scratch first (its packed dy stays there for grad-weight).
+  const size_t a = backward_input_part(x.shape(), cout, p);
+  const Tensor sa(scratch.buffer(), scratch.offset(), Shape{1, 1, 1, int(a)});
+  const Tensor sb(scratch.buffer(), scratch.offset() + 4 * a,
+                  Shape{1, 1, 1, int(size_t(scratch.numel()) - a)});
+  const Packed gi = grad_input_plan(x.shape(), cout, p);
+  run_packed(rec, op, gi, dy, p.lrelu ? y : Tensor{}, w, true, Tensor{}, dx, false, accumulate_dx,
+             sa);
+  const auto regions = carve(ctx, op, sa, {gi.weight_floats(), gi.input_floats()});
+  const SharedDy sd{regions[1], gi.hp, gi.wp, uint32_t(gi.pad)};
+  grad_weight_blocked(rec, op, dy, y, x, dw, db, p, accumulate_w, sb, mirror, use_mirror, &sd);
 }
 
 }  // namespace occ::ops

@@ -71,6 +71,18 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
                         const Tensor& dw, const Tensor& db, const Conv2dParams& p, bool accumulate,
                         const Tensor& scratch, const Tensor& mirror = {});
 
+// Scratch floats conv2d_backward needs (mirror: as for conv2d_grad_weight).
+size_t conv2d_backward_scratch_floats(Shape x_shape, int cout, const Conv2dParams& p,
+                                      bool mirror = false);
+
+// conv2d_grad_input (when dx is defined) and conv2d_grad_weight (when dw is defined)
+// together: where both read g = dy * LReLU'(y) packed alike (stride 1, one piece), g is
+// packed once for both.
+void conv2d_backward(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& x,
+                     const Tensor& w, const Tensor& dx, const Tensor& dw, const Tensor& db,
+                     const Conv2dParams& p, bool accumulate_dx, bool accumulate_w,
+                     const Tensor& scratch, const Tensor& mirror = {});
+
 // The packed operands of one dispatch stay under this many bytes (default 64 MiB, so
 // every binding fits maxStorageBufferRange): bigger batches run in slices of samples.
 // Returns the previous value. A testing hook (the conformance suite forces slicing);
