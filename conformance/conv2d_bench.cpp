@@ -1,6 +1,7 @@
 // Bench: conv2d forward, grad_input and grad_weight (with grad_bias) at the decoder's
 // shapes: 3x3 64->64 and 128->128 at 96x96 and 48x48, batch 2, dilations 1 and 4, and the
-// estimator's first conv 115->128 at 48x48. Fused LReLU on (as in the network).
+// estimator's first conv 115->128 at 48x48, and the lite estimator's narrow last conv and
+// flow prediction (16 and 2 output channels) at 32x32. Fused LReLU on (as in the network).
 #include <algorithm>
 #include <vector>
 
@@ -64,6 +65,9 @@ OCCFLOW_BENCH_SUITE(conv2d) {
       for (int hw : {96, 48})
         for (int d : {1, 4}) cases.push_back({ch, ch, hw, d});
     cases.push_back({115, 128, 48, 1});
+    // The lite estimator's last dense conv and its flow prediction (2 output channels).
+    cases.push_back({291, 16, 32, 1});
+    cases.push_back({339, 2, 32, 1});
   }
   for (const BenchCase& c : cases) bench_one(run, c);
 }
