@@ -8,7 +8,10 @@
 //   input:   conv2d_pack_input.comp layout: zero-padded, 8 channels a pixel (no bounds checks)
 //   weights: conv2d_pack_weights.comp layout: 8 M output channels a block
 // A workgroup is one subgroup of 8 lanes (the shader needs subgroupSize >= 8). It computes
-// C = 8 M output channels (block gl_WorkGroupID.z) of P pixels a lane in one output row.
+// C = 8 M output channels (block gl_WorkGroupID.z); each lane R rows x P pixels of its own
+// slot. Slots enumerate (image, row block, column block) in one flat range and a workgroup
+// takes 8 consecutive ones, so a small image (the 2 x 2 coarsest level) or a row end does
+// not leave lanes idle: the lanes' loads and stores are per lane anyway.
 // Lane l loads the 8 input channels of output channel 8 mm + l; subgroupShuffle
 // with a constant lane (a register permute on lavapipe, far cheaper than a memory load)
 // hands it to every lane. Stride 1: a lane's pixels are x0 + j * DIL, so the K taps of a
@@ -38,6 +41,7 @@ layout(push_constant) uniform PC {
   uint ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
   uint has_bias, lrelu, accumulate;  // Y = lrelu?(conv + bias? + (accumulate ? Y : 0))
   uint x_sncb;  // channel blocks a sample of XP holds (ncb, or more in a dense block's mirror)
+  uint n_inv, slots;  // column blocks a row; slots in all (n * nby * n_inv)
 } pc;
 
 #define MAXP 8
@@ -55,11 +59,17 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
 
 void main() {
   const uint lane = gl_SubgroupInvocationID;
-  const uint inv = gl_WorkGroupID.x * 8u + lane;
+  // This lane's slot; lanes past the last compute a copy of it (in-bounds loads) and store
+  // nothing.
+  const uint slot = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 8u + lane;
+  if (slot - lane >= pc.slots) return;  // a whole workgroup past the end (grid rounding)
+  const bool live = slot < pc.slots;
+  const uint sl = live ? slot : pc.slots - 1u;
+  const uint inv = sl % pc.n_inv, rowblk = sl / pc.n_inv;
   // Pixel j of this lane is x0 + j * PSTEP.
   const uint PSTEP = STRIDE == 1 ? uint(DIL) : 1u;
   const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL) : inv * uint(P);
-  const uint rowblk = gl_WorkGroupID.y, ob = gl_WorkGroupID.z;
+  const uint ob = gl_WorkGroupID.z;
   const uint n = rowblk / pc.nby, by = rowblk - n * pc.nby;
   // Rows like pixels: stride 1 takes rows oy0 + r * DIL, so the kernel rows of the R output
   // rows share R + K - 1 loaded input rows.
@@ -133,7 +143,7 @@ void main() {
 
   [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) {
     const uint co = ob * uint(8 * M) + uint(ch);
-    if (co >= pc.cout) continue;
+    if (co >= pc.cout || !live) continue;
     const float bias = pc.has_bias != 0u ? Bs[pc.b_off + pc.ob0 * uint(8 * M) + co] : 0.0;
     [[unroll]] for (int r = 0; r < R; ++r) {
       const uint oy = oy0 + uint(r) * RSTEP;

@@ -19,6 +19,10 @@ layout(constant_id = 0) const int K = 3;
 layout(constant_id = 1) const int STRIDE = 1;
 layout(constant_id = 2) const int DIL = 1;
 layout(constant_id = 3) const int P = 4;
+// FLAT: the (row, column block) slots of a chunk in one flat range, 8 a step, a lane's row
+// and column from its slot; taken where a row has few column blocks (a small level), which
+// would leave most lanes idle in the row-by-row loop.
+layout(constant_id = 4) const bool FLAT = false;
 // Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
 layout(set = 0, binding = 0) uniform samplerBuffer XP;
 layout(set = 0, binding = 1) uniform samplerBuffer GP;
@@ -29,6 +33,8 @@ layout(push_constant) uniform PC {
   uint cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
   uint x_sncb;  // channel blocks a sample of XP holds (ncb_x, or more in a dense block's mirror)
   uint g_hp;    // rows a plane of GP (ho, or more: grad-input's zero-padded packing)
+  uint n_inv;   // column blocks a row (FLAT)
+  float inv_ninv, inv_ho;  // 1 / n_inv, 1 / ho (FLAT: divisions in float, corrected)
 } pc;
 
 #define MAXK 5
@@ -39,6 +45,46 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
   vec4 a = texelFetch(t, int(2u * i)), b = texelFetch(t, int(2u * i + 1u));
   f[0] = a.x; f[1] = a.y; f[2] = a.z; f[3] = a.w;
   f[4] = b.x; f[5] = b.y; f[6] = b.z; f[7] = b.w;
+}
+
+// One lane's P pixels of a row segment (x0 from its column block inv; xrow, grow: its row
+// of x and g): products into acc, g into accb. live = false zeroes g (a padding lane).
+#define SEGMENT(live)                                                                        \
+  {                                                                                          \
+    const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL)        \
+                                : inv * uint(P);                                             \
+    float g[MAXP][8];                                                                        \
+    [[unroll]] for (int j = 0; j < P; ++j) {                                                 \
+      load8(GP, grow + x0 + uint(j) * PSTEP, g[j]);                                          \
+      [[unroll]] for (int o = 0; o < 8; ++o) g[j][o] = (live) ? g[j][o] : 0.0;               \
+    }                                                                                        \
+    if (do_bias) {                                                                           \
+      [[unroll]] for (int j = 0; j < P; ++j)                                                 \
+        [[unroll]] for (int o = 0; o < 8; ++o) accb[o] += g[j][o];                           \
+    }                                                                                        \
+    float xin[MAXP + MAXK - 1][8];                                                           \
+    if (STRIDE == 1) {                                                                       \
+      [[unroll]] for (int m = 0; m < P + K - 1; ++m)                                         \
+        load8(XP, xrow + x0 + uint(m * DIL), xin[m]);                                        \
+    }                                                                                        \
+    [[unroll]] for (int kx = 0; kx < K; ++kx) {                                              \
+      [[unroll]] for (int j = 0; j < P; ++j) {                                               \
+        float xv[8];                                                                         \
+        if (STRIDE == 1)                                                                     \
+          xv = xin[j + kx];                                                                  \
+        else                                                                                 \
+          load8(XP, xrow + uint(STRIDE) * (x0 + uint(j)) + uint(kx * DIL), xv);              \
+        [[unroll]] for (int o = 0; o < 8; ++o)                                               \
+          [[unroll]] for (int i = 0; i < 8; ++i)                                             \
+            acc[kx][o][i] = fma(g[j][o], xv[i], acc[kx][o][i]);                              \
+      }                                                                                      \
+    }                                                                                        \
+  }
+
+// a / b for a < 2^24 with 1 / b in float (vector integer division is a per-lane loop).
+uint div_fixed(uint a, uint b, float inv_b) {
+  uint q = uint(float(a) * inv_b);
+  return q * b > a ? q - 1u : (q + 1u) * b <= a ? q + 1u : q;
 }
 
 void main() {
@@ -56,33 +102,26 @@ void main() {
   [[unroll]] for (int o = 0; o < 8; ++o) accb[o] = 0.0;
 
   const uint r0 = chunk * pc.rows_per_chunk, r1 = min(pc.total_rows, r0 + pc.rows_per_chunk);
-  for (uint r = r0; r < r1; ++r) {
-    const uint n = r / pc.ho, oy = r - n * pc.ho;
-    const uint xrow = pc.xp_off8 + ((n * pc.x_sncb + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
-    const uint grow = pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.g_hp + oy) * pc.wpg;
-    for (uint seg = 0; seg < pc.segs; ++seg) {
-      const uint inv = seg * 8u + lane;
-      const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL) : inv * uint(P);
-      float g[MAXP][8];
-      [[unroll]] for (int j = 0; j < P; ++j) load8(GP, grow + x0 + uint(j) * PSTEP, g[j]);
-      if (do_bias) {
-        [[unroll]] for (int j = 0; j < P; ++j)
-          [[unroll]] for (int o = 0; o < 8; ++o) accb[o] += g[j][o];
-      }
-      float xin[MAXP + MAXK - 1][8];
-      if (STRIDE == 1) {
-        [[unroll]] for (int m = 0; m < P + K - 1; ++m) load8(XP, xrow + x0 + uint(m * DIL), xin[m]);
-      }
-      [[unroll]] for (int kx = 0; kx < K; ++kx) {
-        [[unroll]] for (int j = 0; j < P; ++j) {
-          float xv[8];
-          if (STRIDE == 1)
-            xv = xin[j + kx];
-          else
-            load8(XP, xrow + uint(STRIDE) * (x0 + uint(j)) + uint(kx * DIL), xv);
-          [[unroll]] for (int o = 0; o < 8; ++o)
-            [[unroll]] for (int i = 0; i < 8; ++i) acc[kx][o][i] = fma(g[j][o], xv[i], acc[kx][o][i]);
-        }
+  if (FLAT) {
+    const uint s1 = (r1 - r0) * pc.n_inv;
+    for (uint s = 0; s < s1; s += 8u) {
+      // Lanes past the chunk's end read a copy of its last slot with g = 0.
+      const bool live = s + lane < s1;
+      const uint rel = min(s + lane, s1 - 1u);
+      const uint dr = div_fixed(rel, pc.n_inv, pc.inv_ninv), inv = rel - dr * pc.n_inv;
+      const uint r = r0 + dr, n = div_fixed(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
+      const uint xrow = pc.xp_off8 + ((n * pc.x_sncb + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
+      const uint grow = pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.g_hp + oy) * pc.wpg;
+      SEGMENT(live)
+    }
+  } else {
+    for (uint r = r0; r < r1; ++r) {
+      const uint n = r / pc.ho, oy = r - n * pc.ho;
+      const uint xrow = pc.xp_off8 + ((n * pc.x_sncb + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
+      const uint grow = pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.g_hp + oy) * pc.wpg;
+      for (uint seg = 0; seg < pc.segs; ++seg) {
+        const uint inv = seg * 8u + lane;
+        SEGMENT(true)
       }
     }
   }

@@ -85,6 +85,7 @@ struct Packed {
   int src_k;  // the weights' kernel size: k, or > k when only the centre tap is packed
   int n, cin, src_h, src_w, cout, ho, wo;
   uint32_t ncb, nob, hp, wp, gx, nby;  // nby: row blocks (of R rows) an image
+  uint32_t n_inv;  // column blocks (invocations) a row; gx = n_inv / 8 rounded up
   // Channel blocks packed at a time: ncb, or fewer when one sample's packed input would
   // pass g_max_packed_bytes (the partial sums of the chunks accumulate in the output).
   uint32_t cbc;
@@ -116,6 +117,7 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
   g.nob = uint32_t((cout + 8 * g.M - 1) / (8 * g.M));
   // Invocations a row (as the shader maps them), rounded up to whole subgroups.
   int n_inv = stride == 1 ? (wo + P * dil - 1) / (P * dil) * dil : (wo + P - 1) / P;
+  g.n_inv = uint32_t(n_inv);
   g.gx = uint32_t((n_inv + 7) / 8);
   const int last = int(g.gx) * 8 - 1;
   int max_col;
@@ -132,6 +134,16 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
       stride == 1 ? (lastb / dil) * R * dil + lastb % dil + (R - 1) * dil : lastb * R + R - 1;
   g.hp = uint32_t(max_oy * stride + (k - 1) * dil + 1);
   return g;
+}
+
+struct GridXY {
+  uint32_t x, y;
+};
+// n workgroups as x * y >= n (x within maxComputeWorkGroupCount[0] = 65,535 at least).
+GridXY grid_xy(uint32_t n) {
+  if (n <= 65535) return {n, 1};
+  const uint32_t x = 32768;
+  return {x, (n + x - 1) / x};
 }
 
 size_t align4(size_t v) {
@@ -237,6 +249,9 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
   const uint32_t obc = fit >= dst.c() ? g.nob : uint32_t(std::max(1, fit / C));
   const Kernel& k =
       ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R}, 0b0011);
+  // Workgroups of 8 slots, on a 2-D grid when one row of workgroups would pass the limit.
+  const uint32_t slots = uint32_t(g.n) * g.nby * g.n_inv;
+  const GridXY grid = grid_xy(groups(slots, 8));
   for (uint32_t cb0 = 0; cb0 < g.ncb; cb0 += g.cbc) {
     const uint32_t nc = std::min(g.cbc, g.ncb - cb0);
     const int c0 = int(cb0) * 8, cc = std::min(int(nc) * 8, g.cin - c0);
@@ -252,7 +267,7 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
       struct {
         uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
         uint32_t ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
-        uint32_t has_bias, lrelu, accumulate, x_sncb;
+        uint32_t has_bias, lrelu, accumulate, x_sncb, n_inv, slots;
       } pc{bind_offset(ctx, px) / 8,
            bind_offset(ctx, pw) / 8,
            bind_offset(ctx, bb),
@@ -272,9 +287,10 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
            hb && first ? 1u : 0u,
            lrelu && last ? 1u : 0u,
            accumulate || !first ? 1u : 0u,
-           pre ? sample_blocks(px) : nc};
-      rec.dispatch(k, {in_texels4(px), in_texels4(pw), in(bb), out(d)}, pc, g.gx,
-                   uint32_t(g.n) * g.nby, nb);
+           pre ? sample_blocks(px) : nc,
+           g.n_inv,
+           slots};
+      rec.dispatch(k, {in_texels4(px), in_texels4(pw), in(bb), out(d)}, pc, grid.x, grid.y, nb);
     }
   }
 }
@@ -677,8 +693,10 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   // g's planes: unpadded (ho x wpg), or grad-input's zero-padded ones (read from (pad, pad)).
   const uint32_t g_hp = shared ? shared->hp : uint32_t(ys.h), g_wp = shared ? shared->wp : g.wpg;
   const uint32_t g_pad = shared ? shared->pad : 0;
-  const Kernel& k1 =
-      ctx.kernels().get("conv2d_grad_weight", 3, {ep.k, ep.stride, ep.dilation, g.x.P}, 0b011);
+  // Flat slots where the row-by-row loop would leave a quarter or more of the lanes idle.
+  const bool flat = 4 * g.x.n_inv <= 3 * 8 * g.segs && uint64_t(x.n()) * ys.h < (1u << 24);
+  const Kernel& k1 = ctx.kernels().get("conv2d_grad_weight", 3,
+                                       {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0}, 0b011);
   uint32_t chunk0 = 0;
   for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
     const int cnt = std::min(g.x.n, x.n() - n0);
@@ -701,7 +719,8 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
         uint32_t xp_off8, gp_off8, part_off;
         uint32_t ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;
         uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
-        uint32_t x_sncb, g_hp;
+        uint32_t x_sncb, g_hp, n_inv;
+        float inv_ninv, inv_ho;
       } pc{bind_offset(ctx, px) / 8,
            bind_offset(ctx, pg) / 8 + g_off8,
            bind_offset(ctx, part) + chunk0 * g.entries,
@@ -721,7 +740,10 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
            g.entries,
            g.entries - uint32_t(cout),
            use_mirror ? sample_blocks(px) : nc,
-           g_hp};
+           g_hp,
+           g.x.n_inv,
+           1.0f / float(g.x.n_inv),
+           1.0f / float(ys.h)};
       rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(part)}, pc, chunks, g.ncb_g * nc,
                    uint32_t(ep.k));
     }
