@@ -602,10 +602,11 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
     g.x.n = slice_n(xs.n, g.x.input_floats() + g.g_floats());
   g.batch = xs.n;
   g.entries = uint32_t(cout) * xs.c * p.k * p.k + uint32_t(cout);
-  // About 2048 output pixels a chunk: plenty of workgroups, a few thousand loop
-  // iterations an invocation at most. Chunks never straddle slices. Longer chunks where
-  // the partial sums (chunks x entries) would not fit one binding (a storage binding of
-  // 128 MiB is Vulkan's guaranteed minimum).
+  // As few chunks as keep >= 64 workgroups busy (each chunk's partials cost the reduction
+  // a pass over every entry), with at most 16,384 loop iterations an invocation (under
+  // lavapipe's 65,535). Chunks never straddle slices. Longer chunks where the partial sums
+  // (chunks x entries) would not fit one binding (a storage binding of 128 MiB is Vulkan's
+  // guaranteed minimum).
   auto chunks_of = [&](int cnt) {
     return (uint32_t(cnt * g.x.ho) + g.rows_per_chunk - 1) / g.rows_per_chunk;
   };
@@ -615,7 +616,10 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
     return c;
   };
   constexpr uint64_t kPartialBytes = (128ull << 20) - 256;
-  g.rows_per_chunk = uint32_t(std::max(1, 2048 / g.x.wo));
+  const uint32_t wg_per_chunk = g.ncb_g * g.x.cbc * uint32_t(g.x.k);
+  const uint32_t slice_rows = uint32_t(g.x.n * g.x.ho),
+                 want = (64 + wg_per_chunk - 1) / wg_per_chunk;
+  g.rows_per_chunk = std::max(1u, std::min((slice_rows + want - 1) / want, 16384 / g.segs));
   while (4ull * all_chunks() * g.entries > kPartialBytes &&
          g.rows_per_chunk < uint32_t(xs.n * g.x.ho))
     g.rows_per_chunk *= 2;
