@@ -17,10 +17,12 @@ layout(constant_id = 2) const int CB = 4;
 layout(constant_id = 3) const int TARGET = 0;  // 0: gradient by A, 1: by B
 const int D = 2 * R + 1;
 const int SPAN = PX + 2 * R;
-TENSOR_BUFFER_RO(0, G)  // dY
-TENSOR_BUFFER_RO(1, Y)  // forward output (for LReLU'); any tensor when !lrelu
-TENSOR_BUFFER_RO(2, FA)
-TENSOR_BUFFER_RO(3, FB)
+// Inputs as R32F uniform texel buffers: on lavapipe a texel fetch is a vector gather, a
+// storage-buffer load a per-lane loop with bounds checks.
+layout(set = 0, binding = 0) uniform samplerBuffer G;   // dY
+layout(set = 0, binding = 1) uniform samplerBuffer Y;   // forward output (for LReLU'); any when !lrelu
+layout(set = 0, binding = 2) uniform samplerBuffer FA;
+layout(set = 0, binding = 3) uniform samplerBuffer FB;
 TENSOR_BUFFER(4, DA)
 TENSOR_BUFFER(5, DB)
 layout(push_constant) uniform PC {
@@ -77,8 +79,8 @@ void main() {
       for (int i = 0; i < PX; ++i) {
         const int sp = is_a ? i + k : i - k + 2 * R;
         const uint col = is_a ? uint(xs[R + i]) : uint(xs[sp]);
-        float gv = G[gj + col];
-        if (pc.lrelu != 0u) gv *= lrelu_grad_from_output(Y[yj + col]);
+        float gv = texelFetch(G, int(gj + col)).x;
+        if (pc.lrelu != 0u) gv *= lrelu_grad_from_output(texelFetch(Y, int(yj + col)).x);
         g[i][k] = oks[sp] && oks[R + i] ? gv : 0.0;
       }
     }
@@ -89,8 +91,10 @@ void main() {
       const uint c = min(c0 + uint(cc), pc.c - 1u);
       const uint fi = fbase + c * f_cs;
       float f[SPAN];
-      for (int s = 0; s < SPAN; ++s)
-        f[s] = oks[s] ? (is_a ? FB[fi + uint(xs[s])] : FA[fi + uint(xs[s])]) : 0.0;
+      for (int s = 0; s < SPAN; ++s) {
+        const int fx = int(fi + uint(xs[s]));
+        f[s] = oks[s] ? (is_a ? texelFetch(FB, fx).x : texelFetch(FA, fx).x) : 0.0;
+      }
       // target a: column px0 + i + k - R = span index i + k; target b: i - k + 2R.
       for (int i = 0; i < PX; ++i)
         for (int k = 0; k < D; ++k)

@@ -61,9 +61,9 @@ void correlation_forward(Recorder& rec, const Tensor& fa, const Tensor& fb, cons
                uint32_t(fa.w()),
                lrelu ? 1u : 0u,
                tiles_x};
-  const Kernel& k = ctx.kernels().get("correlation_forward", 3, {radius, kPx});
-  rec.dispatch(k, {in(fa), in(fb), out(y)}, pc, groups(uint64_t(fa.h()) * tiles_x, 64),
-               uint32_t(2 * radius + 1), uint32_t(fa.n()));
+  const Kernel& k = ctx.kernels().get("correlation_forward", 3, {radius, kPx}, 0b011);
+  rec.dispatch(k, {in_texels(fa), in_texels(fb), out(y)}, pc,
+               groups(uint64_t(fa.h()) * tiles_x, 64), uint32_t(2 * radius + 1), uint32_t(fa.n()));
 }
 
 void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, const Tensor& fa,
@@ -114,9 +114,11 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
                 accumulate ? 1u : 0u};
   for (int target = 0; target < 2; ++target) {
     if (!(target == 0 ? dfa : dfb).defined()) continue;
-    const Kernel& k = ctx.kernels().get("correlation_backward", 6, {radius, kPx, kCb, target});
+    const Kernel& k =
+        ctx.kernels().get("correlation_backward", 6, {radius, kPx, kCb, target}, 0b001111);
     rec.dispatch(k,
-                 {in(dy), in(ty), in(fa), in(fb), Access{ta, target == 0}, Access{tb, target == 1}},
+                 {in_texels(dy), in_texels(ty), in_texels(fa), in_texels(fb),
+                  Access{ta, target == 0}, Access{tb, target == 1}},
                  pc, groups(uint64_t(fa.h()) * tiles_x, 64), uint32_t((fa.c() + kCb - 1) / kCb),
                  uint32_t(fa.n()));
   }
