@@ -14,10 +14,11 @@
 #include "common.glsl"
 #include "loss_common.glsl"
 layout(local_size_x = 64) in;
-TENSOR_BUFFER_RO(0, A)
-TENSOR_BUFFER_RO(1, B)
-TENSOR_BUFFER_RO(2, WA)
-TENSOR_BUFFER_RO(3, WB)
+// Inputs as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
+layout(set = 0, binding = 0) uniform samplerBuffer A;
+layout(set = 0, binding = 1) uniform samplerBuffer B;
+layout(set = 0, binding = 2) uniform samplerBuffer WA;
+layout(set = 0, binding = 3) uniform samplerBuffer WB;
 TENSOR_BUFFER_WO(4, P)
 TENSOR_BUFFER_WO(5, S)
 layout(push_constant) uniform PC {
@@ -32,8 +33,14 @@ const vec3 kGrey = vec3(255.0 * 0.2989, 255.0 * 0.5870, 255.0 * 0.1140);
 // Only pixels with w != 0 evaluate the window, and those are >= 3 pixels from every edge
 // (the border mask), so the 7x7 taps need no bounds check: zero padding never applies to
 // a weighted pixel.
-vec3 rgb_a(uint o) { return vec3(A[o], A[o + pc.a_cs], A[o + 2u * pc.a_cs]); }
-vec3 rgb_b(uint o) { return vec3(B[o], B[o + pc.b_cs], B[o + 2u * pc.b_cs]); }
+vec3 rgb_a(uint o) {
+  return vec3(texelFetch(A, int(o)).x, texelFetch(A, int(o + pc.a_cs)).x,
+              texelFetch(A, int(o + 2u * pc.a_cs)).x);
+}
+vec3 rgb_b(uint o) {
+  return vec3(texelFetch(B, int(o)).x, texelFetch(B, int(o + pc.b_cs)).x,
+              texelFetch(B, int(o + 2u * pc.b_cs)).x);
+}
 
 void main() {
   uint l = gl_LocalInvocationID.x, g = gl_WorkGroupID.x, dir = gl_WorkGroupID.y;
@@ -47,10 +54,10 @@ void main() {
     int x = int(p % pc.w), y = int(p / pc.w);
     float w = (x >= 3 && y >= 3 && x + 3 < int(pc.w) && y + 3 < int(pc.h)) ? 1.0 : 0.0;
     if ((pc.flags & LOSS_HAS_WA) != 0u) {
-      float m = WA[pc.wa_off + n * pc.wa_ns + p];
+      float m = texelFetch(WA, int(pc.wa_off + n * pc.wa_ns + p)).x;
       w *= (pc.flags & LOSS_COMPLEMENT_WA) != 0u ? 1.0 - m : m;
     }
-    if ((pc.flags & LOSS_HAS_WB) != 0u) w *= WB[pc.wb_off + n * pc.wb_ns + p];
+    if ((pc.flags & LOSS_HAS_WB) != 0u) w *= texelFetch(WB, int(pc.wb_off + n * pc.wb_ns + p)).x;
     float coeff = 0.0;
     if (w != 0.0) {
       uint ia = pc.a_off + n * pc.a_ns + p, ib = pc.b_off + n * pc.b_ns + p;

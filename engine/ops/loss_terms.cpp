@@ -265,8 +265,10 @@ void census_forward(Recorder& rec, const Tensor& a, const Tensor& b, const LossW
                      g,
                      kCensusPerInv,
                      weight_flags(w)};
-  rec.dispatch(ctx.kernels().get("loss_census_forward", 6),
-               {in(a), in(b), in(wa), in(wb), out(partials), out(saved)}, pc, g, 2);
+  rec.dispatch(
+      ctx.kernels().get("loss_census_forward", 6, {}, 0b001111),
+      {in_texels(a), in_texels(b), in_texels(wa), in_texels(wb), out(partials), out(saved)}, pc, g,
+      2);
   finalize(rec, partials, g, 0, 0, 0, loss, norm);
 }
 
@@ -320,9 +322,10 @@ void census_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Tens
                       uint32_t(s.h),
                       uint32_t(s.w),
                       flags};
-  rec.dispatch(ctx.kernels().get("loss_census_backward", 7),
-               {in(a), in(b), in(saved), in(norm), in(grad_loss), out(ga), out(gb)}, pc,
-               groups(uint64_t(s.n) * s.hw(), kLocal));
+  rec.dispatch(
+      ctx.kernels().get("loss_census_backward", 7, {}, 0b0000111),
+      {in_texels(a), in_texels(b), in_texels(saved), in(norm), in(grad_loss), out(ga), out(gb)}, pc,
+      groups(uint64_t(s.n) * s.hw(), kLocal));
 }
 
 // ---------------------------------------------------------------- smoothness
