@@ -81,6 +81,14 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
     }                                                                                        \
   }
 
+// The packed rows of image n that output row oy reads: x (block cb, kernel row ky), g (block ob).
+uint x_row(uint n, uint cb, uint oy, uint ky) {
+  return pc.xp_off8 + ((n * pc.x_sncb + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
+}
+uint g_row(uint n, uint ob, uint oy) {
+  return pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.g_hp + oy) * pc.wpg;
+}
+
 // a / b for a < 2^24 with 1 / b in float (vector integer division is a per-lane loop).
 uint div_fixed(uint a, uint b, float inv_b) {
   uint q = uint(float(a) * inv_b);
@@ -110,15 +118,13 @@ void main() {
       const uint rel = min(s + lane, s1 - 1u);
       const uint dr = div_fixed(rel, pc.n_inv, pc.inv_ninv), inv = rel - dr * pc.n_inv;
       const uint r = r0 + dr, n = div_fixed(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
-      const uint xrow = pc.xp_off8 + ((n * pc.x_sncb + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
-      const uint grow = pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.g_hp + oy) * pc.wpg;
+      const uint xrow = x_row(n, cb, oy, ky), grow = g_row(n, ob, oy);
       SEGMENT(live)
     }
   } else {
     for (uint r = r0; r < r1; ++r) {
       const uint n = r / pc.ho, oy = r - n * pc.ho;
-      const uint xrow = pc.xp_off8 + ((n * pc.x_sncb + cb) * pc.hp + oy * uint(STRIDE) + ky * uint(DIL)) * pc.wp;
-      const uint grow = pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.g_hp + oy) * pc.wpg;
+      const uint xrow = x_row(n, cb, oy, ky), grow = g_row(n, ob, oy);
       for (uint seg = 0; seg < pc.segs; ++seg) {
         const uint inv = seg * 8u + lane;
         SEGMENT(true)

@@ -20,7 +20,7 @@ const int SPAN = PX + 2 * R;
 // Inputs as R32F uniform texel buffers: on lavapipe a texel fetch is a vector gather, a
 // storage-buffer load a per-lane loop with bounds checks.
 layout(set = 0, binding = 0) uniform samplerBuffer G;   // dY
-layout(set = 0, binding = 1) uniform samplerBuffer Y;   // forward output (for LReLU'); any when !lrelu
+layout(set = 0, binding = 1) uniform samplerBuffer Y;   // forward output (LReLU'), any if !lrelu
 layout(set = 0, binding = 2) uniform samplerBuffer FA;
 layout(set = 0, binding = 3) uniform samplerBuffer FB;
 TENSOR_BUFFER(4, DA)

@@ -13,9 +13,10 @@ layout(local_size_x = 64) in;
 layout(constant_id = 0) const int HAS_P0 = 0;
 layout(constant_id = 1) const int HAS_MASK = 0;
 layout(constant_id = 2) const int CB = 8;
-TENSOR_BUFFER_RO(0, X)
-TENSOR_BUFFER_RO(1, V)
-TENSOR_BUFFER_RO(2, P0)  // N x 2 floats (x, y) when HAS_P0
+// Inputs as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
+layout(set = 0, binding = 0) uniform samplerBuffer X;
+layout(set = 0, binding = 1) uniform samplerBuffer V;
+layout(set = 0, binding = 2) uniform samplerBuffer P0;  // N x 2 floats (x, y) when HAS_P0
 TENSOR_BUFFER_WO(3, Y)
 TENSOR_BUFFER_WO(4, M)
 layout(push_constant) uniform PC {
@@ -31,11 +32,11 @@ void main() {
   if (p >= pc.h * pc.w) return;
   const int py = int(p / pc.w), px = int(p - uint(py) * pc.w);
   const uint vi = pc.v_off + n * pc.v_ns + p;
-  const float u = V[vi], v = V[vi + pc.v_cs];
+  const float u = texelFetch(V, int(vi)).x, v = texelFetch(V, int(vi + pc.v_cs)).x;
   float ox = 0.0, oy = 0.0;
   if (HAS_P0 != 0) {
-    ox = P0[pc.p_off + 2u * n];
-    oy = P0[pc.p_off + 2u * n + 1u];
+    ox = texelFetch(P0, int(pc.p_off + 2u * n)).x;
+    oy = texelFetch(P0, int(pc.p_off + 2u * n + 1u)).x;
   }
   int x0, y0;
   float fx, fy;
@@ -57,8 +58,10 @@ void main() {
   uint yb = pc.y_off + n * pc.y_ns + c0 * pc.y_cs + p;
   for (int k = 0; k < CB; ++k) {
     if (c0 + uint(k) >= pc.c) break;
-    const float a = ok00 ? X[xb + i00] : 0.0, b = ok10 ? X[xb + i10] : 0.0;
-    const float c = ok01 ? X[xb + i01] : 0.0, d = ok11 ? X[xb + i11] : 0.0;
+    const float a = ok00 ? texelFetch(X, int(xb + i00)).x : 0.0;
+    const float b = ok10 ? texelFetch(X, int(xb + i10)).x : 0.0;
+    const float c = ok01 ? texelFetch(X, int(xb + i01)).x : 0.0;
+    const float d = ok11 ? texelFetch(X, int(xb + i11)).x : 0.0;
     Y[yb] = w00 * a + w10 * b + w01 * c + w11 * d;
     xb += pc.x_cs;
     yb += pc.y_cs;

@@ -89,9 +89,9 @@ void launch_forward(Recorder& rec, const char* op, const Tensor& x, const Tensor
                uint32_t(flow.w()),
                uint32_t(x.h()),
                uint32_t(x.w())};
-  const Kernel& k =
-      ctx.kernels().get("warp_forward", 5, {p0 ? 1 : 0, has_mask ? 1 : 0, kForwardChannels});
-  rec.dispatch(k, {in(x), in(flow), in(tp), out(y), out(tm)}, pc,
+  const Kernel& k = ctx.kernels().get("warp_forward", 5,
+                                      {p0 ? 1 : 0, has_mask ? 1 : 0, kForwardChannels}, 0b00111);
+  rec.dispatch(k, {in_texels(x), in_texels(flow), in_texels(tp), out(y), out(tm)}, pc,
                groups(uint64_t(flow.h()) * flow.w(), 64),
                uint32_t((x.c() + kForwardChannels - 1) / kForwardChannels), uint32_t(x.n()));
 }
@@ -155,9 +155,11 @@ void launch_backward(Recorder& rec, const char* op, const Tensor& dy, const Tens
                 uint32_t(x.w()),
                 log2_hw,
                 accumulate_dflow ? 1u : 0u};
-  const Kernel& kb =
-      ctx.kernels().get("warp_backward", 6, {p0 ? 1 : 0, want_dv ? 1 : 0, want_dx ? 1 : 0});
-  rec.dispatch(kb, {in(dy), in(x), in(flow), in(tp), Access{tdv, want_dv}, Access{tacc, want_dx}},
+  const Kernel& kb = ctx.kernels().get("warp_backward", 6,
+                                       {p0 ? 1 : 0, want_dv ? 1 : 0, want_dx ? 1 : 0}, 0b001111);
+  rec.dispatch(kb,
+               {in_texels(dy), in_texels(x), in_texels(flow), in_texels(tp), Access{tdv, want_dv},
+                Access{tacc, want_dx}},
                pc, groups(uint64_t(flow.h()) * flow.w(), 64), 1, n);
 
   if (want_dx) {
