@@ -23,10 +23,14 @@ layout(constant_id = 3) const int P = 4;
 // and column from its slot; taken where a row has few column blocks (a small level), which
 // would leave most lanes idle in the row-by-row loop.
 layout(constant_id = 4) const bool FLAT = false;
+// DIRECT: one chunk in all, so the butterfly's sums are the gradient: they go straight to
+// dW (OIHW, binding 2) and dB (binding 3), added when pc.accumulate, with no reduction pass.
+layout(constant_id = 5) const bool DIRECT = false;
 // Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
 layout(set = 0, binding = 0) uniform samplerBuffer XP;
 layout(set = 0, binding = 1) uniform samplerBuffer GP;
-TENSOR_BUFFER(2, Part)
+TENSOR_BUFFER(2, Part)  // per-chunk partial sums, or dW when DIRECT
+TENSOR_BUFFER(3, DB)    // DIRECT only
 layout(push_constant) uniform PC {
   uint xp_off8, gp_off8, part_off;
   uint ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;  // x packed: ncb_x blocks from block cb0
@@ -35,6 +39,7 @@ layout(push_constant) uniform PC {
   uint g_hp;    // rows a plane of GP (ho, or more: grad-input's zero-padded packing)
   uint n_inv;   // column blocks a row (FLAT)
   float inv_ninv, inv_ho;  // 1 / n_inv, 1 / ho (FLAT: divisions in float, corrected)
+  uint accumulate, db_off;  // DIRECT
 } pc;
 
 #define MAXK 5
@@ -148,8 +153,10 @@ void main() {
         v += subgroupShuffleXor(v, 4u);
         mine = lane == uint(i) ? v : mine;
       }
-      if (co < pc.cout && ci < pc.cin)
-        Part[pbase + ((co * pc.cin + ci) * uint(K) + ky) * uint(K) + uint(kx)] = mine;
+      if (co < pc.cout && ci < pc.cin) {
+        const uint e = pbase + ((co * pc.cin + ci) * uint(K) + ky) * uint(K) + uint(kx);
+        Part[e] = DIRECT && pc.accumulate != 0u ? Part[e] + mine : mine;
+      }
     }
   if (do_bias) {
     float mine = 0.0;
@@ -161,6 +168,11 @@ void main() {
       mine = lane == uint(o) ? v : mine;
     }
     const uint co = ob * 8u + lane;
-    if (co < pc.cout) Part[pbase + pc.n_w + co] = mine;
+    if (co < pc.cout) {
+      if (DIRECT)
+        DB[pc.db_off + co] = pc.accumulate != 0u ? DB[pc.db_off + co] + mine : mine;
+      else
+        Part[pbase + pc.n_w + co] = mine;
+    }
   }
 }

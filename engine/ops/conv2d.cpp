@@ -699,8 +699,11 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   const uint32_t g_pad = shared ? shared->pad : 0;
   // Flat slots where the row-by-row loop would leave a quarter or more of the lanes idle.
   const bool flat = 4 * g.x.n_inv <= 3 * 8 * g.segs && uint64_t(x.n()) * ys.h < (1u << 24);
-  const Kernel& k1 = ctx.kernels().get("conv2d_grad_weight", 3,
-                                       {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0}, 0b011);
+  // One chunk in all (and no 1x1 reduction): the kernel writes dw and db itself.
+  const bool direct = g.chunks == 1 && ep.k == p.k;
+  const Kernel& k1 = ctx.kernels().get(
+      "conv2d_grad_weight", 4, {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0},
+      0b0011);
   uint32_t chunk0 = 0;
   for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
     const int cnt = std::min(g.x.n, x.n() - n0);
@@ -725,9 +728,10 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
         uint32_t cin, cout, rows_per_chunk, total_rows, segs, n_entries, n_w;
         uint32_t x_sncb, g_hp, n_inv;
         float inv_ninv, inv_ho;
+        uint32_t accumulate, db_off;
       } pc{bind_offset(ctx, px) / 8,
            bind_offset(ctx, pg) / 8 + g_off8,
-           bind_offset(ctx, part) + chunk0 * g.entries,
+           direct ? bind_offset(ctx, dw) : bind_offset(ctx, part) + chunk0 * g.entries,
            nc,
            cb0,
            use_mirror ? uint32_t(mirror.h()) : g.x.hp,
@@ -747,14 +751,17 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
            g_hp,
            g.x.n_inv,
            1.0f / float(g.x.n_inv),
-           1.0f / float(ys.h)};
-      rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(part)}, pc, chunks, g.ncb_g * nc,
-                   uint32_t(ep.k));
+           1.0f / float(ys.h),
+           accumulate ? 1u : 0u,
+           bind_offset(ctx, db)};
+      rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(direct ? dw : part), out(db)}, pc,
+                   chunks, g.ncb_g * nc, uint32_t(ep.k));
     }
     chunk0 += chunks;
   }
-  reduce_partials(rec, part, dw, db, g.entries - uint32_t(cout), g.entries, g.chunks, accumulate,
-                  uint32_t(p.k * p.k / (ep.k * ep.k)));
+  if (!direct)
+    reduce_partials(rec, part, dw, db, g.entries - uint32_t(cout), g.entries, g.chunks, accumulate,
+                    uint32_t(p.k * p.k / (ep.k * ep.k)));
 }
 
 void check_grad_weight(const char* op, const Tensor& dy, const Tensor& y, const Tensor& x,
