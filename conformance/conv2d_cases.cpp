@@ -34,6 +34,8 @@ struct Case {
   int mirror = 0;  // > 0: x is the first x.c channels of a tensor with this many more, read
                    // through a mirror packed in three pieces (the last after the forward,
                    // as a dense block's next conv output lands in x's last block)
+  uint32_t max_grid_x = 0;  // > 0: the conv kernel's grid rows hold this many workgroups
+                            // (conv2d_set_max_grid_x: the 2-D grid of a huge conv)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -41,13 +43,14 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
                      c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
                      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
                      c.acc ? " acc" : "",
                      c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
                      c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
-                     c.mirror ? fmt::format(" mirror+{}", c.mirror) : "");
+                     c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
+                     c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -106,6 +109,10 @@ std::vector<Case> cases(bool quick) {
   v.push_back({{2, 20, 7, 9}, 17, P{1, 1, 1, true}, 2, 0, true, false, 0, 0, 4});
   v.push_back({{2, 21, 13, 11}, 40, P{3, 1, 1, true}, 2, 1, false, false, 0, 2000, 11});
   v.push_back({{3, 10, 13, 11}, 12, P{3, 1, 1, true}, 0, 1, true, false, 4096, 0, 3});
+  // The conv kernel's 2-D grid (as past 65,535 workgroups), with rows of 3 and 7 workgroups
+  // whose last row is partly past the end.
+  v.push_back({{2, 19, 13, 11}, 20, P{3, 1, 1, true}, 1, 0, false, false, 0, 0, 0, 3});
+  v.push_back({{3, 10, 17, 9}, 12, P{3, 2, 1, false}, 0, 1, true, false, 0, 0, 5, 7});
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;
@@ -175,6 +182,13 @@ void run_case(SuiteRun& run, const Case& c) {
     explicit BindingLimit(uint64_t b) : old(b ? ops::set_binding_limit_for_tests(b) : 0) {}
     ~BindingLimit() { ops::set_binding_limit_for_tests(old); }
   } binding_limit(c.max_binding);
+  struct GridLimit {
+    uint32_t old;
+    explicit GridLimit(uint32_t g) : old(g ? ops::conv2d_set_max_grid_x(g) : 0) {}
+    ~GridLimit() {
+      if (old) ops::conv2d_set_max_grid_x(old);
+    }
+  } grid_limit(c.max_grid_x);
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};
@@ -248,8 +262,8 @@ void run_case(SuiteRun& run, const Case& c) {
   Tensor tdx2 = c.acc ? run.input(dx0, c.pad_x) : run.output(c.x, c.pad_x);
   Tensor tdw2 = c.acc ? run.input(dw0) : run.output(ws);
   Tensor tdb2 = c.acc ? run.input(db0) : run.output(bs);
-  Tensor bscratch = run.output(Shape{
-      1, 1, 1, int(ops::conv2d_backward_scratch_floats(c.x, c.cout, c.p, ms.has_value()))});
+  Tensor bscratch = run.output(
+      Shape{1, 1, 1, int(ops::conv2d_backward_scratch_floats(c.x, c.cout, c.p, ms.has_value()))});
   Recorder rec2(ctx);
   ops::conv2d_backward(rec2, tdy, tyf, tx, tw, tdx2, tdw2, tdb2, c.p, c.acc, c.acc, bscratch, tm);
   rec2.run();

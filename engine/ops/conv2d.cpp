@@ -139,10 +139,14 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
 struct GridXY {
   uint32_t x, y;
 };
-// n workgroups as x * y >= n (x within maxComputeWorkGroupCount[0] = 65,535 at least).
+// Workgroups one grid row may hold (maxComputeWorkGroupCount[0] is 65,535 at least);
+// lowered by conv2d_set_max_grid_x in tests.
+uint32_t g_max_grid_x = 65535;
+
+// n workgroups as x * y >= n with x <= g_max_grid_x (the surplus ones return at once).
 GridXY grid_xy(uint32_t n) {
-  if (n <= 65535) return {n, 1};
-  const uint32_t x = 32768;
+  if (n <= g_max_grid_x) return {n, 1};
+  const uint32_t x = g_max_grid_x;
   return {x, (n + x - 1) / x};
 }
 
@@ -429,6 +433,12 @@ void conv2d_pack_mirror(Recorder& rec, const Tensor& x, int c0, int c1, const Te
                  x.h(), x.w(), uint32_t(bn), g.hp, g.wp, g.pad, 1, sample_blocks(mirror));
     });
   }
+}
+
+uint32_t conv2d_set_max_grid_x(uint32_t groups) {
+  const uint32_t old = g_max_grid_x;
+  g_max_grid_x = std::clamp<uint32_t>(groups, 1, 65535);
+  return old;
 }
 
 uint64_t conv2d_set_max_packed_bytes(uint64_t bytes) {

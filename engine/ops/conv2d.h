@@ -89,4 +89,9 @@ void conv2d_backward(Recorder& rec, const Tensor& dy, const Tensor& y, const Ten
 // scratch sizes depend on it, so query them after setting it.
 uint64_t conv2d_set_max_packed_bytes(uint64_t bytes);
 
+// Workgroups the conv kernel's grid puts in one row before it adds rows (default 65,535,
+// maxComputeWorkGroupCount[0]'s guaranteed minimum). Returns the previous value. A testing
+// hook: the conformance suite forces the 2-D grid on small shapes.
+uint32_t conv2d_set_max_grid_x(uint32_t groups);
+
 }  // namespace occ::ops
