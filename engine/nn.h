@@ -49,7 +49,6 @@ class DenseInput {
   DenseInput(Graph& g, Value x, const ops::Conv2dParams& p);
   // y = conv(x[:, 0:c], w, b) (+ LReLU), into `y` when given.
   Value conv2d(int c, Value w, Value b, const ops::Conv2dParams& p, Value y = {});
-  bool mirrored() const { return mirror_.valid(); }
 
  private:
   Graph& g_;

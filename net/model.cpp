@@ -19,18 +19,24 @@ void OccInpFlow::declare(Graph& g) {
   }
 }
 
-Value OccInpFlow::conv(Graph& g, const std::string& name, Value x, Value into) {
+const OccInpFlow::ConvParams& OccInpFlow::conv_params(const std::string& name) const {
   auto it = convs_.find(name);
   if (it == convs_.end()) throw std::logic_error("model: no conv " + name + " (declare() first)");
-  const ConvSpec& s = it->second.spec;
-  return nn::conv2d(g, x, it->second.w, it->second.b, {s.k, s.stride, s.dilation, s.lrelu}, into);
+  return it->second;
+}
+
+static ops::Conv2dParams params_of(const ConvSpec& s) {
+  return {s.k, s.stride, s.dilation, s.lrelu};
+}
+
+Value OccInpFlow::conv(Graph& g, const std::string& name, Value x, Value into) {
+  const ConvParams& c = conv_params(name);
+  return nn::conv2d(g, x, c.w, c.b, params_of(c.spec), into);
 }
 
 Value OccInpFlow::conv(const std::string& name, nn::DenseInput& dense, int c, Value into) {
-  auto it = convs_.find(name);
-  if (it == convs_.end()) throw std::logic_error("model: no conv " + name + " (declare() first)");
-  const ConvSpec& s = it->second.spec;
-  return dense.conv2d(c, it->second.w, it->second.b, {s.k, s.stride, s.dilation, s.lrelu}, into);
+  const ConvParams& cp = conv_params(name);
+  return dense.conv2d(c, cp.w, cp.b, params_of(cp.spec), into);
 }
 
 // Dense estimator + dilated context on a preallocated tensor X whose first `c0` channels

@@ -57,6 +57,7 @@ class OccInpFlow {
     Value w, b;
     ConvSpec spec;
   };
+  const ConvParams& conv_params(const std::string& name) const;
   Value conv(Graph& g, const std::string& name, Value x, Value into = {});
   // The conv `name` of the first c channels of a dense block's input.
   Value conv(const std::string& name, nn::DenseInput& dense, int c, Value into = {});

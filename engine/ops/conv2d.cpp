@@ -606,7 +606,7 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   g.ncb_g = uint32_t((cout + 7) / 8);
   // x in channel chunks when one sample's packed x would take more than half the packing
   // budget (the other half is for g).
-  if (mirror)
+  if (mirror)  // x read from the mirror, every channel block at once (cbc stays ncb)
     g.x.n = slice_n(xs.n, g.g_floats());
   else if (!chunk_channel_blocks(g.x, g_max_packed_bytes / 2))
     g.x.n = slice_n(xs.n, g.x.input_floats() + g.g_floats());
@@ -695,11 +695,7 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   const Shape ys = out_shape(x.shape(), cout, p);
   GradWeightPlan g = grad_weight_plan(x.shape(), cout, p, use_mirror);
   const Conv2dParams ep = effective(x.shape(), p);
-  if (use_mirror) {
-    Packed m = mirror_plan(x.shape(), cout, p);
-    check_mirror(op, mirror, m);
-    g.x.cbc = g.x.ncb;
-  }
+  if (use_mirror) check_mirror(op, mirror, mirror_plan(x.shape(), cout, p));
   auto r =
       carve(ctx, op, scratch,
             {use_mirror ? 0 : g.x.input_floats(), shared ? 0 : g.g_floats(), g.partial_floats()});
