@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <map>
 
 namespace occ::conf {
 
@@ -18,6 +20,14 @@ double BenchRun::time(Recorder& rec, int warmup) {
     ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
   }
   std::sort(ms.begin(), ms.end());
+  // With OCCFLOW_PROFILE_DISPATCHES=1: the last run's time per kernel on stderr (tuning).
+  std::map<std::string, std::pair<double, int>> per_kernel;
+  for (const DispatchTime& d : rec.dispatch_times()) {
+    per_kernel[d.kernel].first += d.ms;
+    per_kernel[d.kernel].second += 1;
+  }
+  for (const auto& [k, t] : per_kernel)
+    std::fprintf(stderr, "  %-28s %9.3f ms  %d dispatches\n", k.c_str(), t.first, t.second);
   return ms[ms.size() / 2];
 }
 

@@ -3,6 +3,9 @@
 // estimator's first conv 115->128 at 48x48, and the lite estimator's narrow last conv and
 // flow prediction (16 and 2 output channels) at 32x32. Fused LReLU on (as in the network).
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
 #include <vector>
 
 #include "conformance/bench.h"
@@ -13,17 +16,17 @@ namespace occ::conf {
 namespace {
 
 struct BenchCase {
-  int cin, cout, hw, dilation;
+  int cin, cout, hw, dilation, k = 3;
 };
 
 void bench_one(BenchRun& run, const BenchCase& c) {
-  ops::Conv2dParams p{3, 1, c.dilation, true};
+  ops::Conv2dParams p{c.k, 1, c.dilation, true};
   const int n = 2;
   Shape xs{n, c.cin, c.hw, c.hw}, ys{n, c.cout, p.out_size(c.hw), p.out_size(c.hw)};
   Arena& a = run.arena();
-  Tensor x = a.tensor(xs), w = a.tensor(c.cout, c.cin, 3, 3), b = a.tensor(1, c.cout, 1, 1);
+  Tensor x = a.tensor(xs), w = a.tensor(c.cout, c.cin, c.k, c.k), b = a.tensor(1, c.cout, 1, 1);
   Tensor y = a.tensor(ys), dy = a.tensor(ys), dx = a.tensor(xs);
-  Tensor dw = a.tensor(c.cout, c.cin, 3, 3), db = a.tensor(1, c.cout, 1, 1);
+  Tensor dw = a.tensor(c.cout, c.cin, c.k, c.k), db = a.tensor(1, c.cout, 1, 1);
   size_t ns = ops::conv2d_grad_weight_scratch_floats(xs, c.cout, p);
   ns = std::max(ns, ops::conv2d_forward_scratch_floats(xs, c.cout, p));
   ns = std::max(ns, ops::conv2d_grad_input_scratch_floats(xs, c.cout, p));
@@ -36,17 +39,20 @@ void bench_one(BenchRun& run, const BenchCase& c) {
       {"cin", c.cin},           {"cout", c.cout}, {"k", p.k},  {"stride", p.stride},
       {"dilation", p.dilation}, {"batch", n},     {"h", c.hw}, {"w", c.hw}};
   const double flops = 2.0 * double(ys.numel()) * c.cin * p.k * p.k;
-  {
+  // OCCFLOW_BENCH_CONV_PASS=forward|grad_input|grad_weight: that pass only (profiling).
+  const char* only = std::getenv("OCCFLOW_BENCH_CONV_PASS");
+  auto want = [&](const char* pass) { return !only || std::string(only) == pass; };
+  if (want("forward")) {
     Recorder rec(run.ctx());
     ops::conv2d_forward(rec, x, w, b, y, p, scratch);
     run.add("conv2d", "forward", params, run.time(rec), flops);
   }
-  {
+  if (want("grad_input")) {
     Recorder rec(run.ctx());
     ops::conv2d_grad_input(rec, dy, y, w, dx, p, false, scratch);
     run.add("conv2d", "grad_input", params, run.time(rec), flops);
   }
-  {
+  if (want("grad_weight")) {
     Recorder rec(run.ctx());
     ops::conv2d_grad_weight(rec, dy, y, x, dw, db, p, false, scratch);
     run.add("conv2d", "grad_weight", params, run.time(rec), flops);
@@ -58,7 +64,20 @@ void bench_one(BenchRun& run, const BenchCase& c) {
 
 OCCFLOW_BENCH_SUITE(conv2d) {
   std::vector<BenchCase> cases;
-  if (run.quick()) {
+  // OCCFLOW_BENCH_CONV="cin:cout:hw:dilation[:k],...": these shapes instead (a tuning aid).
+  if (const char* e = std::getenv("OCCFLOW_BENCH_CONV")) {
+    for (const char* s = e; *s;) {
+      BenchCase c{};
+      int used = 0;
+      if (std::sscanf(s, "%d:%d:%d:%d%n", &c.cin, &c.cout, &c.hw, &c.dilation, &used) != 4)
+        throw std::invalid_argument(
+            std::string("OCCFLOW_BENCH_CONV: expected cin:cout:hw:dilation[:k], got ") + s);
+      s += used;
+      if (*s == ':' && std::sscanf(s, ":%d%n", &c.k, &used) == 1) s += used;
+      cases.push_back(c);
+      if (*s == ',') ++s;
+    }
+  } else if (run.quick()) {
     cases = {{64, 64, 48, 1}, {115, 128, 48, 1}};
   } else {
     for (int ch : {64, 128})

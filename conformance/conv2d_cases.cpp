@@ -36,6 +36,8 @@ struct Case {
                    // as a dense block's next conv output lands in x's last block)
   uint32_t max_grid_x = 0;  // > 0: the conv kernel's grid rows hold this many workgroups
                             // (conv2d_set_max_grid_x: the 2-D grid of a huge conv)
+  int gw_pieces = 0;        // > 0: grad-weight lanes take this many slots an iteration
+                            // (conv2d_set_grad_weight_pieces; 1: the row-by-row loop)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -43,14 +45,15 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
                      c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
                      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
                      c.acc ? " acc" : "",
                      c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
                      c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
                      c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
-                     c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "");
+                     c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
+                     c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -113,6 +116,18 @@ std::vector<Case> cases(bool quick) {
   // whose last row is partly past the end.
   v.push_back({{2, 19, 13, 11}, 20, P{3, 1, 1, true}, 1, 0, false, false, 0, 0, 0, 3});
   v.push_back({{3, 10, 17, 9}, 12, P{3, 2, 1, false}, 0, 1, true, false, 0, 0, 5, 7});
+  // Grad-weight lanes taking 1 slot an iteration (the row-by-row loop where a row's 8 or
+  // 16 column blocks fill the lanes) and 3 (a chunk's last iteration partly past its end),
+  // stride 1 and 2, dilated.
+  for (int q : {1, 3}) {
+    Case a{{2, 19, 13, 16}, 20, P{3, 1, 1, true}, 1, 0, true};
+    Case b{{3, 10, 17, 31}, 9, P{3, 2, 1, false}, 0, 1, false};
+    Case d{{2, 9, 11, 21}, 12, P{3, 1, 2, true}, 0, 0, true};
+    for (Case* c : {&a, &b, &d}) {
+      c->gw_pieces = q;
+      v.push_back(*c);
+    }
+  }
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;
@@ -189,6 +204,13 @@ void run_case(SuiteRun& run, const Case& c) {
       if (old) ops::conv2d_set_max_grid_x(old);
     }
   } grid_limit(c.max_grid_x);
+  struct GwPieces {
+    int old;
+    explicit GwPieces(int q) : old(q ? ops::conv2d_set_grad_weight_pieces(q) : 0) {}
+    ~GwPieces() {
+      if (old) ops::conv2d_set_grad_weight_pieces(old);
+    }
+  } gw_pieces(c.gw_pieces);
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

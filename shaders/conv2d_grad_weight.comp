@@ -26,6 +26,8 @@ layout(constant_id = 4) const bool FLAT = false;
 // DIRECT: one chunk in all, so the butterfly's sums are the gradient: they go straight to
 // dW (OIHW, binding 2) and dB (binding 3), added when pc.accumulate, with no reduction pass.
 layout(constant_id = 5) const bool DIRECT = false;
+// Q: pieces (slots) a lane takes an iteration in the FLAT loop (1 in the row loop).
+layout(constant_id = 6) const int Q = 1;
 // Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
 layout(set = 0, binding = 0) uniform samplerBuffer XP;
 layout(set = 0, binding = 1) uniform samplerBuffer GP;
@@ -44,6 +46,7 @@ layout(push_constant) uniform PC {
 
 #define MAXK 5
 #define MAXP 8
+#define MAXQ 4
 
 // The 8 floats of block i (texels 2i, 2i + 1).
 void load8(samplerBuffer t, uint i, out float f[8]) {
@@ -52,38 +55,44 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
   f[4] = b.x; f[5] = b.y; f[6] = b.z; f[7] = b.w;
 }
 
-// One lane's P pixels of a row segment (x0 from its column block inv; xrow, grow: its row
-// of x and g): products into acc, g into accb. live = false zeroes g (a padding lane).
-#define SEGMENT(live)                                                                        \
+// One lane's Q pieces of P pixels (piece q: x0 from its column block inv[q]; xrow[q],
+// grow[q]: its row of x and g; live[q] = false zeroes g, a padding lane): products into
+// acc, g into accb. Each of a lane's 8 x 8 x K sums is loaded, updated Q P times and
+// stored (they do not fit in registers), so the larger Q P, the less of that traffic a
+// product; the loop over (kx, o) keeps one output channel's 8 sums in registers.
+#define PIECES()                                                                             \
   {                                                                                          \
-    const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL)        \
-                                : inv * uint(P);                                             \
-    float g[MAXP][8];                                                                        \
-    [[unroll]] for (int j = 0; j < P; ++j) {                                                 \
-      load8(GP, grow + x0 + uint(j) * PSTEP, g[j]);                                          \
-      [[unroll]] for (int o = 0; o < 8; ++o) g[j][o] = (live) ? g[j][o] : 0.0;               \
-    }                                                                                        \
-    if (do_bias) {                                                                           \
-      [[unroll]] for (int j = 0; j < P; ++j)                                                 \
-        [[unroll]] for (int o = 0; o < 8; ++o) accb[o] += g[j][o];                           \
-    }                                                                                        \
-    float xin[MAXP + MAXK - 1][8];                                                           \
-    if (STRIDE == 1) {                                                                       \
-      [[unroll]] for (int m = 0; m < P + K - 1; ++m)                                         \
-        load8(XP, xrow + x0 + uint(m * DIL), xin[m]);                                        \
-    }                                                                                        \
-    [[unroll]] for (int kx = 0; kx < K; ++kx) {                                              \
+    float g[MAXQ][MAXP][8];                                                                  \
+    float xin[MAXQ][MAXP + MAXK - 1][8];                                                     \
+    float xs[MAXQ][MAXK][MAXP][8]; /* stride 2: x of (tap kx, pixel j) */                    \
+    [[unroll]] for (int q = 0; q < Q; ++q) {                                                 \
+      const uint x0 = STRIDE == 1 ? (inv[q] / uint(DIL)) * uint(P * DIL) + inv[q] % uint(DIL) \
+                                  : inv[q] * uint(P);                                        \
       [[unroll]] for (int j = 0; j < P; ++j) {                                               \
-        float xv[8];                                                                         \
-        if (STRIDE == 1)                                                                     \
-          xv = xin[j + kx];                                                                  \
-        else                                                                                 \
-          load8(XP, xrow + uint(STRIDE) * (x0 + uint(j)) + uint(kx * DIL), xv);              \
-        [[unroll]] for (int o = 0; o < 8; ++o)                                               \
-          [[unroll]] for (int i = 0; i < 8; ++i)                                             \
-            acc[kx][o][i] = fma(g[j][o], xv[i], acc[kx][o][i]);                              \
+        load8(GP, grow[q] + x0 + uint(j) * PSTEP, g[q][j]);                                  \
+        [[unroll]] for (int o = 0; o < 8; ++o) g[q][j][o] = live[q] ? g[q][j][o] : 0.0;      \
+      }                                                                                      \
+      if (STRIDE == 1) {                                                                     \
+        [[unroll]] for (int m = 0; m < P + K - 1; ++m)                                       \
+          load8(XP, xrow[q] + x0 + uint(m * DIL), xin[q][m]);                                \
+      } else {                                                                               \
+        [[unroll]] for (int kx = 0; kx < K; ++kx)                                            \
+          [[unroll]] for (int j = 0; j < P; ++j)                                             \
+            load8(XP, xrow[q] + uint(STRIDE) * (x0 + uint(j)) + uint(kx * DIL), xs[q][kx][j]); \
       }                                                                                      \
     }                                                                                        \
+    if (do_bias) {                                                                           \
+      [[unroll]] for (int q = 0; q < Q; ++q)                                                 \
+        [[unroll]] for (int j = 0; j < P; ++j)                                               \
+          [[unroll]] for (int o = 0; o < 8; ++o) accb[o] += g[q][j][o];                      \
+    }                                                                                        \
+    [[unroll]] for (int kx = 0; kx < K; ++kx)                                                \
+      [[unroll]] for (int o = 0; o < 8; ++o)                                                 \
+        [[unroll]] for (int q = 0; q < Q; ++q)                                               \
+          [[unroll]] for (int j = 0; j < P; ++j)                                             \
+            [[unroll]] for (int i = 0; i < 8; ++i)                                           \
+              acc[kx][o][i] = fma(g[q][j][o], STRIDE == 1 ? xin[q][j + kx][i] : xs[q][kx][j][i], \
+                                  acc[kx][o][i]);                                            \
   }
 
 // The packed rows of image n that output row oy reads: x (block cb, kernel row ky), g (block ob).
@@ -116,23 +125,38 @@ void main() {
 
   const uint r0 = chunk * pc.rows_per_chunk, r1 = min(pc.total_rows, r0 + pc.rows_per_chunk);
   if (FLAT) {
+    // Q slots a lane an iteration: slots s + 8 q + lane.
     const uint s1 = (r1 - r0) * pc.n_inv;
-    for (uint s = 0; s < s1; s += 8u) {
-      // Lanes past the chunk's end read a copy of its last slot with g = 0.
-      const bool live = s + lane < s1;
-      const uint rel = min(s + lane, s1 - 1u);
-      const uint dr = div_fixed(rel, pc.n_inv, pc.inv_ninv), inv = rel - dr * pc.n_inv;
-      const uint r = r0 + dr, n = div_fixed(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
-      const uint xrow = x_row(n, cb, oy, ky), grow = g_row(n, ob, oy);
-      SEGMENT(live)
+    for (uint s = 0; s < s1; s += uint(8 * Q)) {
+      uint inv[MAXQ], xrow[MAXQ], grow[MAXQ];
+      bool live[MAXQ];
+      [[unroll]] for (int q = 0; q < Q; ++q) {
+        // Lanes past the chunk's end read a copy of its last slot with g = 0.
+        const uint sq = s + uint(8 * q) + lane;
+        live[q] = sq < s1;
+        const uint rel = min(sq, s1 - 1u);
+        const uint dr = div_fixed(rel, pc.n_inv, pc.inv_ninv);
+        inv[q] = rel - dr * pc.n_inv;
+        const uint r = r0 + dr, n = div_fixed(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
+        xrow[q] = x_row(n, cb, oy, ky);
+        grow[q] = g_row(n, ob, oy);
+      }
+      PIECES()
     }
   } else {
     for (uint r = r0; r < r1; ++r) {
       const uint n = r / pc.ho, oy = r - n * pc.ho;
-      const uint xrow = x_row(n, cb, oy, ky), grow = g_row(n, ob, oy);
+      uint inv[MAXQ], xrow[MAXQ], grow[MAXQ];
+      bool live[MAXQ];
+      [[unroll]] for (int q = 0; q < Q; ++q) {
+        xrow[q] = x_row(n, cb, oy, ky);
+        grow[q] = g_row(n, ob, oy);
+        live[q] = q == 0;
+      }
       for (uint seg = 0; seg < pc.segs; ++seg) {
-        const uint inv = seg * 8u + lane;
-        SEGMENT(true)
+        inv[0] = seg * 8u + lane;
+        [[unroll]] for (int q = 1; q < Q; ++q) inv[q] = inv[0];
+        PIECES()
       }
     }
   }

@@ -142,6 +142,9 @@ struct GridXY {
 // Workgroups one grid row may hold (maxComputeWorkGroupCount[0] is 65,535 at least);
 // lowered by conv2d_set_max_grid_x in tests.
 uint32_t g_max_grid_x = 65535;
+// Slots a grad-weight lane takes an iteration (conv2d_set_grad_weight_pieces). Measured on
+// lavapipe: 2 is 10-20% faster than 1 and than 3 or 4. OCCFLOW_CONV_GW_Q overrides it.
+int g_gw_pieces = std::clamp(env_int("OCCFLOW_CONV_GW_Q", 2), 1, 4);
 
 // n workgroups as x * y >= n with x <= g_max_grid_x (the surplus ones return at once).
 GridXY grid_xy(uint32_t n) {
@@ -435,6 +438,12 @@ void conv2d_pack_mirror(Recorder& rec, const Tensor& x, int c0, int c1, const Te
   }
 }
 
+int conv2d_set_grad_weight_pieces(int q) {
+  const int old = g_gw_pieces;
+  g_gw_pieces = std::clamp(q, 1, 4);
+  return old;
+}
+
 uint32_t conv2d_set_max_grid_x(uint32_t groups) {
   const uint32_t old = g_max_grid_x;
   g_max_grid_x = std::clamp<uint32_t>(groups, 1, 65535);
@@ -704,12 +713,15 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   const uint32_t g_hp = shared ? shared->hp : uint32_t(ys.h), g_wp = shared ? shared->wp : g.wpg;
   const uint32_t g_pad = shared ? shared->pad : 0;
   // Flat slots where the row-by-row loop would leave a quarter or more of the lanes idle.
-  const bool flat = 4 * g.x.n_inv <= 3 * 8 * g.segs && uint64_t(x.n()) * ys.h < (1u << 24);
+  // Flat slots, q a lane an iteration: each loaded sum then takes q times the products.
+  const int q = g_gw_pieces;
+  const bool flat =
+      (q > 1 || 4 * g.x.n_inv <= 3 * 8 * g.segs) && uint64_t(x.n()) * ys.h < (1u << 24);
   // One chunk in all (and no 1x1 reduction): the kernel writes dw and db itself.
   const bool direct = g.chunks == 1 && ep.k == p.k;
   const Kernel& k1 = ctx.kernels().get(
-      "conv2d_grad_weight", 4, {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0},
-      0b0011);
+      "conv2d_grad_weight", 4,
+      {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0, flat ? q : 1}, 0b0011);
   uint32_t chunk0 = 0;
   for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
     const int cnt = std::min(g.x.n, x.n() - n0);

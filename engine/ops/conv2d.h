@@ -94,4 +94,9 @@ uint64_t conv2d_set_max_packed_bytes(uint64_t bytes);
 // hook: the conformance suite forces the 2-D grid on small shapes.
 uint32_t conv2d_set_max_grid_x(uint32_t groups);
 
+// Output slots a grad-weight lane takes a loop iteration (1-4, default 2; 1 also keeps the
+// row-by-row loop where rows fill the lanes). Returns the previous value. A testing hook:
+// the conformance suite runs 1 and 3 on some cases.
+int conv2d_set_grad_weight_pieces(int q);
+
 }  // namespace occ::ops
