@@ -126,7 +126,10 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
   else
     max_col = stride * (last * P + P - 1) + (k - 1) * dil;
   g.wp = uint32_t(max_col + 1);
-  // Rows are blocked like columns (R rows an invocation, spaced by dil for stride 1).
+  // Rows are blocked like columns (R rows an invocation, spaced by dil for stride 1); no
+  // more rows than a column of outputs has at that spacing (a dilation near the image
+  // height, or a 2-row map, would otherwise compute rows past the end).
+  R = std::min(R, std::max(1, stride == 1 ? (ho + dil - 1) / dil : ho));
   g.R = R;
   g.nby = uint32_t(stride == 1 ? (ho + R * dil - 1) / (R * dil) * dil : (ho + R - 1) / R);
   const int lastb = int(g.nby) - 1;
