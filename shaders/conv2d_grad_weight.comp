@@ -8,10 +8,11 @@
 // a pixel: x zero-padded by the conv's padding, g = dy * LReLU'(y) unpadded (zero columns
 // on the right). A workgroup is one subgroup of 8 lanes; it owns 8 output channels (block
 // ob), 8 input channels (block cb) and one kernel row ky, and sums over the output rows
-// [chunk * rows_per_chunk, ...) of the flattened N*Ho rows. A lane takes P pixels of a
-// row, x0 + j * PSTEP (j < P, PSTEP = DIL for stride 1, so the K taps of a kernel row reuse
-// P + K - 1 loaded x pixels), and accumulates 8 x 8 x K products per pixel. The lanes'
-// sums meet in a butterfly of subgroupShuffleXor (a fixed order): no atomics, deterministic.
+// [chunk * rows_per_chunk, ...) of the flattened N*Ho rows. A slot is P pixels of a row,
+// x0 + j * PSTEP (j < P, PSTEP = DIL for stride 1, so the K taps of a kernel row reuse
+// P + K - 1 loaded x pixels); a lane takes Q slots an iteration and accumulates 8 x 8 x K
+// products per pixel. The lanes' sums meet in a butterfly of subgroupShuffleXor (a fixed
+// order): no atomics, deterministic.
 // Loops per invocation: rows_per_chunk * segments (a few thousand at most).
 #include "common.glsl"
 layout(local_size_x = 8) in;
