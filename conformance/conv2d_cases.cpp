@@ -183,34 +183,32 @@ double neighbours_error(SuiteRun& run, const Tensor& view, int pad_c, bool acc) 
   return err;
 }
 
+// Sets a test hook (a setter returning the previous value) for one scope; 0 leaves it alone.
+template <class T>
+class HookGuard {
+ public:
+  HookGuard(T (*set)(T), T value) : set_(set), active_(value != 0) {
+    if (active_) old_ = set_(value);
+  }
+  ~HookGuard() {
+    if (active_) set_(old_);
+  }
+  HookGuard(const HookGuard&) = delete;
+  HookGuard& operator=(const HookGuard&) = delete;
+
+ private:
+  T (*set_)(T);
+  bool active_;
+  T old_{};
+};
+
 void run_case(SuiteRun& run, const Case& c) {
   Context& ctx = run.ctx();
-  struct Limit {  // restores the slicing limit however the case ends
-    uint64_t old;
-    explicit Limit(uint64_t b) : old(b ? ops::conv2d_set_max_packed_bytes(b) : 0) {}
-    ~Limit() {
-      if (old) ops::conv2d_set_max_packed_bytes(old);
-    }
-  } limit(c.max_packed);
-  struct BindingLimit {
-    uint64_t old;
-    explicit BindingLimit(uint64_t b) : old(b ? ops::set_binding_limit_for_tests(b) : 0) {}
-    ~BindingLimit() { ops::set_binding_limit_for_tests(old); }
-  } binding_limit(c.max_binding);
-  struct GridLimit {
-    uint32_t old;
-    explicit GridLimit(uint32_t g) : old(g ? ops::conv2d_set_max_grid_x(g) : 0) {}
-    ~GridLimit() {
-      if (old) ops::conv2d_set_max_grid_x(old);
-    }
-  } grid_limit(c.max_grid_x);
-  struct GwPieces {
-    int old;
-    explicit GwPieces(int q) : old(q ? ops::conv2d_set_grad_weight_pieces(q) : 0) {}
-    ~GwPieces() {
-      if (old) ops::conv2d_set_grad_weight_pieces(old);
-    }
-  } gw_pieces(c.gw_pieces);
+  // The case's test hooks, each restored however the case ends (0: left alone).
+  const HookGuard<uint64_t> limit(ops::conv2d_set_max_packed_bytes, c.max_packed);
+  const HookGuard<uint64_t> binding_limit(ops::set_binding_limit_for_tests, c.max_binding);
+  const HookGuard<uint32_t> grid_limit(ops::conv2d_set_max_grid_x, c.max_grid_x);
+  const HookGuard<int> gw_pieces(ops::conv2d_set_grad_weight_pieces, c.gw_pieces);
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};
