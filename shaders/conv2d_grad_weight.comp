@@ -144,19 +144,16 @@ void main() {
       }
       PIECES()
     }
-  } else {
+  } else {  // row by row, one slot a lane (the host sets Q = 1 here)
     for (uint r = r0; r < r1; ++r) {
       const uint n = r / pc.ho, oy = r - n * pc.ho;
       uint inv[MAXQ], xrow[MAXQ], grow[MAXQ];
       bool live[MAXQ];
-      [[unroll]] for (int q = 0; q < Q; ++q) {
-        xrow[q] = x_row(n, cb, oy, ky);
-        grow[q] = g_row(n, ob, oy);
-        live[q] = q == 0;
-      }
+      xrow[0] = x_row(n, cb, oy, ky);
+      grow[0] = g_row(n, ob, oy);
+      live[0] = true;
       for (uint seg = 0; seg < pc.segs; ++seg) {
         inv[0] = seg * 8u + lane;
-        [[unroll]] for (int q = 1; q < Q; ++q) inv[q] = inv[0];
         PIECES()
       }
     }
