@@ -22,12 +22,26 @@
 // the 65,535 loop limit).
 #include "common.glsl"
 layout(local_size_x = 8) in;
+#define MAXP 8
+#define MAXK 5
+#define MAXM 4
+#define MAXC (8 * MAXM)
+#define MAXR 8
 layout(constant_id = 0) const int K = 3;
 layout(constant_id = 1) const int STRIDE = 1;
 layout(constant_id = 2) const int DIL = 1;
 layout(constant_id = 3) const int P = 4;
 layout(constant_id = 4) const int M = 2;
 layout(constant_id = 5) const int R = 1;  // output rows an invocation: oy0 + r * RSTEP
+// Y += the conv (a chunk of input channels after the first, or a caller's accumulation).
+// A constant, not a push constant: lavapipe runs both sides of a branch under a mask, so a
+// runtime flag would cost a load of Y for every output either way.
+layout(constant_id = 6) const bool ACCUM = false;
+// Output channels of the block that exist (a narrow conv, e.g. cout 2: the others' products
+// are not computed) and input channels of a dispatch's only channel block (cin < 8: the
+// zero padding is not multiplied).
+layout(constant_id = 7) const int NCH = 8 * MAXM;
+layout(constant_id = 8) const int CU = 8;
 // Both packed operands are uniform texel buffers (RGBA32F) read 8 floats at a time: on
 // lavapipe a texel fetch is a vector gather, while a storage-buffer load is a per-lane loop.
 layout(set = 0, binding = 0) uniform samplerBuffer XP;
@@ -39,16 +53,11 @@ layout(push_constant) uniform PC {
   // ncb channel blocks packed (from block cb0 of the w_ncb the weights hold); output block
   // z of this dispatch is block ob0 + z of the weights and bias, channel z * C + ch of Y.
   uint ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
-  uint has_bias, lrelu, accumulate;  // Y = lrelu?(conv + bias? + (accumulate ? Y : 0))
+  uint has_bias, lrelu;  // Y = lrelu?(conv + bias? + (ACCUM ? Y : 0))
   uint x_sncb;  // channel blocks a sample of XP holds (ncb, or more in a dense block's mirror)
   uint n_inv, slots;  // column blocks a row; slots in all (n * nby * n_inv)
 } pc;
 
-#define MAXP 8
-#define MAXK 5
-#define MAXM 4
-#define MAXC (8 * MAXM)
-#define MAXR 8
 
 // The 8 floats of block i (texels 2i, 2i + 1).
 void load8(samplerBuffer t, uint i, out float f[8]) {
@@ -102,7 +111,8 @@ void main() {
       // all 8 x K x K products of the block go in (x and w are re-read from the stack).
       [[unroll]] for (int mm = 0; mm < M; ++mm) {
 #define CHAN(L)                                                                        \
-  [[unroll]] for (int c = 0; c < 8; ++c)                                               \
+  if (mm * 8 + L < NCH)                                                                \
+  [[unroll]] for (int c = 0; c < CU; ++c)                                              \
     [[unroll]] for (int ky = 0; ky < K; ++ky)                                          \
       [[unroll]] for (int kx = 0; kx < K; ++kx) {                                      \
         const float wb = subgroupShuffle(wv[ky * K + kx][mm][c], L);                   \
@@ -124,9 +134,9 @@ void main() {
           [[unroll]] for (int j = 0; j < P; ++j)
             load8(XP, cbase + uint(STRIDE * r + ky * DIL) * pc.wp + uint(STRIDE * j + kx * DIL), xv[j]);
           [[unroll]] for (int mm = 0; mm < M; ++mm) {
-            [[unroll]] for (int c = 0; c < 8; ++c) {
+            [[unroll]] for (int c = 0; c < CU; ++c) {
 #define LANE(L)                                                                  \
-  {                                                                              \
+  if (mm * 8 + L < NCH) {                                                        \
     const float wb = subgroupShuffle(wv[mm][c], L);                              \
     [[unroll]] for (int j = 0; j < P; ++j)                                       \
       acc[r][j][mm * 8 + L] = fma(xv[j][c], wb, acc[r][j][mm * 8 + L]);          \
@@ -154,7 +164,7 @@ void main() {
         if (ox >= pc.wo) continue;
         const uint yi = yb + ox;
         float v = acc[r][j][ch] + bias;
-        if (pc.accumulate != 0u) v += Y[yi];
+        if (ACCUM) v += Y[yi];
         if (pc.lrelu != 0u) v = lrelu(v);
         Y[yi] = v;
       }

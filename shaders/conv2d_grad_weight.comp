@@ -29,6 +29,10 @@ layout(constant_id = 4) const bool FLAT = false;
 layout(constant_id = 5) const bool DIRECT = false;
 // Q: pieces (slots) a lane takes an iteration in the FLAT loop (1 in the row loop).
 layout(constant_id = 6) const int Q = 1;
+// Output / input channels that exist when the conv has fewer than 8 (one block: a flow
+// prediction's 2 outputs, an image's 3 inputs): the others' products are not computed.
+layout(constant_id = 7) const int NO = 8;
+layout(constant_id = 8) const int NI = 8;
 // Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
 layout(set = 0, binding = 0) uniform samplerBuffer XP;
 layout(set = 0, binding = 1) uniform samplerBuffer GP;
@@ -85,13 +89,13 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
     if (do_bias) {                                                                           \
       [[unroll]] for (int q = 0; q < Q; ++q)                                                 \
         [[unroll]] for (int j = 0; j < P; ++j)                                               \
-          [[unroll]] for (int o = 0; o < 8; ++o) accb[o] += g[q][j][o];                      \
+          [[unroll]] for (int o = 0; o < NO; ++o) accb[o] += g[q][j][o];                     \
     }                                                                                        \
     [[unroll]] for (int kx = 0; kx < K; ++kx)                                                \
-      [[unroll]] for (int o = 0; o < 8; ++o)                                                 \
+      [[unroll]] for (int o = 0; o < NO; ++o)                                                \
         [[unroll]] for (int q = 0; q < Q; ++q)                                               \
           [[unroll]] for (int j = 0; j < P; ++j)                                             \
-            [[unroll]] for (int i = 0; i < 8; ++i)                                           \
+            [[unroll]] for (int i = 0; i < NI; ++i)                                          \
               acc[kx][o][i] = fma(g[q][j][o], STRIDE == 1 ? xin[q][j + kx][i] : xs[q][kx][j][i], \
                                   acc[kx][o][i]);                                            \
   }
@@ -165,10 +169,10 @@ void main() {
   const uint pbase = pc.part_off + chunk * pc.n_entries;
   const uint ci = (pc.cb0 + cb) * 8u + lane;
   [[unroll]] for (int kx = 0; kx < K; ++kx)
-    [[unroll]] for (int o = 0; o < 8; ++o) {
+    [[unroll]] for (int o = 0; o < NO; ++o) {
       const uint co = ob * 8u + uint(o);
       float mine = 0.0;
-      [[unroll]] for (int i = 0; i < 8; ++i) {
+      [[unroll]] for (int i = 0; i < NI; ++i) {
         float v = acc[kx][o][i];
         v += subgroupShuffleXor(v, 1u);
         v += subgroupShuffleXor(v, 2u);
@@ -182,7 +186,7 @@ void main() {
     }
   if (do_bias) {
     float mine = 0.0;
-    [[unroll]] for (int o = 0; o < 8; ++o) {
+    [[unroll]] for (int o = 0; o < NO; ++o) {
       float v = accb[o];
       v += subgroupShuffleXor(v, 1u);
       v += subgroupShuffleXor(v, 2u);

@@ -257,8 +257,6 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
   const int C = 8 * g.M;
   const int fit = channels_fitting(ctx, dst);
   const uint32_t obc = fit >= dst.c() ? g.nob : uint32_t(std::max(1, fit / C));
-  const Kernel& k =
-      ctx.kernels().get("conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R}, 0b0011);
   // Workgroups of 8 slots, on a 2-D grid when one row of workgroups would pass the limit.
   const uint32_t slots = uint32_t(g.n) * g.nby * g.n_inv;
   const GridXY grid = grid_xy(groups(slots, 8));
@@ -274,10 +272,16 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
       const int o0 = int(ob0) * C, oc = std::min(int(nb) * C, g.cout - o0);
       const Tensor d = dst.channels(o0, oc);
       auto vo = view_pc(ctx, d);
+      // The shader's ACCUM, NCH (a lone output block's channels) and CU (a lone input block's).
+      const int acc = accumulate || !first ? 1 : 0;
+      // (32 and 8: all, the shader's defaults, so full blocks share one pipeline).
+      const int nch = nb == 1 && oc < C ? oc : 32, cu = nc == 1 && cc < 8 ? cc : 8;
+      const Kernel& k = ctx.kernels().get(
+          "conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R, acc, nch, cu}, 0b0011);
       struct {
         uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
         uint32_t ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
-        uint32_t has_bias, lrelu, accumulate, x_sncb, n_inv, slots;
+        uint32_t has_bias, lrelu, x_sncb, n_inv, slots;
       } pc{bind_offset(ctx, px) / 8,
            bind_offset(ctx, pw) / 8,
            bind_offset(ctx, bb),
@@ -296,7 +300,6 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
            g.nby,
            hb && first ? 1u : 0u,
            lrelu && last ? 1u : 0u,
-           accumulate || !first ? 1u : 0u,
            pre ? sample_blocks(px) : nc,
            g.n_inv,
            slots};
@@ -352,25 +355,39 @@ Packed sliced(const Packed& g1, int n) {
 }
 
 // Tiles of the conv kernel: R rows x P pixels x 8 M channels a lane. Measured on lavapipe
-// (2 cores, CPU time per run): R = 4, P = 2, M = 2 and R = 3, P = 3, M = 2 are best, ~10%
-// ahead of R = 1, P = 3, M = 2 and far ahead of larger P (register spills) or M = 1 (more
-// input loads a product); small cout takes M = 1. OCCFLOW_CONV_{R,P,M} override (tuning).
-int conv_p() {
-  return env_int("OCCFLOW_CONV_P", 2);
+// (2 cores, CPU time per run): R = 4, P = 2, M = 2, R = 2, P = 4, M = 2 and R = 3, P = 3,
+// M = 2 are best, ~10% ahead of R = 1, P = 3, M = 2 and far ahead of larger P (register
+// spills) or M = 1 (more input loads a product); small cout takes M = 1. Rows of 4 pixels
+// (R = 2, P = 4) where a row's pixels are adjacent and its width a multiple of 4: 3-8%
+// faster there (most on the grad-input of a dense block's narrow convs, whose few
+// channel blocks leave the stores a larger share); else R = 4, P = 2. The 2 x 4 tile is
+// taken only where its packed rows are as wide as the 4 x 2 tile's (a width a multiple
+// of 32), so mirrors and grad-input's packed dy keep the columns grad-weight (2 pixels a
+// lane) reads. OCCFLOW_CONV_{R,P,M} override (tuning).
+struct Tile {
+  int P, R;
+};
+Tile conv_tile(int k, int stride, int dil, int ho, int wo) {
+  bool rows4 = (stride == 2 || dil == 1) && wo % 4 == 0 && k < 5;
+  if (rows4) {
+    const int src_h = (ho - 1) * stride + 1, src_w = (wo - 1) * stride + 1;
+    rows4 = plan(k, stride, dil, 1, 1, 8, src_h, src_w, 8, ho, wo, 4, 1, 2).wp ==
+            plan(k, stride, dil, 1, 1, 8, src_h, src_w, 8, ho, wo, 2, 1, 4).wp;
+  }
+  // k >= 5 keeps one row: its unrolled body (k*k taps) would take seconds to compile.
+  const int r = k >= 5 ? 1 : rows4 ? 2 : 4;
+  return {env_int("OCCFLOW_CONV_P", rows4 ? 4 : 2), env_int("OCCFLOW_CONV_R", r)};
 }
 int conv_m(int cout) {
   return env_int("OCCFLOW_CONV_M", cout <= 8 ? 1 : 2);
-}
-// k >= 5 keeps one row: its unrolled body (k*k taps) would take seconds to compile.
-int conv_r(int k) {
-  return env_int("OCCFLOW_CONV_R", k >= 5 ? 1 : 4);
 }
 
 // Plans for one slice of the batch (g.n samples).
 Packed forward_plan(const Shape& x, int cout, const Conv2dParams& p0) {
   const Conv2dParams p = effective(x, p0);
+  const Tile t = conv_tile(p.k, p.stride, p.dilation, p.out_size(x.h), p.out_size(x.w));
   Packed g = sliced(plan(p.k, p.stride, p.dilation, 1, 1, x.c, x.h, x.w, cout, p.out_size(x.h),
-                         p.out_size(x.w), conv_p(), conv_m(cout), conv_r(p.k)),
+                         p.out_size(x.w), t.P, conv_m(cout), t.R),
                     x.n);
   g.src_k = p0.k;
   return g;
@@ -379,8 +396,9 @@ Packed forward_plan(const Shape& x, int cout, const Conv2dParams& p0) {
 // grad input = a stride-1 conv of dy (upsampled by the stride) with transposed weights.
 Packed grad_input_plan(const Shape& x, int cout, const Conv2dParams& p0) {
   const Conv2dParams p = effective(x, p0);
+  const Tile t = conv_tile(p.k, 1, p.dilation, x.h, x.w);
   Packed g = sliced(plan(p.k, 1, p.dilation, p.stride, 1, cout, p.out_size(x.h), p.out_size(x.w),
-                         x.c, x.h, x.w, conv_p(), conv_m(x.c), conv_r(p.k)),
+                         x.c, x.h, x.w, t.P, conv_m(x.c), t.R),
                     x.n);
   g.src_k = p0.k;
   return g;
@@ -389,8 +407,9 @@ Packed grad_input_plan(const Shape& x, int cout, const Conv2dParams& p0) {
 // The geometry of a mirror (conv2d_mirror_shape) of inputs of shape x: the forward plan's,
 // for the whole batch and every channel block (readers bind it whole as texels).
 Packed mirror_plan(const Shape& x, int cout, const Conv2dParams& p) {
+  const Tile t = conv_tile(p.k, p.stride, p.dilation, p.out_size(x.h), p.out_size(x.w));
   return plan(p.k, p.stride, p.dilation, 1, x.n, x.c, x.h, x.w, cout, p.out_size(x.h),
-              p.out_size(x.w), conv_p(), conv_m(cout), conv_r(p.k));
+              p.out_size(x.w), t.P, conv_m(cout), t.R);
 }
 
 void check_mirror(const char* op, const Tensor& mirror, const Packed& g) {
@@ -722,9 +741,12 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
       (q > 1 || 4 * g.x.n_inv <= 3 * 8 * g.segs) && uint64_t(x.n()) * ys.h < (1u << 24);
   // One chunk in all (and no 1x1 reduction): the kernel writes dw and db itself.
   const bool direct = g.chunks == 1 && ep.k == p.k;
+  // The shader's NO / NI: the channels of a lone output / input block (8: all).
+  const int no = std::min(cout, 8), ni = std::min(x.c(), 8);
   const Kernel& k1 = ctx.kernels().get(
       "conv2d_grad_weight", 4,
-      {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0, flat ? q : 1}, 0b0011);
+      {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0, flat ? q : 1, no, ni},
+      0b0011);
   uint32_t chunk0 = 0;
   for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
     const int cnt = std::min(g.x.n, x.n() - n0);
@@ -805,14 +827,16 @@ bool reads_mirror(Context& ctx, const Tensor& mirror, const Shape& xs, int cout,
 }
 
 // Whether conv2d_backward's geometry lets grad-weight read grad-input's packing of dy:
-// stride 1 (after a 1x1 reduction), the whole batch packed in one piece, the same P (then
-// grad-input's planes are grad-weight's, zero-padded by `pad` on every side).
+// stride 1 (after a 1x1 reduction), the whole batch packed in one piece, rows as wide as
+// grad-weight's g rows plus the padding (then grad-input's planes are grad-weight's,
+// zero-padded by `pad` on every side; grad-input's tile may be 2 x 4 where grad-weight
+// takes 2 pixels a lane).
 bool shares_dy_geometry(const Shape& xs, int cout, const Conv2dParams& p) {
   if (effective(xs, p).stride != 1) return false;
   const Packed gi = grad_input_plan(xs, cout, p);
   const GradWeightPlan gw = grad_weight_plan(xs, cout, p);
-  return gi.n == xs.n && gi.cbc == gi.ncb && gi.P == gw.x.P &&
-         gi.wp == gw.wpg + 2 * uint32_t(gi.pad) && gi.hp >= uint32_t(gi.ho + 2 * gi.pad);
+  return gi.n == xs.n && gi.cbc == gi.ncb && gi.wp == gw.wpg + 2 * uint32_t(gi.pad) &&
+         gi.hp >= uint32_t(gi.ho + 2 * gi.pad);
 }
 
 // Scratch floats of grad-input's part of conv2d_backward's scratch (rounded to 256 bytes).
