@@ -128,6 +128,10 @@ std::vector<Case> cases(bool quick) {
       v.push_back(*c);
     }
   }
+  // Widths of 32: the conv kernel's 2 x 4 tile (stride 1 and 2), its packing read by
+  // grad-weight's 2 pixels a lane (a mirror; dy shared with grad-input).
+  v.push_back({{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13});
+  v.push_back({{2, 5, 9, 64}, 9, P{3, 2, 1, false}, 0, 1, false});
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;
