@@ -231,6 +231,7 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
     ++i;
   }
   hazard_check(reads, writes);
+  invalidate_derived(writes);
 
   VkDescriptorSet set = allocate_set(k.set_layout);
   std::vector<VkWriteDescriptorSet> w(infos.size());
@@ -280,6 +281,26 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
   ++total_dispatches_;
 }
 
+void Recorder::invalidate_derived(const std::vector<Range>& writes) {
+  for (auto& [key, e] : derived_)
+    for (const Range& w : writes)
+      if (w.buf == e.src.buf && w.lo < e.src.hi && e.src.lo < w.hi) e.valid = false;
+}
+
+Derived Recorder::derived(const Tensor& src, const std::string& key, size_t floats) {
+  if (finished_) throw std::logic_error("Recorder::derived after finish()");
+  const Range r{src.buffer()->handle(), src.offset(), src.offset() + src.byte_extent()};
+  DerivedEntry& e = derived_[std::make_tuple(r.buf, r.lo, key)];
+  const bool fresh = !e.valid || e.src.hi != r.hi || e.floats != floats;
+  if (!e.buf || e.buf->size() < 4 * floats)
+    e.buf = std::make_unique<Buffer>(ctx_, 4 * std::max<size_t>(floats, 1), MemoryKind::Device,
+                                     "derived:" + key);
+  e.floats = floats;
+  e.src = r;
+  e.valid = true;
+  return {Tensor(e.buf.get(), 0, Shape{1, 1, 1, int(std::max<size_t>(floats, 1))}), fresh};
+}
+
 void Recorder::fill(const Tensor& t, float value) {
   ensure_segment();
   uint64_t lo = t.offset(), size = t.byte_extent();
@@ -287,6 +308,7 @@ void Recorder::fill(const Tensor& t, float value) {
     throw std::invalid_argument("Recorder::fill needs a tensor whose elements are dense in memory");
   if (size == 0) return;
   hazard_check({}, {{t.buffer()->handle(), lo, lo + size}});
+  invalidate_derived({{t.buffer()->handle(), lo, lo + size}});
   uint32_t bits;
   std::memcpy(&bits, &value, 4);
   vkCmdFillBuffer(segments_.back().cb, t.buffer()->handle(), lo, size, bits);

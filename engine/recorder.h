@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <initializer_list>
 #include <map>
+#include <memory>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -19,6 +20,14 @@
 namespace occ {
 
 class Context;
+class Buffer;
+
+// A tensor derived from a source tensor (e.g. conv weights in a kernel's packed layout)
+// that later dispatches of the same recording can reuse: see Recorder::derived.
+struct Derived {
+  Tensor tensor;
+  bool fresh = false;  // just made: the caller must record the dispatch that fills it
+};
 
 struct Access {
   Tensor tensor;
@@ -86,6 +95,13 @@ class Recorder {
   // Fills the tensor's whole byte range with a float value (a transfer command).
   void fill(const Tensor& t, float value);
 
+  // A tensor of `floats` floats derived from `src` by the caller's dispatch, shared by the
+  // dispatches recorded after it under the same key (the shared decoder's weights, packed
+  // once a step for its five pyramid levels). Fresh (to be filled by the caller's next
+  // dispatch) on first use, and again after any dispatch or fill writes to src's bytes:
+  // a derived copy never outlives its source's contents. Owned by the recorder.
+  Derived derived(const Tensor& src, const std::string& key, size_t floats);
+
   // Ends recording. Called by run() if not yet called.
   void finish();
   // Submits every segment in order and waits. May be called many times (replay).
@@ -136,6 +152,14 @@ class Recorder {
   std::vector<VkQueryPool> probe_pools_;
   uint32_t probe_used_ = 0;
   std::vector<ProbedDispatch> probes_;
+  struct DerivedEntry {
+    Range src;
+    std::unique_ptr<Buffer> buf;
+    size_t floats = 0;
+    bool valid = false;
+  };
+  std::map<std::tuple<VkBuffer, uint64_t, std::string>, DerivedEntry> derived_;
+  void invalidate_derived(const std::vector<Range>& writes);
 };
 
 }  // namespace occ

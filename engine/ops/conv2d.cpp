@@ -149,6 +149,10 @@ uint32_t g_max_grid_x = 65535;
 // lavapipe: 2 is 10-20% faster than 1 and than 3 or 4. OCCFLOW_CONV_GW_Q overrides it.
 int g_gw_pieces = std::clamp(env_int("OCCFLOW_CONV_GW_Q", 2), 1, 4);
 
+// Whether packed weights are shared by the convs of a recording (Recorder::derived);
+// OCCFLOW_CONV_SHARE_WEIGHTS=0 packs them for every conv (A/B timing).
+bool g_share_packed_weights = env_int("OCCFLOW_CONV_SHARE_WEIGHTS", 1) != 0;
+
 // n workgroups as x * y >= n with x <= g_max_grid_x (the surplus ones return at once).
 GridXY grid_xy(uint32_t n) {
   if (n <= g_max_grid_x) return {n, 1};
@@ -230,8 +234,19 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
   Context& ctx = rec.context();
   const bool pre = prepacked.defined();
   auto regions = carve(ctx, op, scratch, {g.weight_floats(), pre ? 0 : g.input_floats()});
-  const Tensor& pw = regions[0];
+  Tensor pw = regions[0];
   const Tensor& px = pre ? prepacked : regions[1];
+  if (g_share_packed_weights) {
+    // One packing of w in this layout serves every later conv of the recording until w
+    // is written (the shared decoder's five levels, forward and grad-input).
+    const Derived d =
+        rec.derived(w,
+                    fmt::format("conv2d_pack_weights:{}:{}:{}:{}:{}:{}:{}:{}", transpose, g.k,
+                                g.src_k, g.M, g.ncb, g.nob, g.cin, g.cout),
+                    g.weight_floats());
+    pw = d.tensor;
+    pack_weights = d.fresh;
+  }
   if (pack_weights) {
     struct {
       uint32_t w_off, p_off8, cout, cin, kk, m, ncb, transpose, src_kk, centre;
