@@ -290,12 +290,13 @@ void Recorder::invalidate_derived(const std::vector<Range>& writes) {
 Derived Recorder::derived(const Tensor& src, const std::string& key, size_t floats) {
   if (finished_) throw std::logic_error("Recorder::derived after finish()");
   const Range r{src.buffer()->handle(), src.offset(), src.offset() + src.byte_extent()};
-  DerivedEntry& e = derived_[std::make_tuple(r.buf, r.lo, key)];
-  const bool fresh = !e.valid || e.src.hi != r.hi || e.floats != floats;
-  if (!e.buf || e.buf->size() < 4 * floats)
+  // The whole source range and the size are in the key: an entry's buffer, once made, is
+  // never replaced (dispatches recorded earlier bind it).
+  DerivedEntry& e = derived_[std::make_tuple(r.buf, r.lo, r.hi, floats, key)];
+  const bool fresh = !e.valid;
+  if (!e.buf)
     e.buf = std::make_unique<Buffer>(ctx_, 4 * std::max<size_t>(floats, 1), MemoryKind::Device,
                                      "derived:" + key);
-  e.floats = floats;
   e.src = r;
   e.valid = true;
   return {Tensor(e.buf.get(), 0, Shape{1, 1, 1, int(std::max<size_t>(floats, 1))}), fresh};

@@ -155,10 +155,9 @@ class Recorder {
   struct DerivedEntry {
     Range src;
     std::unique_ptr<Buffer> buf;
-    size_t floats = 0;
     bool valid = false;
   };
-  std::map<std::tuple<VkBuffer, uint64_t, std::string>, DerivedEntry> derived_;
+  std::map<std::tuple<VkBuffer, uint64_t, uint64_t, size_t, std::string>, DerivedEntry> derived_;
   void invalidate_derived(const std::vector<Range>& writes);
 };
 

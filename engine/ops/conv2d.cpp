@@ -376,8 +376,8 @@ Packed sliced(const Packed& g1, int n) {
 // (R = 2, P = 4) where a row's pixels are adjacent and its width a multiple of 4: 3-8%
 // faster there (most on the grad-input of a dense block's narrow convs, whose few
 // channel blocks leave the stores a larger share); else R = 4, P = 2. The 2 x 4 tile is
-// taken only where its packed rows are as wide as the 4 x 2 tile's (a width a multiple
-// of 32), so mirrors and grad-input's packed dy keep the columns grad-weight (2 pixels a
+// taken only where its packed rows are as wide as the 4 x 2 tile's (e.g. widths that are
+// multiples of 32), so mirrors and grad-input's packed dy keep the columns grad-weight (2 pixels a
 // lane) reads. OCCFLOW_CONV_{R,P,M} override (tuning).
 struct Tile {
   int P, R;

@@ -26,6 +26,12 @@ TEST(Derived, ReusedUntilTheSourceIsWritten) {
   EXPECT_FALSE(d2.fresh);
   EXPECT_EQ(d2.tensor.buffer(), d1.tensor.buffer());
   EXPECT_TRUE(rec.derived(src, "another layout", 100).fresh);
+  // Another size is another entry: the first one's buffer (bound by dispatches already
+  // recorded) stays.
+  const Derived big = rec.derived(src, "k", 200);
+  EXPECT_TRUE(big.fresh);
+  EXPECT_NE(big.tensor.buffer(), d1.tensor.buffer());
+  EXPECT_EQ(rec.derived(src, "k", 100).tensor.buffer(), d1.tensor.buffer());
   rec.fill(other, 1.0f);  // another buffer: no effect
   EXPECT_FALSE(rec.derived(src, "k", 100).fresh);
   Tensor part(src.buffer(), src.offset() + 4 * 60, Shape{1, 1, 1, 4});
