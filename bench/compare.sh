@@ -92,6 +92,12 @@ for c in "${configs[@]}"; do
 done
 
 echo
+# The host's CPU: lavapipe's code is 256-bit vectors without FMA on every x86 host, while
+# PyTorch's kernels use the widest units the CPU has (AVX-512 FMA where present), so the
+# ratio depends on the CPU model (docs/BENCH.md).
+cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -1)"
+isa="$(grep -qw avx512f /proc/cpuinfo && echo avx512f || (grep -qw avx2 /proc/cpuinfo && echo avx2 || echo 'no avx2'))"
+echo "host: ${cpu:-unknown} ($isa)"
 echo "threads $THREADS, $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)"
 for s in "${summary[@]}"; do echo "$s"; done
 exit $status

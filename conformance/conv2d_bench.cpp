@@ -21,7 +21,9 @@ struct BenchCase {
 
 void bench_one(BenchRun& run, const BenchCase& c) {
   ops::Conv2dParams p{c.k, 1, c.dilation, true};
-  const int n = 2;
+  // OCCFLOW_BENCH_CONV_BATCH: another batch (the network runs 8 at level 4 of lite).
+  const char* nb = std::getenv("OCCFLOW_BENCH_CONV_BATCH");
+  const int n = nb && *nb ? std::max(1, std::atoi(nb)) : 2;
   Shape xs{n, c.cin, c.hw, c.hw}, ys{n, c.cout, p.out_size(c.hw), p.out_size(c.hw)};
   Arena& a = run.arena();
   Tensor x = a.tensor(xs), w = a.tensor(c.cout, c.cin, c.k, c.k), b = a.tensor(1, c.cout, 1, 1);

@@ -8,6 +8,7 @@
 #include "conformance/bench.h"
 #include "engine/context.h"
 #include "tools/commands.h"
+#include "tools/host_info.h"
 
 namespace {
 
@@ -31,7 +32,7 @@ int run_bench_ops() {
   occ::conf::BenchRun run(ctx, g_repeats, g_quick);
   for (auto& s : occ::conf::bench_suites())
     if (g_filter.empty() || s.name.find(g_filter) != std::string::npos) s.fn(run);
-  fmt::print("device: {}\n", ctx.info().name);
+  fmt::print("device: {}\nhost: {}\n", ctx.info().name, occ::tools::host_cpu());
   fmt::print("{:<14} {:<12} {:>10} {:>10}  {}\n", "op", "pass", "median ms", "GFLOP/s|GB/s",
              "shape");
   nlohmann::json rows = nlohmann::json::array();
@@ -52,7 +53,11 @@ int run_bench_ops() {
   if (!g_json.empty()) {
     std::ofstream f(g_json);
     if (!f) throw std::runtime_error("cannot write " + g_json);
-    f << nlohmann::json{{"device", ctx.info().name}, {"ops", rows}}.dump(2) << "\n";
+    f << nlohmann::json{{"device", ctx.info().name},
+                        {"host_cpu", occ::tools::host_cpu()},
+                        {"ops", rows}}
+             .dump(2)
+      << "\n";
   }
   return 0;
 }

@@ -13,6 +13,7 @@
 #include "net/model.h"
 #include "reference/ref_tensor.h"
 #include "tools/commands.h"
+#include "tools/host_info.h"
 #include "train/step_graph.h"
 
 namespace {
@@ -65,10 +66,10 @@ occ::train::StageConfig stage_from_switches() {
 void report(const occ::Context& ctx, const Timing& t, const char* what, int h, int w,
             const occ::MemoryReport& mem) {
   fmt::print(
-      "device: {}\n{} {} batch {} {}x{}: median {:.1f} ms ({:.3f} steps/s); build {:.0f} ms, first "
-      "run {:.0f} ms\n",
-      ctx.info().name, what, b.preset, b.batch, h, w, t.median_ms, 1000.0 / t.median_ms, t.build_ms,
-      t.first_ms);
+      "device: {}\nhost: {}\n{} {} batch {} {}x{}: median {:.1f} ms ({:.3f} steps/s); build {:.0f} "
+      "ms, first run {:.0f} ms\n",
+      ctx.info().name, occ::tools::host_cpu(), what, b.preset, b.batch, h, w, t.median_ms,
+      1000.0 / t.median_ms, t.build_ms, t.first_ms);
   constexpr double MiB = 1024.0 * 1024.0;
   fmt::print(
       "memory: activations {:.0f} MiB (planned peak; {:.0f} MiB without reuse), {:.0f} MiB "
@@ -87,6 +88,7 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
     std::ofstream f(b.json);
     if (!f) throw std::runtime_error("cannot write " + b.json);
     f << nlohmann::json{{"device", ctx.info().name},
+                        {"host_cpu", occ::tools::host_cpu()},
                         {"preset", b.preset},
                         {"batch", b.batch},
                         {"h", h},
