@@ -38,6 +38,8 @@ struct Case {
                             // (conv2d_set_max_grid_x: the 2-D grid of a huge conv)
   int gw_pieces = 0;        // > 0: grad-weight lanes take this many slots an iteration
                             // (conv2d_set_grad_weight_pieces; 1: the row-by-row loop)
+  bool pixel_pack = false;  // the input packing fetches 1 pixel at a time even where the
+                            // width allows 4 (conv2d_set_pack_vec4(false))
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -45,7 +47,7 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
                      c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
                      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
                      c.acc ? " acc" : "",
@@ -53,7 +55,8 @@ std::string describe(const Case& c) {
                      c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
                      c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
                      c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
-                     c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "");
+                     c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
+                     c.pixel_pack ? " pixel-pack" : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -132,6 +135,15 @@ std::vector<Case> cases(bool quick) {
   // grad-weight's 2 pixels a lane (a mirror; dy shared with grad-input).
   v.push_back({{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13});
   v.push_back({{2, 5, 9, 64}, 9, P{3, 2, 1, false}, 0, 1, false});
+  // Widths that are multiples of 4 pack 4 pixels a fetch; the same cases 1 pixel a fetch
+  // (the path of other widths), a mirror and dy * LReLU'(y) packing among them.
+  for (bool pixel : {false, true}) {
+    Case a{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13};
+    Case b{{3, 11, 6, 8}, 10, P{3, 1, 2, true}, 2, 1, false};
+    a.pixel_pack = b.pixel_pack = pixel;
+    if (pixel) v.push_back(a);
+    v.push_back(b);
+  }
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;
@@ -213,6 +225,15 @@ void run_case(SuiteRun& run, const Case& c) {
   const HookGuard<uint64_t> binding_limit(ops::set_binding_limit_for_tests, c.max_binding);
   const HookGuard<uint32_t> grid_limit(ops::conv2d_set_max_grid_x, c.max_grid_x);
   const HookGuard<int> gw_pieces(ops::conv2d_set_grad_weight_pieces, c.gw_pieces);
+  struct PixelPack {  // conv2d_set_pack_vec4(false) for the case, restored however it ends
+    bool on, old = true;
+    explicit PixelPack(bool p) : on(p) {
+      if (on) old = ops::conv2d_set_pack_vec4(false);
+    }
+    ~PixelPack() {
+      if (on) ops::conv2d_set_pack_vec4(old);
+    }
+  } const pixel_pack(c.pixel_pack);
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

@@ -18,6 +18,13 @@
 layout(local_size_x = 64) in;
 layout(constant_id = 0) const int UP = 1;
 layout(constant_id = 1) const bool LRELU_GRAD = false;
+// VEC4 (UP = 1, w and every source offset a multiple of 4): the sources are bound as
+// RGBA32F and an invocation takes a unit of its padded row: one border pixel (zeros, no
+// fetch) or 4 interior pixels from one texel a channel (4x fewer fetch calls, each a
+// function of a bounds check, 8 per-lane loads and a transpose). A row's units: pad left
+// pixels, w / 4 groups, then the pixels right of the source (wp - pad - w). inv_wp is then
+// 1 / (units a row).
+layout(constant_id = 2) const bool VEC4 = false;
 // Sources read as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
 layout(set = 0, binding = 0) uniform samplerBuffer S;
 layout(set = 0, binding = 1) uniform samplerBuffer Yf;
@@ -30,9 +37,53 @@ layout(push_constant) uniform PC {
   float inv_wp;  // 1 / wp
   uint p_sncb;   // channel blocks a sample of the destination holds (ncb, or more: a mirror)
 } pc;
+// VEC4: unit `r` of the plane (see VEC4 above).
+void pack_units(uint n, uint cb, uint r) {
+  const uint w4 = pc.w / 4u, upr = pc.wp - 3u * w4;
+  if (r >= pc.hp * upr) return;
+  uint u = uint(float(r) * pc.inv_wp);
+  u = u * upr > r ? u - 1u : (u + 1u) * upr <= r ? u + 1u : u;
+  const uint k = r - u * upr;
+  const bool group = k >= pc.pad && k < pc.pad + w4;
+  // First destination pixel: k (left border), pad + 4 g (a group), k + 3 w / 4 (right).
+  const uint v = k < pc.pad ? k : group ? pc.pad + 4u * (k - pc.pad) : k + 3u * w4;
+  const int t = int(u) - int(pc.pad);
+  const bool rows = t >= 0 && t < int(pc.h);
+  const uint dst = pc.p_off8 + (n * pc.p_sncb + cb) * pc.hp * pc.wp + u * pc.wp + v;
+  if (group) {
+    // Source texel of channel ch: (s_off + n s_ns + ch s_cs + t w + 4 g) / 4 (all multiples of 4).
+    const uint px4 = rows ? (uint(t) * pc.w) / 4u + (k - pc.pad) : 0u;
+    vec4 val[8];
+    [[unroll]] for (int c = 0; c < 8; ++c) {
+      const uint ch = cb * 8u + uint(c);
+      const bool ok = rows && ch < pc.c;
+      const uint chk = ok ? ch : 0u;
+      vec4 x = texelFetch(S, int(ok ? (pc.s_off + n * pc.s_ns + chk * pc.s_cs) / 4u + px4 : 0u));
+      if (LRELU_GRAD) {
+        const vec4 y =
+            texelFetch(Yf, int(ok ? (pc.y_off + n * pc.y_ns + chk * pc.y_cs) / 4u + px4 : 0u));
+        [[unroll]] for (int j = 0; j < 4; ++j) x[j] *= lrelu_grad_from_output(y[j]);
+      }
+      val[c] = ok ? x : vec4(0.0);
+    }
+    [[unroll]] for (int j = 0; j < 4; ++j) {
+      u64vec4 q;
+      [[unroll]] for (int h = 0; h < 4; ++h)
+        q[h] = packUint2x32(uvec2(floatBitsToUint(val[2 * h][j]), floatBitsToUint(val[2 * h + 1][j])));
+      Pk[dst + uint(j)] = q;
+    }
+  } else {
+    Pk[dst] = u64vec4(0ul);
+  }
+}
+
 void main() {
   const uint plane = pc.hp * pc.wp;
   const uint nc = gl_WorkGroupID.y, n = nc / pc.ncb, cb = nc - n * pc.ncb;
+  if (VEC4) {
+    pack_units(n, cb, gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x);
+    return;
+  }
   const uint r = gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x;
   if (r >= plane) return;
   // r < 2^24 (checked on the host), so float(r) is exact and u is off by one at most.

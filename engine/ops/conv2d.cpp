@@ -149,6 +149,10 @@ uint32_t g_max_grid_x = 65535;
 // lavapipe: 2 is 10-20% faster than 1 and than 3 or 4. OCCFLOW_CONV_GW_Q overrides it.
 int g_gw_pieces = std::clamp(env_int("OCCFLOW_CONV_GW_Q", 2), 1, 4);
 
+// Whether the input packing reads rows of 4-pixel texels where the offsets allow
+// (conv2d_set_pack_vec4; OCCFLOW_CONV_PACK_VEC4=0 turns it off for A/B timing).
+bool g_pack_vec4 = env_int("OCCFLOW_CONV_PACK_VEC4", 1) != 0;
+
 // Whether packed weights are shared by the convs of a recording (Recorder::derived);
 // OCCFLOW_CONV_SHARE_WEIGHTS=0 packs them for every conv (A/B timing).
 bool g_share_packed_weights = env_int("OCCFLOW_CONV_SHARE_WEIGHTS", 1) != 0;
@@ -174,6 +178,11 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
   const Tensor& yy = lg ? yact : src;
   auto vs = view_pc(ctx, src), vy = view_pc(ctx, yy);
   require(uint64_t(hp) * wp < (1u << 24), "conv2d", "padded plane too large for the packing");
+  // Rows of 4-pixel texels where every source offset is a whole texel (the shader's VEC4).
+  auto texels4 = [](const ViewPC& v) { return v.off % 4 == 0 && v.cs % 4 == 0 && v.ns % 4 == 0; };
+  const bool vec4 =
+      g_pack_vec4 && up == 1 && w % 4 == 0 && wp >= uint32_t(pad + w) && texels4(vs) && texels4(vy);
+  const uint32_t units = vec4 ? wp - 3 * uint32_t(w / 4) : wp;  // invocations a padded row
   struct {
     uint32_t s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off8;
     uint32_t c, h, w, ncb, hp, wp, pad;
@@ -193,11 +202,16 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
        hp,
        wp,
        uint32_t(pad),
-       1.0f / float(wp),
+       1.0f / float(units),
        p_sncb ? p_sncb : ncb};
-  const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3, {up, lg ? 1 : 0}, 0b011);
-  rec.dispatch(k, {in_texels(src), in_texels(yy), out(dst)}, pc, groups(uint64_t(hp) * wp, 64),
-               uint32_t(n) * ncb);
+  const Kernel& k =
+      ctx.kernels().get("conv2d_pack_input", 3, {up, lg ? 1 : 0, vec4 ? 1 : 0}, 0b011);
+  if (vec4)
+    rec.dispatch(k, {in_texels4(src), in_texels4(yy), out(dst)}, pc,
+                 groups(uint64_t(hp) * units, 64), uint32_t(n) * ncb);
+  else
+    rec.dispatch(k, {in_texels(src), in_texels(yy), out(dst)}, pc, groups(uint64_t(hp) * wp, 64),
+                 uint32_t(n) * ncb);
 }
 
 // Carves 32-byte aligned regions of the given float counts out of a scratch tensor.
@@ -473,6 +487,12 @@ void conv2d_pack_mirror(Recorder& rec, const Tensor& x, int c0, int c1, const Te
                  x.h(), x.w(), uint32_t(bn), g.hp, g.wp, g.pad, 1, sample_blocks(mirror));
     });
   }
+}
+
+bool conv2d_set_pack_vec4(bool on) {
+  const bool old = g_pack_vec4;
+  g_pack_vec4 = on;
+  return old;
 }
 
 int conv2d_set_grad_weight_pieces(int q) {

@@ -99,4 +99,9 @@ uint32_t conv2d_set_max_grid_x(uint32_t groups);
 // the conformance suite runs 1 and 3 on some cases.
 int conv2d_set_grad_weight_pieces(int q);
 
+// Whether the input packing reads 4 pixels a texel fetch where the source's width and
+// offsets are multiples of 4 (default on; OCCFLOW_CONV_PACK_VEC4=0 turns it off). Returns
+// the previous value. A testing hook: the conformance suite runs cases both ways.
+bool conv2d_set_pack_vec4(bool on);
+
 }  // namespace occ::ops
