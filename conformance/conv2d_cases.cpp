@@ -40,6 +40,8 @@ struct Case {
                             // (conv2d_set_grad_weight_pieces; 1: the row-by-row loop)
   bool pixel_pack = false;  // the input packing fetches 1 pixel at a time even where the
                             // width allows 4 (conv2d_set_pack_vec4(false))
+  bool gw_row = false;      // grad-weight's workgroups take one kernel row each even for a
+                            // 3x3 stride-1 conv (conv2d_set_grad_weight_all_rows(false))
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -47,7 +49,7 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
                      c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
                      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
                      c.acc ? " acc" : "",
@@ -56,7 +58,7 @@ std::string describe(const Case& c) {
                      c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
                      c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
                      c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
-                     c.pixel_pack ? " pixel-pack" : "");
+                     c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -144,6 +146,18 @@ std::vector<Case> cases(bool quick) {
     if (pixel) v.push_back(a);
     v.push_back(b);
   }
+  // Grad-weight with one kernel row a workgroup (every 3x3 stride-1 case above takes all
+  // three): plain, dilated with partial chunks, through a mirror, and 1 slot a lane.
+  {
+    Case a{{2, 16, 33, 17}, 20, P{3, 1, 4, true}, 0, 2, true};
+    Case b{{3, 10, 13, 11}, 12, P{3, 1, 1, true}, 0, 1, true, false, 4096, 0, 3};
+    Case d{{2, 19, 13, 16}, 20, P{3, 1, 1, true}, 1, 0, true};
+    d.gw_pieces = 1;
+    for (Case* c : {&a, &b, &d}) {
+      c->gw_row = true;
+      v.push_back(*c);
+    }
+  }
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;
@@ -203,7 +217,9 @@ double neighbours_error(SuiteRun& run, const Tensor& view, int pad_c, bool acc) 
 template <class T>
 class HookGuard {
  public:
-  HookGuard(T (*set)(T), T value) : set_(set), active_(value != 0) {
+  HookGuard(T (*set)(T), T value) : HookGuard(set, value, value != 0) {}
+  // Sets `value` only when `active` (a bool switch turned off for a case).
+  HookGuard(T (*set)(T), T value, bool active) : set_(set), active_(active) {
     if (active_) old_ = set_(value);
   }
   ~HookGuard() {
@@ -225,15 +241,8 @@ void run_case(SuiteRun& run, const Case& c) {
   const HookGuard<uint64_t> binding_limit(ops::set_binding_limit_for_tests, c.max_binding);
   const HookGuard<uint32_t> grid_limit(ops::conv2d_set_max_grid_x, c.max_grid_x);
   const HookGuard<int> gw_pieces(ops::conv2d_set_grad_weight_pieces, c.gw_pieces);
-  struct PixelPack {  // conv2d_set_pack_vec4(false) for the case, restored however it ends
-    bool on, old = true;
-    explicit PixelPack(bool p) : on(p) {
-      if (on) old = ops::conv2d_set_pack_vec4(false);
-    }
-    ~PixelPack() {
-      if (on) ops::conv2d_set_pack_vec4(old);
-    }
-  } const pixel_pack(c.pixel_pack);
+  const HookGuard<bool> pixel_pack(ops::conv2d_set_pack_vec4, false, c.pixel_pack);
+  const HookGuard<bool> gw_row(ops::conv2d_set_grad_weight_all_rows, false, c.gw_row);
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

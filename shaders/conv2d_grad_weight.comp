@@ -33,6 +33,10 @@ layout(constant_id = 6) const int Q = 1;
 // prediction's 2 outputs, an image's 3 inputs): the others' products are not computed.
 layout(constant_id = 7) const int NO = 8;
 layout(constant_id = 8) const int NI = 8;
+// ALL_ROWS (stride 1, K = 3): a workgroup takes every kernel row (gl_WorkGroupID.z = 0), so
+// each fetched g pixel serves K times the products (x's rows are fetched per kernel row
+// as before): ~2x fewer texel fetches a product; the sums K times as many.
+layout(constant_id = 9) const bool ALL_ROWS = false;
 // Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
 layout(set = 0, binding = 0) uniform samplerBuffer XP;
 layout(set = 0, binding = 1) uniform samplerBuffer GP;
@@ -52,6 +56,7 @@ layout(push_constant) uniform PC {
 #define MAXK 5
 #define MAXP 8
 #define MAXQ 4
+#define MAXKR 3  // kernel rows a workgroup takes (ALL_ROWS: K = 3)
 
 // The 8 floats of block i (texels 2i, 2i + 1).
 void load8(samplerBuffer t, uint i, out float f[8]) {
@@ -68,7 +73,7 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
 #define PIECES()                                                                             \
   {                                                                                          \
     float g[MAXQ][MAXP][8];                                                                  \
-    float xin[MAXQ][MAXP + MAXK - 1][8];                                                     \
+    float xin[MAXKR][MAXQ][MAXP + MAXK - 1][8]; /* [kernel row r][piece][pixel][channel] */ \
     float xs[MAXQ][MAXK][MAXP][8]; /* stride 2: x of (tap kx, pixel j) */                    \
     [[unroll]] for (int q = 0; q < Q; ++q) {                                                 \
       const uint x0 = STRIDE == 1 ? (inv[q] / uint(DIL)) * uint(P * DIL) + inv[q] % uint(DIL) \
@@ -78,8 +83,9 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
         [[unroll]] for (int o = 0; o < 8; ++o) g[q][j][o] = live[q] ? g[q][j][o] : 0.0;      \
       }                                                                                      \
       if (STRIDE == 1) {                                                                     \
-        [[unroll]] for (int m = 0; m < P + K - 1; ++m)                                       \
-          load8(XP, xrow[q] + x0 + uint(m * DIL), xin[q][m]);                                \
+        [[unroll]] for (int r = 0; r < KR; ++r)                                              \
+          [[unroll]] for (int m = 0; m < P + K - 1; ++m)                                     \
+            load8(XP, xrow[q] + uint(r * DIL) * pc.wp + x0 + uint(m * DIL), xin[r][q][m]);   \
       } else {                                                                               \
         [[unroll]] for (int kx = 0; kx < K; ++kx)                                            \
           [[unroll]] for (int j = 0; j < P; ++j)                                             \
@@ -91,13 +97,15 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
         [[unroll]] for (int j = 0; j < P; ++j)                                               \
           [[unroll]] for (int o = 0; o < NO; ++o) accb[o] += g[q][j][o];                     \
     }                                                                                        \
+    [[unroll]] for (int r = 0; r < KR; ++r)                                                  \
     [[unroll]] for (int kx = 0; kx < K; ++kx)                                                \
       [[unroll]] for (int o = 0; o < NO; ++o)                                                \
         [[unroll]] for (int q = 0; q < Q; ++q)                                               \
           [[unroll]] for (int j = 0; j < P; ++j)                                             \
             [[unroll]] for (int i = 0; i < NI; ++i)                                          \
-              acc[kx][o][i] = fma(g[q][j][o], STRIDE == 1 ? xin[q][j + kx][i] : xs[q][kx][j][i], \
-                                  acc[kx][o][i]);                                            \
+              acc[r][kx][o][i] = fma(g[q][j][o],                                             \
+                                     STRIDE == 1 ? xin[r][q][j + kx][i] : xs[q][kx][j][i],   \
+                                     acc[r][kx][o][i]);                                      \
   }
 
 // The packed rows of image n that output row oy reads: x (block cb, kernel row ky), g (block ob).
@@ -116,16 +124,21 @@ uint div_fixed(uint a, uint b, float inv_b) {
 
 void main() {
   const uint lane = gl_SubgroupInvocationID;
-  const uint chunk = gl_WorkGroupID.x, ky = gl_WorkGroupID.z;
+  const uint chunk = gl_WorkGroupID.x;
+  // Kernel rows ky0 .. ky0 + KR - 1 (all of them, or row gl_WorkGroupID.z).
+  const bool all_rows = ALL_ROWS && STRIDE == 1 && K <= MAXKR;
+  const int KR = all_rows ? K : 1;
+  const uint ky = all_rows ? 0u : gl_WorkGroupID.z;
   const uint ob = gl_WorkGroupID.y / pc.ncb_x, cb = gl_WorkGroupID.y - ob * pc.ncb_x;
   const uint PSTEP = STRIDE == 1 ? uint(DIL) : 1u;
   const bool do_bias = pc.cb0 + cb == 0u && ky == 0u;
 
-  float acc[MAXK][8][8];  // [kx][co][ci]
+  float acc[MAXKR][MAXK][8][8];  // [kernel row - ky][kx][co][ci]
   float accb[8];
-  [[unroll]] for (int kx = 0; kx < K; ++kx)
-    [[unroll]] for (int o = 0; o < 8; ++o)
-      [[unroll]] for (int i = 0; i < 8; ++i) acc[kx][o][i] = 0.0;
+  [[unroll]] for (int r = 0; r < KR; ++r)
+    [[unroll]] for (int kx = 0; kx < K; ++kx)
+      [[unroll]] for (int o = 0; o < 8; ++o)
+        [[unroll]] for (int i = 0; i < 8; ++i) acc[r][kx][o][i] = 0.0;
   [[unroll]] for (int o = 0; o < 8; ++o) accb[o] = 0.0;
 
   const uint r0 = chunk * pc.rows_per_chunk, r1 = min(pc.total_rows, r0 + pc.rows_per_chunk);
@@ -168,19 +181,20 @@ void main() {
   // are active: 8x fewer stores than one per entry).
   const uint pbase = pc.part_off + chunk * pc.n_entries;
   const uint ci = (pc.cb0 + cb) * 8u + lane;
+  [[unroll]] for (int r = 0; r < KR; ++r)
   [[unroll]] for (int kx = 0; kx < K; ++kx)
     [[unroll]] for (int o = 0; o < NO; ++o) {
       const uint co = ob * 8u + uint(o);
       float mine = 0.0;
       [[unroll]] for (int i = 0; i < NI; ++i) {
-        float v = acc[kx][o][i];
+        float v = acc[r][kx][o][i];
         v += subgroupShuffleXor(v, 1u);
         v += subgroupShuffleXor(v, 2u);
         v += subgroupShuffleXor(v, 4u);
         mine = lane == uint(i) ? v : mine;
       }
       if (co < pc.cout && ci < pc.cin) {
-        const uint e = pbase + ((co * pc.cin + ci) * uint(K) + ky) * uint(K) + uint(kx);
+        const uint e = pbase + ((co * pc.cin + ci) * uint(K) + ky + uint(r)) * uint(K) + uint(kx);
         Part[e] = DIRECT && pc.accumulate != 0u ? Part[e] + mine : mine;
       }
     }

@@ -657,6 +657,13 @@ struct GradWeightPlan {
 // same P) and no more rows. (OCCFLOW_CONV_GW_P may differ from the forward's P.)
 bool grad_weight_reads_mirror(const Shape& xs, int cout, const Conv2dParams& p);
 
+// Whether grad-weight's workgroups take every kernel row (the shader's ALL_ROWS: 3x3 stride
+// 1 after the 1x1 reduction; conv2d_set_grad_weight_all_rows, OCCFLOW_CONV_GW_ALL_ROWS).
+bool g_gw_all_rows = env_int("OCCFLOW_CONV_GW_ALL_ROWS", 1) != 0;
+bool gw_all_rows(const Conv2dParams& ep) {
+  return g_gw_all_rows && ep.k == 3 && ep.stride == 1;
+}
+
 // mirror: x is read from a mirror (not packed, so not counted in the budget).
 GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p0,
                                 bool mirror = false) {
@@ -692,7 +699,7 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
     return c;
   };
   constexpr uint64_t kPartialBytes = (128ull << 20) - 256;
-  const uint32_t wg_per_chunk = g.ncb_g * g.x.cbc * uint32_t(g.x.k);
+  const uint32_t wg_per_chunk = g.ncb_g * g.x.cbc * uint32_t(gw_all_rows(p) ? 1 : g.x.k);
   const uint32_t slice_rows = uint32_t(g.x.n * g.x.ho),
                  want = (64 + wg_per_chunk - 1) / wg_per_chunk;
   g.rows_per_chunk = std::max(1u, std::min((slice_rows + want - 1) / want, 16384 / g.segs));
@@ -776,12 +783,13 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
       (q > 1 || 4 * g.x.n_inv <= 3 * 8 * g.segs) && uint64_t(x.n()) * ys.h < (1u << 24);
   // One chunk in all (and no 1x1 reduction): the kernel writes dw and db itself.
   const bool direct = g.chunks == 1 && ep.k == p.k;
+  const bool all_rows = gw_all_rows(ep);
   // The shader's NO / NI: the channels of a lone output / input block (8: all).
   const int no = std::min(cout, 8), ni = std::min(x.c(), 8);
-  const Kernel& k1 = ctx.kernels().get(
-      "conv2d_grad_weight", 4,
-      {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0, flat ? q : 1, no, ni},
-      0b0011);
+  const Kernel& k1 = ctx.kernels().get("conv2d_grad_weight", 4,
+                                       {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0,
+                                        direct ? 1 : 0, flat ? q : 1, no, ni, all_rows ? 1 : 0},
+                                       0b0011);
   uint32_t chunk0 = 0;
   for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
     const int cnt = std::min(g.x.n, x.n() - n0);
@@ -833,7 +841,7 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
            accumulate ? 1u : 0u,
            bind_offset(ctx, db)};
       rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(direct ? dw : part), out(db)}, pc,
-                   chunks, g.ncb_g * nc, uint32_t(ep.k));
+                   chunks, g.ncb_g * nc, all_rows ? 1u : uint32_t(ep.k));
     }
     chunk0 += chunks;
   }
@@ -973,6 +981,12 @@ void conv2d_backward(Recorder& rec, const Tensor& dy, const Tensor& y, const Ten
   const auto regions = carve(ctx, op, sa, {gi.weight_floats(), gi.input_floats()});
   const SharedDy sd{regions[1], gi.hp, gi.wp, uint32_t(gi.pad)};
   grad_weight_blocked(rec, op, dy, y, x, dw, db, p, accumulate_w, sb, mirror, use_mirror, &sd);
+}
+
+bool conv2d_set_grad_weight_all_rows(bool on) {
+  const bool old = g_gw_all_rows;
+  g_gw_all_rows = on;
+  return old;
 }
 
 }  // namespace occ::ops
