@@ -158,6 +158,12 @@ std::vector<Case> cases(bool quick) {
       v.push_back(*c);
     }
   }
+  // Grad-weight lanes on pairs of rows (even heights, dilation 1): a row's column blocks
+  // not a multiple of 8 (the last iteration partly past the end), through a mirror, in
+  // sample slices.
+  v.push_back({{3, 20, 10, 14}, 12, P{3, 1, 1, true}, 1, 0, true});
+  v.push_back({{2, 27, 8, 16}, 16, P{3, 1, 1, false}, 0, 1, true, false, 0, 0, 5});
+  v.push_back({{3, 10, 12, 11}, 12, P{3, 1, 1, true}, 0, 1, false, false, 40000});
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;
