@@ -164,6 +164,11 @@ std::vector<Case> cases(bool quick) {
   v.push_back({{3, 20, 10, 14}, 12, P{3, 1, 1, true}, 1, 0, true});
   v.push_back({{2, 27, 8, 16}, 16, P{3, 1, 1, false}, 0, 1, true, false, 0, 0, 5});
   v.push_back({{3, 10, 12, 11}, 12, P{3, 1, 1, true}, 0, 1, false, false, 40000});
+  for (int q : {3, 4}) {  // stacks of 3 and 4 rows (a height of 12)
+    Case c{{2, 12, 12, 10}, 10, P{3, 1, 1, true}, 1, 1, true};
+    c.gw_pieces = q;
+    v.push_back(c);
+  }
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;

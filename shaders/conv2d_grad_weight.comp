@@ -37,10 +37,10 @@ layout(constant_id = 8) const int NI = 8;
 // each fetched g pixel serves K times the products (x's rows are fetched per kernel row
 // as before): ~2x fewer texel fetches a product; the sums K times as many.
 layout(constant_id = 9) const bool ALL_ROWS = false;
-// PAIRS (FLAT, Q = 2, ALL_ROWS, dilation 1; the host: Ho and every chunk's rows even): a
-// lane's 2 pieces are the same columns of output rows oy, oy + 1, whose 3 kernel rows
-// each read x rows oy .. oy + 3: 4 x rows fetched instead of 6.
-layout(constant_id = 10) const bool PAIRS = false;
+// STACKED (FLAT, ALL_ROWS, dilation 1; the host: Ho and every chunk's rows multiples of
+// Q): a lane's Q pieces are the same columns of output rows oy .. oy + Q - 1, whose 3
+// kernel rows read x rows oy .. oy + Q + 1: Q + 2 x rows fetched instead of 3 Q.
+layout(constant_id = 10) const bool STACKED = false;
 // Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
 layout(set = 0, binding = 0) uniform samplerBuffer XP;
 layout(set = 0, binding = 1) uniform samplerBuffer GP;
@@ -79,7 +79,7 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
     float g[MAXQ][MAXP][8];                                                                  \
     float xin[MAXKR][MAXQ][MAXP + MAXK - 1][8]; /* [kernel row r][piece][pixel][channel] */ \
     float xs[MAXQ][MAXK][MAXP][8]; /* stride 2: x of (tap kx, pixel j) */                    \
-    float xp[MAXKR + 1][MAXP + MAXK - 1][8]; /* PAIRS: x rows oy .. oy + 3 */                \
+    float xp[MAXKR + MAXQ - 1][MAXP + MAXK - 1][8]; /* STACKED: x rows oy .. oy + Q + 1 */   \
     [[unroll]] for (int q = 0; q < Q; ++q) {                                                 \
       const uint x0 = STRIDE == 1 ? (inv[q] / uint(DIL)) * uint(P * DIL) + inv[q] % uint(DIL) \
                                   : inv[q] * uint(P);                                        \
@@ -87,9 +87,9 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
         load8(GP, grow[q] + x0 + uint(j) * PSTEP, g[q][j]);                                  \
         [[unroll]] for (int o = 0; o < 8; ++o) g[q][j][o] = live[q] ? g[q][j][o] : 0.0;      \
       }                                                                                      \
-      if (pairs) {                                                                           \
+      if (stacked) {                                                                         \
         if (q == 0)                                                                          \
-          [[unroll]] for (int t = 0; t < KR + 1; ++t)                                        \
+          [[unroll]] for (int t = 0; t < KR + Q - 1; ++t)                                    \
             [[unroll]] for (int m = 0; m < P + K - 1; ++m)                                   \
               load8(XP, xrow[0] + uint(t) * pc.wp + x0 + uint(m), xp[t][m]);                 \
       } else if (STRIDE == 1) {                                                              \
@@ -114,7 +114,7 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
           [[unroll]] for (int j = 0; j < P; ++j)                                             \
             [[unroll]] for (int i = 0; i < NI; ++i)                                          \
               acc[r][kx][o][i] = fma(g[q][j][o],                                             \
-                                     pairs         ? xp[min(q + r, MAXKR)][j + kx][i]        \
+                                     stacked       ? xp[q + r][j + kx][i]                    \
                                      : STRIDE == 1 ? xin[r][q][j + kx][i]                    \
                                                    : xs[q][kx][j][i],                        \
                                      acc[r][kx][o][i]);                                      \
@@ -140,7 +140,7 @@ void main() {
   // Kernel rows ky0 .. ky0 + KR - 1 (all of them, or row gl_WorkGroupID.z).
   const bool all_rows = ALL_ROWS && STRIDE == 1 && K <= MAXKR;
   const int KR = all_rows ? K : 1;
-  const bool pairs = PAIRS && FLAT && Q == 2 && all_rows && DIL == 1;
+  const bool stacked = STACKED && FLAT && all_rows && DIL == 1;
   const uint ky = all_rows ? 0u : gl_WorkGroupID.z;
   const uint ob = gl_WorkGroupID.y / pc.ncb_x, cb = gl_WorkGroupID.y - ob * pc.ncb_x;
   const uint PSTEP = STRIDE == 1 ? uint(DIL) : 1u;
@@ -155,17 +155,17 @@ void main() {
   [[unroll]] for (int o = 0; o < 8; ++o) accb[o] = 0.0;
 
   const uint r0 = chunk * pc.rows_per_chunk, r1 = min(pc.total_rows, r0 + pc.rows_per_chunk);
-  if (pairs) {
-    // A slot a lane an iteration: (row pair, column block) slots s + lane.
-    const uint s1 = (r1 - r0) / 2u * pc.n_inv;
+  if (stacked) {
+    // A slot a lane an iteration: (Q rows, column block) slots s + lane.
+    const uint s1 = (r1 - r0) / uint(Q) * pc.n_inv;
     for (uint s = 0; s < s1; s += 8u) {
       uint inv[MAXQ], xrow[MAXQ], grow[MAXQ];
       bool live[MAXQ];
       const uint sq = s + lane;
       const uint rel = min(sq, s1 - 1u);
       const uint dr = div_fixed(rel, pc.n_inv, pc.inv_ninv);
-      const uint r = r0 + 2u * dr, n = div_fixed(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
-      [[unroll]] for (int q = 0; q < 2; ++q) {
+      const uint r = r0 + uint(Q) * dr, n = div_fixed(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
+      [[unroll]] for (int q = 0; q < Q; ++q) {
         live[q] = sq < s1;
         inv[q] = rel - dr * pc.n_inv;
         xrow[q] = x_row(n, cb, oy + uint(q), ky);

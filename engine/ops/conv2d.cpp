@@ -660,8 +660,9 @@ bool grad_weight_reads_mirror(const Shape& xs, int cout, const Conv2dParams& p);
 // Whether grad-weight's workgroups take every kernel row (the shader's ALL_ROWS: 3x3 stride
 // 1 after the 1x1 reduction; conv2d_set_grad_weight_all_rows, OCCFLOW_CONV_GW_ALL_ROWS).
 bool g_gw_all_rows = env_int("OCCFLOW_CONV_GW_ALL_ROWS", 1) != 0;
-// Whether its lanes take pairs of rows (the shader's PAIRS; OCCFLOW_CONV_GW_PAIRS=0: off).
-bool g_gw_pairs = env_int("OCCFLOW_CONV_GW_PAIRS", 1) != 0;
+// Whether its lanes take stacks of rows (the shader's STACKED; OCCFLOW_CONV_GW_STACKED=0:
+// independent slots).
+bool g_gw_stacked = env_int("OCCFLOW_CONV_GW_STACKED", 1) != 0;
 bool gw_all_rows(const Conv2dParams& ep) {
   return g_gw_all_rows && ep.k == 3 && ep.stride == 1;
 }
@@ -705,9 +706,10 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   const uint32_t slice_rows = uint32_t(g.x.n * g.x.ho),
                  want = (64 + wg_per_chunk - 1) / wg_per_chunk;
   g.rows_per_chunk = std::max(1u, std::min((slice_rows + want - 1) / want, 16384 / g.segs));
-  // An even count where the lanes take pairs of rows (the shader's PAIRS).
-  if (gw_all_rows(p) && p.dilation == 1 && g.x.ho % 2 == 0)
-    g.rows_per_chunk += g.rows_per_chunk % 2;
+  // A multiple of the slots a lane takes where they are stacked rows (the shader's STACKED).
+  const uint32_t q = uint32_t(g_gw_pieces);
+  if (gw_all_rows(p) && p.dilation == 1 && g.x.ho % q == 0)
+    g.rows_per_chunk = (g.rows_per_chunk + q - 1) / q * q;
   while (4ull * all_chunks() * g.entries > kPartialBytes &&
          g.rows_per_chunk < uint32_t(xs.n * g.x.ho))
     g.rows_per_chunk *= 2;
@@ -789,16 +791,16 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   // One chunk in all (and no 1x1 reduction): the kernel writes dw and db itself.
   const bool direct = g.chunks == 1 && ep.k == p.k;
   const bool all_rows = gw_all_rows(ep);
-  // The shader's PAIRS: a lane's 2 slots are rows oy, oy + 1 of the same columns (they share
-  // x rows); every pair then lies in one image and one chunk.
-  const bool pairs = g_gw_pairs && flat && q == 2 && all_rows && ep.dilation == 1 &&
-                     ys.h % 2 == 0 && g.rows_per_chunk % 2 == 0;
+  // The shader's STACKED: a lane's q slots are rows oy .. oy + q - 1 of the same columns
+  // (they share x rows); each stack then lies in one image and one chunk.
+  const bool stacked = g_gw_stacked && flat && q > 1 && all_rows && ep.dilation == 1 &&
+                       ys.h % q == 0 && g.rows_per_chunk % uint32_t(q) == 0;
   // The shader's NO / NI: the channels of a lone output / input block (8: all).
   const int no = std::min(cout, 8), ni = std::min(x.c(), 8);
   const Kernel& k1 =
       ctx.kernels().get("conv2d_grad_weight", 4,
                         {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0,
-                         flat ? q : 1, no, ni, all_rows ? 1 : 0, pairs ? 1 : 0},
+                         flat ? q : 1, no, ni, all_rows ? 1 : 0, stacked ? 1 : 0},
                         0b0011);
   uint32_t chunk0 = 0;
   for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
