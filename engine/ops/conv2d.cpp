@@ -702,7 +702,9 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
     return c;
   };
   constexpr uint64_t kPartialBytes = (128ull << 20) - 256;
-  const uint32_t wg_per_chunk = g.ncb_g * g.x.cbc * uint32_t(gw_all_rows(p) ? 1 : g.x.k);
+  // (Counted as kernel rows: a workgroup that takes all 3 rows is 3 rows' work, so the
+  // chunking is the same either way.)
+  const uint32_t wg_per_chunk = g.ncb_g * g.x.cbc * uint32_t(g.x.k);
   const uint32_t slice_rows = uint32_t(g.x.n * g.x.ho),
                  want = (64 + wg_per_chunk - 1) / wg_per_chunk;
   g.rows_per_chunk = std::max(1u, std::min((slice_rows + want - 1) / want, 16384 / g.segs));
