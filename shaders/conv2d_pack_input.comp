@@ -37,12 +37,18 @@ layout(push_constant) uniform PC {
   float inv_wp;  // 1 / wp
   uint p_sncb;   // channel blocks a sample of the destination holds (ncb, or more: a mirror)
 } pc;
+// a / b for a < 2^24 (checked on the host) with inv_b = 1 / b: float(a) is exact, so the
+// float quotient is off by one at most (vector integer division is a per-lane loop).
+uint div_rows(uint a, uint b, float inv_b) {
+  const uint q = uint(float(a) * inv_b);
+  return q * b > a ? q - 1u : (q + 1u) * b <= a ? q + 1u : q;
+}
+
 // VEC4: unit `r` of the plane (see VEC4 above).
 void pack_units(uint n, uint cb, uint r) {
   const uint w4 = pc.w / 4u, upr = pc.wp - 3u * w4;
   if (r >= pc.hp * upr) return;
-  uint u = uint(float(r) * pc.inv_wp);
-  u = u * upr > r ? u - 1u : (u + 1u) * upr <= r ? u + 1u : u;
+  const uint u = div_rows(r, upr, pc.inv_wp);
   const uint k = r - u * upr;
   const bool group = k >= pc.pad && k < pc.pad + w4;
   // First destination pixel: k (left border), pad + 4 g (a group), k + 3 w / 4 (right).
@@ -86,9 +92,7 @@ void main() {
   }
   const uint r = gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x;
   if (r >= plane) return;
-  // r < 2^24 (checked on the host), so float(r) is exact and u is off by one at most.
-  uint u = uint(float(r) * pc.inv_wp);
-  u = u * pc.wp > r ? u - 1u : (u + 1u) * pc.wp <= r ? u + 1u : u;
+  const uint u = div_rows(r, pc.wp, pc.inv_wp);
   const uint v = r - u * pc.wp;
   const int t = int(u) - int(pc.pad), s = int(v) - int(pc.pad);
   const int ts = UP == 1 ? t : t / UP, ss = UP == 1 ? s : s / UP;

@@ -666,6 +666,14 @@ bool g_gw_stacked = env_int("OCCFLOW_CONV_GW_STACKED", 1) != 0;
 bool gw_all_rows(const Conv2dParams& ep) {
   return g_gw_all_rows && ep.k == 3 && ep.stride == 1;
 }
+// The rows a stack holds where a lane's slots are stacked rows (the shader's STACKED:
+// all kernel rows, dilation 1, output height ho a multiple of the slots), else 0. Chunks
+// then hold whole stacks.
+uint32_t gw_stack_rows(const Conv2dParams& ep, int ho) {
+  const int q = g_gw_pieces;
+  return g_gw_stacked && q > 1 && gw_all_rows(ep) && ep.dilation == 1 && ho % q == 0 ? uint32_t(q)
+                                                                                     : 0u;
+}
 
 // mirror: x is read from a mirror (not packed, so not counted in the budget).
 GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p0,
@@ -708,9 +716,7 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   const uint32_t slice_rows = uint32_t(g.x.n * g.x.ho),
                  want = (64 + wg_per_chunk - 1) / wg_per_chunk;
   g.rows_per_chunk = std::max(1u, std::min((slice_rows + want - 1) / want, 16384 / g.segs));
-  // A multiple of the slots a lane takes where they are stacked rows (the shader's STACKED).
-  const uint32_t q = uint32_t(g_gw_pieces);
-  if (gw_all_rows(p) && p.dilation == 1 && g.x.ho % q == 0)
+  if (const uint32_t q = gw_stack_rows(p, g.x.ho))  // whole stacks a chunk
     g.rows_per_chunk = (g.rows_per_chunk + q - 1) / q * q;
   while (4ull * all_chunks() * g.entries > kPartialBytes &&
          g.rows_per_chunk < uint32_t(xs.n * g.x.ho))
@@ -794,9 +800,10 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   const bool direct = g.chunks == 1 && ep.k == p.k;
   const bool all_rows = gw_all_rows(ep);
   // The shader's STACKED: a lane's q slots are rows oy .. oy + q - 1 of the same columns
-  // (they share x rows); each stack then lies in one image and one chunk.
-  const bool stacked = g_gw_stacked && flat && q > 1 && all_rows && ep.dilation == 1 &&
-                       ys.h % q == 0 && g.rows_per_chunk % uint32_t(q) == 0;
+  // (they share x rows); each stack lies in one image and one chunk (the plan made chunks
+  // of whole stacks).
+  const uint32_t stack = gw_stack_rows(ep, ys.h);
+  const bool stacked = flat && stack != 0 && g.rows_per_chunk % stack == 0;
   // The shader's NO / NI: the channels of a lone output / input block (8: all).
   const int no = std::min(cout, 8), ni = std::min(x.c(), 8);
   const Kernel& k1 =
