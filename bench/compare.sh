@@ -29,6 +29,12 @@ else
   configs=("lite 4 128x128 $ALL_ON" "paper 1 320x320 $ALL_ON")
 fi
 
+json_field() {  # file field -> the value, or empty
+  "$PYTHON" -c 'import json,sys
+try: print(json.load(open(sys.argv[1]))[sys.argv[2]])
+except Exception: pass' "$1" "$2" 2>/dev/null
+}
+
 json_ms() {  # file -> median_step_ms, or empty
   "$PYTHON" -c 'import json,sys
 try: print(json.load(open(sys.argv[1]))["median_step_ms"])
@@ -47,6 +53,7 @@ else
 fi
 
 summary=()
+gflop_list=()
 status=0
 for c in "${configs[@]}"; do
   read -r preset batch size switches <<<"$c"
@@ -89,7 +96,17 @@ for c in "${configs[@]}"; do
   fi
   summary+=("$(printf '%-6s b%-2s %-8s  occflow %10s ms  pytorch %10s ms  ratio occflow/pytorch %s' \
     "$preset" "$batch" "$size" "${occ_ms:-n/a}" "${pt_ms:-n/a}" "$ratio")")
+  gflop_list+=("$preset b$batch $size $(json_field "$OUT/occflow_$tag.json" gflop)")
 done
+
+# The floor that the device's arithmetic sets: occflow's conv and correlation GFLOP a step
+# at the best rate a pure multiply-add kernel reaches on the device (bench ops fma_peak).
+peak=""
+if [ $have_occflow_bench = 1 ] && LP_NUM_THREADS="$THREADS" "$OCCFLOW" bench ops --filter fma_peak \
+     --json "$OUT/fma_peak.json" >/dev/null 2>&1; then
+  peak="$("$PYTHON" -c 'import json,sys
+print("%.1f" % max(r["gflops"] for r in json.load(open(sys.argv[1]))["ops"]))' "$OUT/fma_peak.json" 2>/dev/null)"
+fi
 
 echo
 # The host's CPU: lavapipe's code is 256-bit vectors without FMA on every x86 host, while
@@ -100,4 +117,14 @@ isa="$(grep -qw avx512f /proc/cpuinfo && echo avx512f || (grep -qw avx2 /proc/cp
 echo "host: ${cpu:-unknown} ($isa)"
 echo "threads $THREADS, $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)"
 for s in "${summary[@]}"; do echo "$s"; done
+if [ -n "$peak" ]; then
+  echo "device multiply-add peak (occflow bench ops --filter fma_peak): $peak GFLOP/s"
+  for g in "${gflop_list[@]}"; do
+    read -r gp gb gs gf <<<"$g"
+    [ -n "$gf" ] && "$PYTHON" -c 'import sys
+gf, peak = float(sys.argv[4]), float(sys.argv[5])
+print("%-6s %-3s %-8s  %.1f GFLOP a step: >= %.0f ms of arithmetic alone at that peak" % (sys.argv[1], sys.argv[2], sys.argv[3], gf, gf / peak * 1e3))' \
+      "$gp" "$gb" "$gs" "$gf" "$peak"
+  done
+fi
 exit $status

@@ -353,10 +353,17 @@ std::vector<DispatchTime> Recorder::dispatch_times() const {
   return out;
 }
 
+void Recorder::add_flops(double flops) {
+  if (finished_) throw std::logic_error("Recorder::add_flops after finish()");
+  ensure_segment();
+  segments_.back().flops += flops;
+  total_flops_ += flops;
+}
+
 std::vector<SegmentTime> Recorder::segment_times() const {
   std::vector<SegmentTime> out;
   for (const auto& s : segments_) {
-    SegmentTime t{s.name, 0.0, s.dispatches, s.barriers};
+    SegmentTime t{s.name, 0.0, s.dispatches, s.barriers, s.flops};
     if (ran_ && s.queries) {
       uint64_t ts[2] = {0, 0};
       if (vkGetQueryPoolResults(ctx_.device(), s.queries, 0, 2, sizeof ts, ts, 8,

@@ -68,6 +68,7 @@ struct SegmentTime {
   double ms = 0;
   uint32_t dispatches = 0;
   uint32_t barriers = 0;
+  double flops = 0;  // the nominal arithmetic its ops declared (Recorder::add_flops)
 };
 
 class Recorder {
@@ -102,6 +103,12 @@ class Recorder {
   // a derived copy never outlives its source's contents. Owned by the recorder.
   Derived derived(const Tensor& src, const std::string& key, size_t floats);
 
+  // Declares the nominal floating-point work (2 per multiply-add) of the dispatches just
+  // recorded, counted against the current segment: a run's rate is flops / time. Ops with
+  // heavy arithmetic (conv2d, correlation) declare it; memory-bound ones need not.
+  void add_flops(double flops);
+  double flops() const { return total_flops_; }
+
   // Ends recording. Called by run() if not yet called.
   void finish();
   // Submits every segment in order and waits. May be called many times (replay).
@@ -125,6 +132,7 @@ class Recorder {
     VkCommandBuffer cb = VK_NULL_HANDLE;
     VkQueryPool queries = VK_NULL_HANDLE;
     uint32_t dispatches = 0, barriers = 0;
+    double flops = 0;
   };
   struct ProbedDispatch {
     std::string kernel;
@@ -147,6 +155,7 @@ class Recorder {
   std::map<std::tuple<VkBuffer, uint64_t, uint64_t, uint32_t>, VkBufferView> views_;
   uint32_t sets_in_pool_ = 0;
   uint32_t total_dispatches_ = 0, total_barriers_ = 0;
+  double total_flops_ = 0;
   bool ran_ = false;
   bool profile_ = false;
   std::vector<VkQueryPool> probe_pools_;

@@ -27,6 +27,7 @@ struct BenchFlags {
 struct Timing {
   double median_ms = 0, build_ms = 0, first_ms = 0;
   std::map<std::string, std::vector<double>> segments;
+  std::map<std::string, double> flops;  // the nominal arithmetic a segment's ops declare
   std::vector<std::string> order;
 };
 
@@ -75,15 +76,25 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
       "memory: activations {:.0f} MiB (planned peak; {:.0f} MiB without reuse), {:.0f} MiB "
       "persistent, parameters {:.1f} MiB\n",
       mem.planned_peak / MiB, mem.planned_naive / MiB, mem.persistent / MiB, mem.parameters / MiB);
-  fmt::print("{:<28} {:>10}\n", "segment", "median ms");
+  // GFLOP: the conv and correlation arithmetic a segment declares (2 per multiply-add);
+  // GFLOP/s over the segment's whole time, so small levels show their fixed costs.
+  fmt::print("{:<28} {:>10} {:>8} {:>8}\n", "segment", "median ms", "GFLOP", "GFLOP/s");
   nlohmann::json segs = nlohmann::json::array();
+  double gflop = 0;
   for (const auto& name : t.order) {
     auto v = t.segments.at(name);
     std::sort(v.begin(), v.end());
-    double m = v[v.size() / 2];
-    fmt::print("{:<28} {:>10.2f}\n", name, m);
-    segs.push_back({{"name", name}, {"median_ms", m}});
+    const double m = v[v.size() / 2], gf = t.flops.at(name) * 1e-9;
+    gflop += gf;
+    if (gf > 0)
+      fmt::print("{:<28} {:>10.2f} {:>8.3f} {:>8.1f}\n", name, m, gf, m > 0 ? gf / m * 1e3 : 0.0);
+    else
+      fmt::print("{:<28} {:>10.2f}\n", name, m);
+    segs.push_back({{"name", name}, {"median_ms", m}, {"gflop", gf}});
   }
+  fmt::print(
+      "arithmetic: {:.2f} GFLOP a run (conv2d, correlation), {:.1f} GFLOP/s over the median\n",
+      gflop, gflop / t.median_ms * 1e3);
   if (!b.json.empty()) {
     std::ofstream f(b.json);
     if (!f) throw std::runtime_error("cannot write " + b.json);
@@ -96,6 +107,7 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
                         {"median_step_ms", t.median_ms},
                         {"steps_per_s", 1000.0 / t.median_ms},
                         {"activation_peak_bytes", mem.planned_peak},
+                        {"gflop", gflop},
                         {"segments", segs}}
              .dump(2)
       << "\n";
@@ -147,7 +159,10 @@ Timing measure(Build build, Step step, Segs segs) {
     step();
     ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
     for (const auto& s : segs()) {
-      if (!t.segments.count(s.name)) t.order.push_back(s.name);
+      if (!t.segments.count(s.name)) {
+        t.order.push_back(s.name);
+        t.flops[s.name] = s.flops;
+      }
       t.segments[s.name].push_back(s.ms);
     }
   }

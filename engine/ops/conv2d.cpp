@@ -50,6 +50,14 @@ Conv2dParams effective(const Shape& x, const Conv2dParams& p) {
   return reduces_to_1x1(x, p) ? Conv2dParams{1, 1, 1, p.lrelu} : p;
 }
 
+// The nominal multiply-adds of one pass (forward, grad-input or grad-weight: the same
+// count), 2 flops each, with the taps a 1x1-reducible conv skips not counted.
+double pass_flops(const Shape& x, int cout, const Conv2dParams& p0) {
+  const Conv2dParams p = effective(x, p0);
+  const double ho = p.out_size(x.h), wo = p.out_size(x.w);
+  return 2.0 * x.n * ho * wo * cout * double(x.c) * p.k * p.k;
+}
+
 uint32_t n_chunks(const Shape& y) {
   return uint32_t((uint64_t(y.n) * y.hw() + kChunkPx - 1) / kChunkPx);
 }
@@ -531,6 +539,7 @@ void conv2d_forward(Recorder& rec, const Tensor& x, const Tensor& w, const Tenso
           fmt::format("output {} != expected {} for input {}", y.shape().str(), ys.str(),
                       x.shape().str()));
   Context& ctx = rec.context();
+  rec.add_flops(pass_flops(x.shape(), cout, p));
   if (mirror.defined()) {
     require(conv2d_mirror_shape(ctx, x.shape(), p).has_value(), op,
             "this conv cannot read a mirror (see conv2d_mirror_shape)");
@@ -602,6 +611,7 @@ void conv2d_grad_input(Recorder& rec, const Tensor& dy, const Tensor& y, const T
   const Shape ys = out_shape(dx.shape(), cout, p);
   const Tensor& yy = p.lrelu ? y : dy;
   Context& ctx = rec.context();
+  rec.add_flops(pass_flops(dx.shape(), cout, p));
   if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
     run_packed(rec, op, grad_input_plan(dx.shape(), cout, p), dy, p.lrelu ? y : Tensor{}, w, true,
                Tensor{}, dx, false, accumulate, scratch);
@@ -923,6 +933,7 @@ void conv2d_grad_weight(Recorder& rec, const Tensor& dy, const Tensor& y, const 
           fmt::format("scratch must be contiguous with >= {} floats", need));
   const Tensor& yy = p.lrelu ? y : dy;
   Context& ctx = rec.context();
+  rec.add_flops(pass_flops(x.shape(), cout, p));
   if (blocked_supported(ctx) && !env_int("OCCFLOW_CONV_NAIVE", 0)) {
     grad_weight_blocked(rec, op, dy, y, x, dw, db, p, accumulate, scratch, mirror, use_mirror,
                         nullptr);
@@ -991,6 +1002,7 @@ void conv2d_backward(Recorder& rec, const Tensor& dy, const Tensor& y, const Ten
   const size_t need = conv2d_backward_scratch_floats(x.shape(), cout, p, use_mirror);
   require(scratch.defined() && scratch.contiguous() && size_t(scratch.numel()) >= need, op,
           fmt::format("scratch must be contiguous with >= {} floats", need));
+  rec.add_flops(2.0 * pass_flops(x.shape(), cout, p));  // grad-input and grad-weight
   // Grad-input's part of the scratch first (its packed dy stays there for grad-weight).
   const size_t a = backward_input_part(x.shape(), cout, p);
   const Tensor sa(scratch.buffer(), scratch.offset(), Shape{1, 1, 1, int(a)});

@@ -36,6 +36,12 @@ Shape volume_shape(const Tensor& fa, int radius) {
   return {fa.n(), d * d, fa.h(), fa.w()};
 }
 
+// Multiply-adds of one volume (each of its entries a C-long dot product), 2 flops each; the
+// backward's each target takes as many.
+double volume_flops(const Tensor& fa, int radius) {
+  return 2.0 * double(volume_shape(fa, radius).numel()) * fa.c();
+}
+
 }  // namespace
 
 void correlation_forward(Recorder& rec, const Tensor& fa, const Tensor& fb, const Tensor& y,
@@ -45,6 +51,7 @@ void correlation_forward(Recorder& rec, const Tensor& fa, const Tensor& fb, cons
   const Shape vs = volume_shape(fa, radius);
   require(y.shape() == vs, op, fmt::format("output {} != expected {}", y.shape().str(), vs.str()));
   Context& ctx = rec.context();
+  rec.add_flops(volume_flops(fa, radius));
   auto a = view_pc(ctx, fa), b = view_pc(ctx, fb), o = view_pc(ctx, y);
   const uint32_t tiles_x = uint32_t((fa.w() + kPx - 1) / kPx);
   ForwardPC pc{a.off,
@@ -114,6 +121,7 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
                 accumulate ? 1u : 0u};
   for (int target = 0; target < 2; ++target) {
     if (!(target == 0 ? dfa : dfb).defined()) continue;
+    rec.add_flops(volume_flops(fa, radius));
     const Kernel& k =
         ctx.kernels().get("correlation_backward", 6, {radius, kPx, kCb, target}, 0b001111);
     rec.dispatch(k,
