@@ -11,7 +11,7 @@ OCCFLOW_BENCH_SUITE(fma_peak) {
   for (int chains : {4, 8, 16}) {  // the best of them is the device's attainable rate
     ops::FmaPeak p;
     p.chains = chains;
-    p.iterations = (run.quick() ? 16 : 256) * 8 / chains;
+    p.iterations = (run.quick() ? 4 : 32) * 8 / chains;
     Recorder rec(run.ctx());
     ops::fma_peak(rec, y, p);
     nlohmann::json params = {{"invocations", count},
