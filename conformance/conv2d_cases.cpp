@@ -122,13 +122,15 @@ std::vector<Case> cases(bool quick) {
   v.push_back({{2, 19, 13, 11}, 20, P{3, 1, 1, true}, 1, 0, false, false, 0, 0, 0, 3});
   v.push_back({{3, 10, 17, 9}, 12, P{3, 2, 1, false}, 0, 1, true, false, 0, 0, 5, 7});
   // Grad-weight lanes taking 1 slot an iteration (the row-by-row loop where a row's 8 or
-  // 16 column blocks fill the lanes) and 3 (a chunk's last iteration partly past its end),
+  // 16 column blocks fill the lanes, or 7 of 8: its last lane past the row's end reads x
+  // and g as wide as 8 blocks) and 3 (a chunk's last iteration partly past its end),
   // stride 1 and 2, dilated.
   for (int q : {1, 3}) {
     Case a{{2, 19, 13, 16}, 20, P{3, 1, 1, true}, 1, 0, true};
     Case b{{3, 10, 17, 31}, 9, P{3, 2, 1, false}, 0, 1, false};
     Case d{{2, 9, 11, 21}, 12, P{3, 1, 2, true}, 0, 0, true};
-    for (Case* c : {&a, &b, &d}) {
+    Case e{{2, 11, 9, 14}, 10, P{3, 1, 1, true}, 0, 1, true};
+    for (Case* c : {&a, &b, &d, &e}) {
       c->gw_pieces = q;
       v.push_back(*c);
     }

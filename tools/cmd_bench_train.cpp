@@ -19,7 +19,7 @@
 namespace {
 
 struct BenchFlags {
-  std::string preset = "lite", size = "128x128", device, json, switches;
+  std::string preset = "lite", size = "128x128", device, json, switches, dispatch_csv;
   int batch = 4, warmup = 2, repeats = 5, kernels = 0;
   bool by_segment = false;
 } b;
@@ -117,6 +117,13 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
 // The heaviest kernels of the last run (per-dispatch timestamps), summed by kernel name.
 void report_kernels(const std::vector<occ::DispatchTime>& d) {
   if (b.kernels <= 0) return;
+  if (!b.dispatch_csv.empty()) {
+    std::ofstream f(b.dispatch_csv);
+    if (!f) throw std::runtime_error("cannot write " + b.dispatch_csv);
+    f << "index,segment,kernel,workgroups,ms\n";
+    for (size_t i = 0; i < d.size(); ++i)
+      f << fmt::format("{},{},{},{},{:.4f}\n", i, d[i].segment, d[i].kernel, d[i].groups, d[i].ms);
+  }
   struct Row {
     double ms = 0;
     int n = 0;
@@ -261,6 +268,8 @@ void common(CLI::App* s) {
   s->add_option("--kernels", b.kernels,
                 "Also time every dispatch and list the N heaviest kernels (adds overhead)");
   s->add_flag("--by-segment", b.by_segment, "With --kernels: one row per segment and kernel");
+  s->add_option("--dispatch-csv", b.dispatch_csv,
+                "With --kernels: every dispatch of the last run (segment, kernel, workgroups, ms)");
 }
 
 occ::tools::Registration reg_train(

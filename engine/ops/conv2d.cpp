@@ -102,8 +102,12 @@ struct Packed {
   size_t floats() const { return weight_floats() + input_floats(); }
 };
 
+// Columns: the conv kernel's slots enumerate (image, row block, column block) in one flat
+// range, so no invocation reads past column block n_inv - 1 of a row and the padded width
+// covers just those (`lane_rows`: as many as the 8 lanes of row-by-row workgroups, gx * 8
+// blocks, for grad-weight's row loop).
 Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int src_w, int cout,
-            int ho, int wo, int P, int M, int R = 1) {
+            int ho, int wo, int P, int M, int R = 1, bool lane_rows = false) {
   Packed g{};
   g.k = k;
   g.src_k = k;
@@ -127,7 +131,7 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
   int n_inv = stride == 1 ? (wo + P * dil - 1) / (P * dil) * dil : (wo + P - 1) / P;
   g.n_inv = uint32_t(n_inv);
   g.gx = uint32_t((n_inv + 7) / 8);
-  const int last = int(g.gx) * 8 - 1;
+  const int last = lane_rows ? int(g.gx) * 8 - 1 : n_inv - 1;
   int max_col;
   if (stride == 1)
     max_col = (last / dil) * P * dil + last % dil + (P - 1 + k - 1) * dil;
@@ -656,6 +660,7 @@ namespace {
 struct GradWeightPlan {
   Packed x;  // geometry of the packed x for one slice of x.n samples (its P is the shader's)
   uint32_t ncb_g, wpg, segs, rows_per_chunk, entries;
+  bool flat;                  // the shader's FLAT (slots in one flat range), else row by row
   int batch;                  // the whole batch
   uint32_t chunks_per_slice;  // chunks of a full slice (x.n samples)
   uint32_t chunks;            // over the whole batch
@@ -690,11 +695,16 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
                                 bool mirror = false) {
   const Conv2dParams p = effective(xs, p0);
   GradWeightPlan g{};
-  const int P = env_int("OCCFLOW_CONV_GW_P", 2);
-  g.x = plan(p.k, p.stride, p.dilation, 1, 1, xs.c, xs.h, xs.w, cout, p.out_size(xs.h),
-             p.out_size(xs.w), P, 1);
+  const int P = env_int("OCCFLOW_CONV_GW_P", 2), ho = p.out_size(xs.h), wo = p.out_size(xs.w);
+  g.x = plan(p.k, p.stride, p.dilation, 1, 1, xs.c, xs.h, xs.w, cout, ho, wo, P, 1);
   g.segs = g.x.gx;
-  const int last = int(g.segs) * 8 - 1, d = p.dilation;
+  // Flat slots where the row-by-row loop would leave a quarter or more of the lanes idle;
+  // with q > 1 slots a lane an iteration always (each loaded sum takes q times the products).
+  g.flat = (g_gw_pieces > 1 || 4 * g.x.n_inv <= 3 * 8 * g.segs) && uint64_t(xs.n) * ho < (1u << 24);
+  // The row loop's lanes read column blocks up to segs * 8 - 1: x and g that wide.
+  if (!g.flat)
+    g.x = plan(p.k, p.stride, p.dilation, 1, 1, xs.c, xs.h, xs.w, cout, ho, wo, P, 1, 1, true);
+  const int last = g.flat ? int(g.x.n_inv) - 1 : int(g.segs) * 8 - 1, d = p.dilation;
   const int max_ox = p.stride == 1 ? (last / d) * P * d + last % d + (P - 1) * d : last * P + P - 1;
   g.wpg = uint32_t(max_ox + 1);
   g.ncb_g = uint32_t((cout + 7) / 8);
@@ -726,6 +736,14 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   const uint32_t slice_rows = uint32_t(g.x.n * g.x.ho),
                  want = (64 + wg_per_chunk - 1) / wg_per_chunk;
   g.rows_per_chunk = std::max(1u, std::min((slice_rows + want - 1) / want, 16384 / g.segs));
+  // But each workgroup kMinIterations loop iterations at least: chunks shorter than that
+  // (the small levels' convs: 16 rows of 2 x 2 a conv) leave lanes idle and add partial
+  // sums and a reduction dispatch for work that one pass does.
+  constexpr uint32_t kMinIterations = 4;
+  const uint32_t min_rows =
+      g.flat ? (kMinIterations * 8 * uint32_t(g_gw_pieces) + g.x.n_inv - 1) / g.x.n_inv
+             : (kMinIterations + g.segs - 1) / g.segs;
+  g.rows_per_chunk = std::max(g.rows_per_chunk, std::min(min_rows, slice_rows));
   if (const uint32_t q = gw_stack_rows(p, g.x.ho))  // whole stacks a chunk
     g.rows_per_chunk = (g.rows_per_chunk + q - 1) / q * q;
   while (4ull * all_chunks() * g.entries > kPartialBytes &&
@@ -801,11 +819,8 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   // g's planes: unpadded (ho x wpg), or grad-input's zero-padded ones (read from (pad, pad)).
   const uint32_t g_hp = shared ? shared->hp : uint32_t(ys.h), g_wp = shared ? shared->wp : g.wpg;
   const uint32_t g_pad = shared ? shared->pad : 0;
-  // Flat slots where the row-by-row loop would leave a quarter or more of the lanes idle.
-  // Flat slots, q a lane an iteration: each loaded sum then takes q times the products.
   const int q = g_gw_pieces;
-  const bool flat =
-      (q > 1 || 4 * g.x.n_inv <= 3 * 8 * g.segs) && uint64_t(x.n()) * ys.h < (1u << 24);
+  const bool flat = g.flat;
   // One chunk in all (and no 1x1 reduction): the kernel writes dw and db itself.
   const bool direct = g.chunks == 1 && ep.k == p.k;
   const bool all_rows = gw_all_rows(ep);
