@@ -42,6 +42,8 @@ struct Case {
                             // width allows 4 (conv2d_set_pack_vec4(false))
   bool gw_row = false;      // grad-weight's workgroups take one kernel row each even for a
                             // 3x3 stride-1 conv (conv2d_set_grad_weight_all_rows(false))
+  bool grid_pack = false;   // the input packing's 2-D grid (workgroups a plane) even for
+                            // small planes (conv2d_set_pack_flat(false))
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -49,7 +51,7 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
                      c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
                      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
                      c.acc ? " acc" : "",
@@ -58,7 +60,8 @@ std::string describe(const Case& c) {
                      c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
                      c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
                      c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
-                     c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "");
+                     c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "",
+                     c.grid_pack ? " grid-pack" : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -171,6 +174,15 @@ std::vector<Case> cases(bool quick) {
     c.gw_pieces = q;
     v.push_back(c);
   }
+  // Small planes packed by the 2-D grid (the flat range is the default there): 1 and 4
+  // pixels a fetch, a mirror, stride 2 (grad-input's zero-inserted packing), dilated.
+  for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
+                 Case{{3, 11, 6, 8}, 10, P{3, 1, 2, true}, 2, 1, false},
+                 Case{{3, 10, 17, 31}, 9, P{3, 2, 1, false}, 0, 1, false},
+                 Case{{2, 7, 5, 3}, 6, P{3, 1, 1, true}, 1, 1, true}}) {
+    c.grid_pack = true;
+    v.push_back(c);
+  }
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
   return v;
@@ -256,6 +268,7 @@ void run_case(SuiteRun& run, const Case& c) {
   const HookGuard<int> gw_pieces(ops::conv2d_set_grad_weight_pieces, c.gw_pieces);
   const HookGuard<bool> pixel_pack(ops::conv2d_set_pack_vec4, false, c.pixel_pack);
   const HookGuard<bool> gw_row(ops::conv2d_set_grad_weight_all_rows, false, c.gw_row);
+  const HookGuard<bool> grid_pack(ops::conv2d_set_pack_flat, false, c.grid_pack);
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

@@ -12,8 +12,10 @@ namespace occ::conf {
 namespace {
 
 std::vector<Shape> shapes(bool quick) {
-  if (quick) return {{1, 1, 1, 1}, {2, 3, 7, 5}};
-  return {{1, 1, 1, 1}, {1, 3, 7, 5}, {2, 5, 33, 17}, {3, 2, 1, 64}, {1, 81, 20, 24}};
+  // Planes under 1,024 pixels take axpby's flat range, larger ones its 2-D grid (33 x 33).
+  if (quick) return {{1, 1, 1, 1}, {2, 3, 7, 5}, {2, 2, 33, 33}};
+  return {{1, 1, 1, 1},  {1, 3, 7, 5},    {2, 5, 33, 17},
+          {3, 2, 1, 64}, {1, 81, 20, 24}, {2, 3, 33, 33}};
 }
 
 }  // namespace

@@ -25,6 +25,10 @@ layout(constant_id = 1) const bool LRELU_GRAD = false;
 // pixels, w / 4 groups, then the pixels right of the source (wp - pad - w). inv_wp is then
 // 1 / (units a row).
 layout(constant_id = 2) const bool VEC4 = false;
+// FLAT: the 64 invocations of a workgroup take consecutive units of all planes in one flat
+// range (the 2-D grid gives each plane whole workgroups: a 4 x 4 padded plane left 48 of 64
+// lanes idle, and small levels pack thousands of such planes a step).
+layout(constant_id = 3) const bool FLAT = false;
 // Sources read as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
 layout(set = 0, binding = 0) uniform samplerBuffer S;
 layout(set = 0, binding = 1) uniform samplerBuffer Yf;
@@ -36,6 +40,8 @@ layout(push_constant) uniform PC {
   uint c, h, w, ncb, hp, wp, pad;
   float inv_wp;  // 1 / wp
   uint p_sncb;   // channel blocks a sample of the destination holds (ncb, or more: a mirror)
+  uint flat_total;  // FLAT: units of all planes (n * ncb * units a plane, < 2^24)
+  float inv_units, inv_ncb;  // FLAT: 1 / (units a plane), 1 / ncb
 } pc;
 // a / b for a < 2^24 (checked on the host) with inv_b = 1 / b: float(a) is exact, so the
 // float quotient is off by one at most (vector integer division is a per-lane loop).
@@ -85,12 +91,25 @@ void pack_units(uint n, uint cb, uint r) {
 
 void main() {
   const uint plane = pc.hp * pc.wp;
-  const uint nc = gl_WorkGroupID.y, n = nc / pc.ncb, cb = nc - n * pc.ncb;
+  uint n, cb, r;
+  if (FLAT) {
+    const uint units = VEC4 ? pc.hp * (pc.wp - 3u * (pc.w / 4u)) : plane;
+    const uint e = gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x;
+    if (e >= pc.flat_total) return;
+    const uint nc = div_rows(e, units, pc.inv_units);
+    r = e - nc * units;
+    n = div_rows(nc, pc.ncb, pc.inv_ncb);
+    cb = nc - n * pc.ncb;
+  } else {
+    const uint nc = gl_WorkGroupID.y;
+    n = nc / pc.ncb;
+    cb = nc - n * pc.ncb;
+    r = gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x;
+  }
   if (VEC4) {
-    pack_units(n, cb, gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x);
+    pack_units(n, cb, r);
     return;
   }
-  const uint r = gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x;
   if (r >= plane) return;
   const uint u = div_rows(r, pc.wp, pc.inv_wp);
   const uint v = r - u * pc.wp;

@@ -164,6 +164,8 @@ int g_gw_pieces = std::clamp(env_int("OCCFLOW_CONV_GW_Q", 2), 1, 4);
 // Whether the input packing reads rows of 4-pixel texels where the offsets allow
 // (conv2d_set_pack_vec4; OCCFLOW_CONV_PACK_VEC4=0 turns it off for A/B timing).
 bool g_pack_vec4 = env_int("OCCFLOW_CONV_PACK_VEC4", 1) != 0;
+// Small planes packed in one flat range of invocations (conv2d_set_pack_flat).
+bool g_pack_flat = env_int("OCCFLOW_CONV_PACK_FLAT", 1) != 0;
 
 // Whether packed weights are shared by the convs of a recording (Recorder::derived);
 // OCCFLOW_CONV_SHARE_WEIGHTS=0 packs them for every conv (A/B timing).
@@ -195,11 +197,15 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
   const bool vec4 =
       g_pack_vec4 && up == 1 && w % 4 == 0 && wp >= uint32_t(pad + w) && texels4(vs) && texels4(vy);
   const uint32_t units = vec4 ? wp - 3 * uint32_t(w / 4) : wp;  // invocations a padded row
+  // Planes of fewer than 4 workgroups' units in one flat range (the small levels).
+  const uint64_t plane_units = uint64_t(hp) * units, total = plane_units * uint32_t(n) * ncb;
+  const bool flat = g_pack_flat && plane_units < 256 && total < (1u << 22);
   struct {
     uint32_t s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off8;
     uint32_t c, h, w, ncb, hp, wp, pad;
     float inv_wp;
-    uint32_t p_sncb;
+    uint32_t p_sncb, flat_total;
+    float inv_units, inv_ncb;
   } pc{vs.off,
        vs.cs,
        vs.ns,
@@ -215,10 +221,17 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
        wp,
        uint32_t(pad),
        1.0f / float(units),
-       p_sncb ? p_sncb : ncb};
-  const Kernel& k =
-      ctx.kernels().get("conv2d_pack_input", 3, {up, lg ? 1 : 0, vec4 ? 1 : 0}, 0b011);
-  if (vec4)
+       p_sncb ? p_sncb : ncb,
+       uint32_t(total),
+       1.0f / float(plane_units),
+       1.0f / float(ncb)};
+  const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3,
+                                      {up, lg ? 1 : 0, vec4 ? 1 : 0, flat ? 1 : 0}, 0b011);
+  const std::initializer_list<Access> io = {vec4 ? in_texels4(src) : in_texels(src),
+                                            vec4 ? in_texels4(yy) : in_texels(yy), out(dst)};
+  if (flat)
+    rec.dispatch(k, io, pc, groups(total, 64));
+  else if (vec4)
     rec.dispatch(k, {in_texels4(src), in_texels4(yy), out(dst)}, pc,
                  groups(uint64_t(hp) * units, 64), uint32_t(n) * ncb);
   else
@@ -499,6 +512,12 @@ void conv2d_pack_mirror(Recorder& rec, const Tensor& x, int c0, int c1, const Te
                  x.h(), x.w(), uint32_t(bn), g.hp, g.wp, g.pad, 1, sample_blocks(mirror));
     });
   }
+}
+
+bool conv2d_set_pack_flat(bool on) {
+  const bool old = g_pack_flat;
+  g_pack_flat = on;
+  return old;
 }
 
 bool conv2d_set_pack_vec4(bool on) {

@@ -104,6 +104,11 @@ int conv2d_set_grad_weight_pieces(int q);
 // the previous value. A testing hook: the conformance suite runs cases both ways.
 bool conv2d_set_pack_vec4(bool on);
 
+// Whether the input packing takes small planes (under 256 invocations each) in one flat
+// range of invocations rather than whole workgroups a plane (default on;
+// OCCFLOW_CONV_PACK_FLAT=0 turns it off). Returns the previous value. A testing hook.
+bool conv2d_set_pack_flat(bool on);
+
 // Whether grad-weight's workgroups of a 3x3 stride-1 conv take all 3 kernel rows (each
 // fetched dy pixel serves 3x the products; default on; OCCFLOW_CONV_GW_ALL_ROWS=0: one row
 // a workgroup). Returns the previous value. A testing hook: the conformance suite runs

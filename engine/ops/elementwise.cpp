@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+
 #include "engine/kernel.h"
 #include "engine/ops/op_util.h"
 
@@ -12,8 +14,8 @@ struct AxpbyPC {
   uint32_t a_off, b_off, y_off;
   uint32_t n, c, hw;
   uint32_t a_cs, a_ns, b_cs, b_ns, y_cs, y_ns;
-  uint32_t b_channels, mode, accumulate;
-  float alpha, beta;
+  uint32_t b_channels, mode, total;
+  float alpha, beta, inv_hw, inv_c;
 };
 
 void launch(Recorder& rec, const char* op, const Tensor& a, float alpha, const Tensor& b,
@@ -24,18 +26,37 @@ void launch(Recorder& rec, const char* op, const Tensor& a, float alpha, const T
           fmt::format("second input {} does not match {} (or broadcast 1 channel)", b.shape().str(),
                       s.str()));
   Context& ctx = rec.context();
-  const Kernel& k = ctx.kernels().get("axpby", 3);
   over_batch_slices(ctx, {a, b, y}, s.n, [&](int n0, int cnt) {
     const Tensor as = a.batch(n0, cnt), bs = b.batch(n0, cnt), ys = y.batch(n0, cnt);
     auto va = view_pc(ctx, as), vb = view_pc(ctx, bs), vy = view_pc(ctx, ys);
-    AxpbyPC pc{va.off,          vb.off,        vy.off,
-               uint32_t(cnt),   uint32_t(s.c), uint32_t(s.hw()),
-               va.cs,           va.ns,         vb.cs,
-               vb.ns,           vy.cs,         vy.ns,
-               uint32_t(b.c()), mode,          accumulate ? 1u : 0u,
-               alpha,           beta};
-    rec.dispatch(k, {in(as), in(bs), out(ys)}, pc, groups(uint64_t(s.hw()), 256),
-                 uint32_t(cnt) * uint32_t(s.c));
+    // Planes of fewer than 4 workgroups' pixels in one flat range (the small levels).
+    const uint64_t total = uint64_t(cnt) * s.c * s.hw();
+    const bool flat = s.hw() < 1024 && total < (1u << 22);
+    AxpbyPC pc{va.off,
+               vb.off,
+               vy.off,
+               uint32_t(cnt),
+               uint32_t(s.c),
+               uint32_t(s.hw()),
+               va.cs,
+               va.ns,
+               vb.cs,
+               vb.ns,
+               vy.cs,
+               vy.ns,
+               uint32_t(b.c()),
+               mode,
+               uint32_t(flat ? total : 0),
+               alpha,
+               beta,
+               1.0f / float(std::max<int64_t>(1, s.hw())),
+               1.0f / float(std::max(1, s.c))};
+    const Kernel& k = ctx.kernels().get("axpby", 3, {accumulate ? 1 : 0, flat ? 1 : 0}, 0b011);
+    if (flat)
+      rec.dispatch(k, {in_texels(as), in_texels(bs), out(ys)}, pc, groups(total, 256));
+    else
+      rec.dispatch(k, {in_texels(as), in_texels(bs), out(ys)}, pc, groups(uint64_t(s.hw()), 256),
+                   uint32_t(cnt) * uint32_t(s.c));
   });
 }
 
