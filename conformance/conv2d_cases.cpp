@@ -34,16 +34,18 @@ struct Case {
   int mirror = 0;  // > 0: x is the first x.c channels of a tensor with this many more, read
                    // through a mirror packed in three pieces (the last after the forward,
                    // as a dense block's next conv output lands in x's last block)
-  uint32_t max_grid_x = 0;  // > 0: the conv kernel's grid rows hold this many workgroups
-                            // (conv2d_set_max_grid_x: the 2-D grid of a huge conv)
-  int gw_pieces = 0;        // > 0: grad-weight lanes take this many slots an iteration
-                            // (conv2d_set_grad_weight_pieces; 1: the row-by-row loop)
-  bool pixel_pack = false;  // the input packing fetches 1 pixel at a time even where the
-                            // width allows 4 (conv2d_set_pack_vec4(false))
-  bool gw_row = false;      // grad-weight's workgroups take one kernel row each even for a
-                            // 3x3 stride-1 conv (conv2d_set_grad_weight_all_rows(false))
-  bool grid_pack = false;   // the input packing's 2-D grid (workgroups a plane) even for
-                            // small planes (conv2d_set_pack_flat(false))
+  uint32_t max_grid_x = 0;    // > 0: the conv kernel's grid rows hold this many workgroups
+                              // (conv2d_set_max_grid_x: the 2-D grid of a huge conv)
+  int gw_pieces = 0;          // > 0: grad-weight lanes take this many slots an iteration
+                              // (conv2d_set_grad_weight_pieces; 1: the row-by-row loop)
+  bool pixel_pack = false;    // the input packing fetches 1 pixel at a time even where the
+                              // width allows 4 (conv2d_set_pack_vec4(false))
+  bool gw_row = false;        // grad-weight's workgroups take one kernel row each even for a
+                              // 3x3 stride-1 conv (conv2d_set_grad_weight_all_rows(false))
+  bool grid_pack = false;     // the input packing's 2-D grid (workgroups a plane) even for
+                              // small planes (conv2d_set_pack_flat(false))
+  bool scalar_store = false;  // the conv kernel stores pixel by pixel even where a row's 4
+                              // are aligned (conv2d_set_conv_vec4_store(false))
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -51,8 +53,8 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
-                     c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout,
+                     c.p.k, c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
                      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
                      c.acc ? " acc" : "",
                      c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
@@ -61,7 +63,7 @@ std::string describe(const Case& c) {
                      c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
                      c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
                      c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "",
-                     c.grid_pack ? " grid-pack" : "");
+                     c.grid_pack ? " grid-pack" : "", c.scalar_store ? " scalar-store" : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -174,6 +176,17 @@ std::vector<Case> cases(bool quick) {
     c.gw_pieces = q;
     v.push_back(c);
   }
+  // Widths of 32 store a row's 4 outputs as one vec4 (accumulating, through a view, stride
+  // 1 and 2, a lone narrow output block); the same pixel by pixel.
+  for (bool scalar : {false, true}) {
+    for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
+                   Case{{2, 5, 9, 64}, 9, P{3, 2, 1, false}, 0, 1, true},
+                   Case{{1, 6, 5, 16}, 3, P{3, 1, 1, false}, 0, 2, false},
+                   Case{{3, 9, 4, 8}, 17, P{1, 1, 1, true}, 1, 1, true}}) {
+      c.scalar_store = scalar;
+      v.push_back(c);
+    }
+  }
   // Small planes packed by the 2-D grid (the flat range is the default there): 1 and 4
   // pixels a fetch, a mirror, stride 2 (grad-input's zero-inserted packing), dilated.
   for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
@@ -269,6 +282,7 @@ void run_case(SuiteRun& run, const Case& c) {
   const HookGuard<bool> pixel_pack(ops::conv2d_set_pack_vec4, false, c.pixel_pack);
   const HookGuard<bool> gw_row(ops::conv2d_set_grad_weight_all_rows, false, c.gw_row);
   const HookGuard<bool> grid_pack(ops::conv2d_set_pack_flat, false, c.grid_pack);
+  const HookGuard<bool> scalar_store(ops::conv2d_set_conv_vec4_store, false, c.scalar_store);
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

@@ -48,6 +48,11 @@ layout(set = 0, binding = 0) uniform samplerBuffer XP;
 layout(set = 0, binding = 1) uniform samplerBuffer WP;
 TENSOR_BUFFER_RO(2, Bs)
 TENSOR_BUFFER(3, Y)
+// VEC4_STORE (P = 4 consecutive pixels a lane, every Y offset and stride a multiple of 4):
+// a row's 4 outputs go out as one vec4 store (Y4 aliases Y): on lavapipe a storage store
+// is a per-lane loop whatever its width, so 4x fewer of them.
+layout(constant_id = 9) const bool VEC4_STORE = false;
+layout(std430, set = 0, binding = 3) buffer Y4_buf { vec4 Y4[]; };
 layout(push_constant) uniform PC {
   uint xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
   // ncb channel blocks packed (from block cb0 of the w_ncb the weights hold); output block
@@ -159,6 +164,13 @@ void main() {
       const uint oy = oy0 + uint(r) * RSTEP;
       if (oy >= pc.ho) continue;
       const uint yb = pc.y_off + n * pc.y_ns + co * pc.y_cs + oy * pc.wo;
+      if (VEC4_STORE) {  // x0 and wo multiples of 4: the 4 pixels all exist
+        vec4 v = vec4(acc[r][0][ch], acc[r][1][ch], acc[r][2][ch], acc[r][3][ch]) + bias;
+        if (ACCUM) v += Y4[(yb + x0) / 4u];
+        if (pc.lrelu != 0u) v = vec4(lrelu(v.x), lrelu(v.y), lrelu(v.z), lrelu(v.w));
+        Y4[(yb + x0) / 4u] = v;
+        continue;
+      }
       [[unroll]] for (int j = 0; j < P; ++j) {
         const uint ox = x0 + uint(j) * PSTEP;
         if (ox >= pc.wo) continue;

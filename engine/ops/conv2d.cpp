@@ -164,6 +164,8 @@ int g_gw_pieces = std::clamp(env_int("OCCFLOW_CONV_GW_Q", 2), 1, 4);
 // Whether the input packing reads rows of 4-pixel texels where the offsets allow
 // (conv2d_set_pack_vec4; OCCFLOW_CONV_PACK_VEC4=0 turns it off for A/B timing).
 bool g_pack_vec4 = env_int("OCCFLOW_CONV_PACK_VEC4", 1) != 0;
+// Rows of 4 outputs stored as one vec4 where aligned (conv2d_set_conv_vec4_store).
+bool g_conv_vec4_store = env_int("OCCFLOW_CONV_VEC4_STORE", 1) != 0;
 // Small planes packed in one flat range of invocations (conv2d_set_pack_flat).
 bool g_pack_flat = env_int("OCCFLOW_CONV_PACK_FLAT", 1) != 0;
 
@@ -330,8 +332,12 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
       const int acc = accumulate || !first ? 1 : 0;
       // (32 and 8: all, the shader's defaults, so full blocks share one pipeline).
       const int nch = nb == 1 && oc < C ? oc : 32, cu = nc == 1 && cc < 8 ? cc : 8;
+      // The shader's VEC4_STORE: a lane's 4 pixels of a row consecutive and 4-aligned in Y.
+      const bool v4 = g_conv_vec4_store && g.P == 4 && (g.stride == 2 || g.dil == 1) &&
+                      g.wo % 4 == 0 && vo.off % 4 == 0 && vo.cs % 4 == 0 && vo.ns % 4 == 0;
       const Kernel& k = ctx.kernels().get(
-          "conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R, acc, nch, cu}, 0b0011);
+          "conv2d_conv", 4, {g.k, g.stride, g.dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0},
+          0b0011);
       struct {
         uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
         uint32_t ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
@@ -512,6 +518,12 @@ void conv2d_pack_mirror(Recorder& rec, const Tensor& x, int c0, int c1, const Te
                  x.h(), x.w(), uint32_t(bn), g.hp, g.wp, g.pad, 1, sample_blocks(mirror));
     });
   }
+}
+
+bool conv2d_set_conv_vec4_store(bool on) {
+  const bool old = g_conv_vec4_store;
+  g_conv_vec4_store = on;
+  return old;
 }
 
 bool conv2d_set_pack_flat(bool on) {

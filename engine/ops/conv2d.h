@@ -109,6 +109,11 @@ bool conv2d_set_pack_vec4(bool on);
 // OCCFLOW_CONV_PACK_FLAT=0 turns it off). Returns the previous value. A testing hook.
 bool conv2d_set_pack_flat(bool on);
 
+// Whether the conv kernel stores a lane's 4 consecutive outputs of a row as one vec4 where
+// they are 4-aligned in the output (default on; OCCFLOW_CONV_VEC4_STORE=0 turns it off).
+// Returns the previous value. A testing hook.
+bool conv2d_set_conv_vec4_store(bool on);
+
 // Whether grad-weight's workgroups of a 3x3 stride-1 conv take all 3 kernel rows (each
 // fetched dy pixel serves 3x the products; default on; OCCFLOW_CONV_GW_ALL_ROWS=0: one row
 // a workgroup). Returns the previous value. A testing hook: the conformance suite runs

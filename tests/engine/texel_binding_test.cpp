@@ -79,8 +79,8 @@ TEST(TexelBinding, RefusesTheWrongKindOfBinding) {
   std::string e = what_of([&] { rec.dispatch(texel, {in(t), in_texels(t), out(dst)}, pc, 1); });
   EXPECT_NE(e.find("conv2d_pack_input"), std::string::npos) << e;
   EXPECT_NE(e.find("read as texels"), std::string::npos) << e;
-  const Kernel& plain = ctx.kernels().get("axpby", 3);
-  e = what_of([&] { rec.dispatch(plain, {in_texels(t), in(t), out(dst)}, pc, 1); });
+  const Kernel& plain = ctx.kernels().get("copy_window", 2);  // storage buffers only
+  e = what_of([&] { rec.dispatch(plain, {in_texels(t), out(dst)}, pc, 1); });
   EXPECT_NE(e.find("a storage buffer"), std::string::npos) << e;
   // RGBA32F views need the tensor to start on a 4-float boundary of its binding.
   Tensor odd(t.buffer(), t.offset() + 4, Shape{1, 1, 1, 8});
