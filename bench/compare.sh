@@ -6,7 +6,8 @@
 #   bench/compare.sh lite 4 128x128 [SWITCHES]   # one configuration
 #
 # Environment: OCCFLOW (default build/occflow), PYTHON (default /usr/bin/python3, Debian's
-# python3-torch), THREADS (default nproc), STEPS (timed steps, default 5), WARMUP (default 2),
+# python3-torch), THREADS (default nproc), STEPS (timed steps of each side, default 5), WARMUP
+# (untimed steps first, default 2; occflow's first compiles its pipelines),
 # OUT (folder for the JSON files, default bench/out), ROUNDS (default 2: occflow, PyTorch,
 # occflow, PyTorch, ...; this machine's speed drifts within minutes, so the two sides are
 # interleaved and each side's median over the rounds is compared, with every round's ratio).
@@ -65,7 +66,7 @@ for c in "${configs[@]}"; do
     if [ $have_occflow_bench = 1 ]; then
       rm -f "$OUT/occflow_$tag.json"
       if LP_NUM_THREADS="$THREADS" "$OCCFLOW" bench train --preset "$preset" --batch "$batch" --size "$size" \
-           --switches "$switches" --json "$OUT/occflow_$tag.json"; then
+           --switches "$switches" --warmup "$WARMUP" --repeats "$STEPS" --json "$OUT/occflow_$tag.json"; then
         o="$(json_ms "$OUT/occflow_$tag.json")"
         [ -n "$o" ] && occ_list+=("$o")
       else
