@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <map>
 
@@ -31,9 +32,27 @@ struct Timing {
   std::vector<std::string> order;
 };
 
+// Output files are written after the run: refuse a path whose folder does not exist
+// before spending minutes on the measurement.
+void check_output_path(const std::string& path, const char* flag) {
+  if (path.empty()) return;
+  const std::filesystem::path dir = std::filesystem::absolute(path).parent_path();
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec))
+    throw std::runtime_error(
+        fmt::format("{} {}: folder {} does not exist", flag, path, dir.string()));
+}
+
 void parse_size(int& h, int& w) {
   if (std::sscanf(b.size.c_str(), "%dx%d", &h, &w) != 2 || h <= 0 || w <= 0 || h % 64 || w % 64)
     throw std::runtime_error("--size must be HxW, multiples of 64");
+}
+
+// The flags both benches share, checked before anything runs.
+void check_flags(int& h, int& w) {
+  check_output_path(b.json, "--json");
+  check_output_path(b.dispatch_csv, "--dispatch-csv");
+  parse_size(h, w);
 }
 
 occ::train::StageConfig stage_from_switches() {
@@ -116,14 +135,16 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
 
 // The heaviest kernels of the last run (per-dispatch timestamps), summed by kernel name.
 void report_kernels(const std::vector<occ::DispatchTime>& d) {
-  if (b.kernels <= 0) return;
   if (!b.dispatch_csv.empty()) {
     std::ofstream f(b.dispatch_csv);
     if (!f) throw std::runtime_error("cannot write " + b.dispatch_csv);
     f << "index,segment,kernel,workgroups,ms\n";
     for (size_t i = 0; i < d.size(); ++i)
       f << fmt::format("{},{},{},{},{:.4f}\n", i, d[i].segment, d[i].kernel, d[i].groups, d[i].ms);
+    if (!f) throw std::runtime_error("cannot write " + b.dispatch_csv);
+    fmt::print("wrote {} dispatches to {}\n", d.size(), b.dispatch_csv);
   }
+  if (b.kernels <= 0) return;
   struct Row {
     double ms = 0;
     int n = 0;
@@ -150,7 +171,7 @@ template <class Build, class Step, class Segs>
 Timing measure(Build build, Step step, Segs segs) {
   using Clock = std::chrono::steady_clock;
   // --kernels: the recorders built from here on time every dispatch.
-  if (b.kernels > 0) setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1);
+  if (b.kernels > 0 || !b.dispatch_csv.empty()) setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1);
   Timing t;
   auto t0 = Clock::now();
   build();
@@ -180,7 +201,7 @@ Timing measure(Build build, Step step, Segs segs) {
 
 int run_bench_train() {
   int h = 0, w = 0;
-  parse_size(h, w);
+  check_flags(h, w);
   occ::ContextOptions co;
   co.device = b.device;
   occ::Context ctx(co);
@@ -228,7 +249,7 @@ int run_bench_train() {
 
 int run_bench_infer() {
   int h = 0, w = 0;
-  parse_size(h, w);
+  check_flags(h, w);
   occ::ContextOptions co;
   co.device = b.device;
   occ::Context ctx(co);
@@ -268,8 +289,9 @@ void common(CLI::App* s) {
   s->add_option("--kernels", b.kernels,
                 "Also time every dispatch and list the N heaviest kernels (adds overhead)");
   s->add_flag("--by-segment", b.by_segment, "With --kernels: one row per segment and kernel");
-  s->add_option("--dispatch-csv", b.dispatch_csv,
-                "With --kernels: every dispatch of the last run (segment, kernel, workgroups, ms)");
+  s->add_option(
+      "--dispatch-csv", b.dispatch_csv,
+      "Time every dispatch and write the last run's as CSV (segment, kernel, workgroups, ms)");
 }
 
 occ::tools::Registration reg_train(
