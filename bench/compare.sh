@@ -42,6 +42,12 @@ try: print(json.load(open(sys.argv[1]))["median_step_ms"])
 except Exception: pass' "$1" 2>/dev/null
 }
 
+if ! "$PYTHON" -c 'import torch, numpy' >/dev/null 2>&1; then
+  echo "compare.sh: $PYTHON cannot import torch and numpy (the PyTorch side);" \
+       "install Debian's: apt-get install -y python3-torch python3-numpy" >&2
+  exit 2
+fi
+
 have_occflow_bench=0
 if [ -x "$OCCFLOW" ]; then
   if "$OCCFLOW" bench train --help >/dev/null 2>&1; then
