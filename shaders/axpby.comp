@@ -23,13 +23,6 @@ layout(push_constant) uniform PC {
   float alpha, beta, inv_hw, inv_c;  // inv_*: 1 / hw, 1 / c for FLAT's divisions
 } pc;
 
-// a / b for a < 2^24 with inv_b = 1 / b: float(a) is exact, so the float quotient is off by
-// one at most (vector integer division is a per-lane loop on lavapipe).
-uint div_small(uint a, uint b, float inv_b) {
-  const uint q = uint(float(a) * inv_b);
-  return q * b > a ? q - 1u : (q + 1u) * b <= a ? q + 1u : q;
-}
-
 // Without FLAT, workgroup (x, y): 256 pixels of plane y = n * c + channel (a 2-D grid: a
 // flat one passes maxComputeWorkGroupCount on a full-resolution wide tensor).
 void main() {

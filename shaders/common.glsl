@@ -9,6 +9,14 @@ float lrelu(float x) { return x > 0.0 ? x : LRELU_SLOPE * x; }
 // Derivative by the output's sign: LReLU keeps the sign, and LReLU'(0) = 0.1 (SPEC §1).
 float lrelu_grad_from_output(float y) { return y > 0.0 ? 1.0 : LRELU_SLOPE; }
 
+// a / b for a < 2^24 with inv_b = 1 / b (the host passes it): float(a) is exact, so the float
+// quotient is off by one at most and one correction makes it exact. On lavapipe a vector
+// integer division by a runtime value is a per-lane loop.
+uint div_small(uint a, uint b, float inv_b) {
+  const uint q = uint(float(a) * inv_b);
+  return q * b > a ? q - 1u : (q + 1u) * b <= a ? q + 1u : q;
+}
+
 #define TENSOR_BUFFER(binding_, name_) \
   layout(std430, set = 0, binding = binding_) buffer name_##_buf { float name_[]; };
 #define TENSOR_BUFFER_RO(binding_, name_) \

@@ -128,12 +128,6 @@ uint g_row(uint n, uint ob, uint oy) {
   return pc.gp_off8 + ((n * pc.ncb_g + ob) * pc.g_hp + oy) * pc.wpg;
 }
 
-// a / b for a < 2^24 with 1 / b in float (vector integer division is a per-lane loop).
-uint div_fixed(uint a, uint b, float inv_b) {
-  uint q = uint(float(a) * inv_b);
-  return q * b > a ? q - 1u : (q + 1u) * b <= a ? q + 1u : q;
-}
-
 void main() {
   const uint lane = gl_SubgroupInvocationID;
   const uint chunk = gl_WorkGroupID.x;
@@ -163,8 +157,8 @@ void main() {
       bool live[MAXQ];
       const uint sq = s + lane;
       const uint rel = min(sq, s1 - 1u);
-      const uint dr = div_fixed(rel, pc.n_inv, pc.inv_ninv);
-      const uint r = r0 + uint(Q) * dr, n = div_fixed(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
+      const uint dr = div_small(rel, pc.n_inv, pc.inv_ninv);
+      const uint r = r0 + uint(Q) * dr, n = div_small(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
       [[unroll]] for (int q = 0; q < Q; ++q) {
         live[q] = sq < s1;
         inv[q] = rel - dr * pc.n_inv;
@@ -184,9 +178,9 @@ void main() {
         const uint sq = s + uint(8 * q) + lane;
         live[q] = sq < s1;
         const uint rel = min(sq, s1 - 1u);
-        const uint dr = div_fixed(rel, pc.n_inv, pc.inv_ninv);
+        const uint dr = div_small(rel, pc.n_inv, pc.inv_ninv);
         inv[q] = rel - dr * pc.n_inv;
-        const uint r = r0 + dr, n = div_fixed(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
+        const uint r = r0 + dr, n = div_small(r, pc.ho, pc.inv_ho), oy = r - n * pc.ho;
         xrow[q] = x_row(n, cb, oy, ky);
         grow[q] = g_row(n, ob, oy);
       }

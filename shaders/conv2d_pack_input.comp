@@ -43,18 +43,11 @@ layout(push_constant) uniform PC {
   uint flat_total;  // FLAT: units of all planes (n * ncb * units a plane, < 2^24)
   float inv_units, inv_ncb;  // FLAT: 1 / (units a plane), 1 / ncb
 } pc;
-// a / b for a < 2^24 (checked on the host) with inv_b = 1 / b: float(a) is exact, so the
-// float quotient is off by one at most (vector integer division is a per-lane loop).
-uint div_rows(uint a, uint b, float inv_b) {
-  const uint q = uint(float(a) * inv_b);
-  return q * b > a ? q - 1u : (q + 1u) * b <= a ? q + 1u : q;
-}
-
 // VEC4: unit `r` of the plane (see VEC4 above).
 void pack_units(uint n, uint cb, uint r) {
   const uint w4 = pc.w / 4u, upr = pc.wp - 3u * w4;
   if (r >= pc.hp * upr) return;
-  const uint u = div_rows(r, upr, pc.inv_wp);
+  const uint u = div_small(r, upr, pc.inv_wp);
   const uint k = r - u * upr;
   const bool group = k >= pc.pad && k < pc.pad + w4;
   // First destination pixel: k (left border), pad + 4 g (a group), k + 3 w / 4 (right).
@@ -96,9 +89,9 @@ void main() {
     const uint units = VEC4 ? pc.hp * (pc.wp - 3u * (pc.w / 4u)) : plane;
     const uint e = gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x;
     if (e >= pc.flat_total) return;
-    const uint nc = div_rows(e, units, pc.inv_units);
+    const uint nc = div_small(e, units, pc.inv_units);
     r = e - nc * units;
-    n = div_rows(nc, pc.ncb, pc.inv_ncb);
+    n = div_small(nc, pc.ncb, pc.inv_ncb);
     cb = nc - n * pc.ncb;
   } else {
     const uint nc = gl_WorkGroupID.y;
@@ -111,7 +104,7 @@ void main() {
     return;
   }
   if (r >= plane) return;
-  const uint u = div_rows(r, pc.wp, pc.inv_wp);
+  const uint u = div_small(r, pc.wp, pc.inv_wp);
   const uint v = r - u * pc.wp;
   const int t = int(u) - int(pc.pad), s = int(v) - int(pc.pad);
   const int ts = UP == 1 ? t : t / UP, ss = UP == 1 ? s : s / UP;

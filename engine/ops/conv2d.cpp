@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <utility>
 #include <vector>
 
 #include "engine/kernel.h"
@@ -231,14 +232,11 @@ void pack_input(Recorder& rec, const Tensor& src, const Tensor& yact, const Tens
                                       {up, lg ? 1 : 0, vec4 ? 1 : 0, flat ? 1 : 0}, 0b011);
   const std::initializer_list<Access> io = {vec4 ? in_texels4(src) : in_texels(src),
                                             vec4 ? in_texels4(yy) : in_texels(yy), out(dst)};
+  // FLAT: all planes' units in one range; else workgroups of a plane's units x planes.
   if (flat)
     rec.dispatch(k, io, pc, groups(total, 64));
-  else if (vec4)
-    rec.dispatch(k, {in_texels4(src), in_texels4(yy), out(dst)}, pc,
-                 groups(uint64_t(hp) * units, 64), uint32_t(n) * ncb);
   else
-    rec.dispatch(k, {in_texels(src), in_texels(yy), out(dst)}, pc, groups(uint64_t(hp) * wp, 64),
-                 uint32_t(n) * ncb);
+    rec.dispatch(k, io, pc, groups(plane_units, 64), uint32_t(n) * ncb);
 }
 
 // Carves 32-byte aligned regions of the given float counts out of a scratch tensor.
@@ -521,21 +519,15 @@ void conv2d_pack_mirror(Recorder& rec, const Tensor& x, int c0, int c1, const Te
 }
 
 bool conv2d_set_conv_vec4_store(bool on) {
-  const bool old = g_conv_vec4_store;
-  g_conv_vec4_store = on;
-  return old;
+  return std::exchange(g_conv_vec4_store, on);
 }
 
 bool conv2d_set_pack_flat(bool on) {
-  const bool old = g_pack_flat;
-  g_pack_flat = on;
-  return old;
+  return std::exchange(g_pack_flat, on);
 }
 
 bool conv2d_set_pack_vec4(bool on) {
-  const bool old = g_pack_vec4;
-  g_pack_vec4 = on;
-  return old;
+  return std::exchange(g_pack_vec4, on);
 }
 
 int conv2d_set_grad_weight_pieces(int q) {
@@ -1063,9 +1055,7 @@ void conv2d_backward(Recorder& rec, const Tensor& dy, const Tensor& y, const Ten
 }
 
 bool conv2d_set_grad_weight_all_rows(bool on) {
-  const bool old = g_gw_all_rows;
-  g_gw_all_rows = on;
-  return old;
+  return std::exchange(g_gw_all_rows, on);
 }
 
 }  // namespace occ::ops
