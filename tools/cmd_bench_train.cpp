@@ -170,7 +170,7 @@ void report_kernels(const std::vector<occ::DispatchTime>& d) {
 template <class Build, class Step, class Segs>
 Timing measure(Build build, Step step, Segs segs) {
   using Clock = std::chrono::steady_clock;
-  // --kernels: the recorders built from here on time every dispatch.
+  // --kernels, --dispatch-csv: the recorders built from here on time every dispatch.
   if (b.kernels > 0 || !b.dispatch_csv.empty()) setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1);
   Timing t;
   auto t0 = Clock::now();
