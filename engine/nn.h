@@ -2,6 +2,7 @@
 // Graph-building functions: each adds one op (forward + backward recorders) to a Graph,
 // so a network reads like its math: y = nn::conv2d(g, x, w, b, {3, 1, 1, true}).
 #include <string>
+#include <utility>
 
 #include "engine/graph.h"
 
@@ -59,6 +60,10 @@ class DenseInput {
 
 // Cost volume of fa against fb (radius r, optional fused LReLU), into y when given.
 Value correlation(Graph& g, Value fa, Value fb, int radius, bool lrelu, Value y = {});
+// SPEC §2.2 step 3's normalisation: a and b minus the per-sample mean over both, divided by
+// sqrt(variance + 1e-6) (engine/ops/moments_norm.h); gradients flow through mu and var.
+// Returns {a^, b^}.
+std::pair<Value, Value> moments_norm(Graph& g, Value a, Value b);
 // Bilinear resize to out_h x out_w (factor = out / in), flow mode scales the values.
 Value resize(Graph& g, Value x, int out_h, int out_w, bool flow);
 // up2 / up4 with the SPEC's geometry, output cropped to out_h x out_w (SPEC §2.4).

@@ -4,6 +4,7 @@
 #include "engine/nn.h"
 #include "engine/ops/correlation.h"
 #include "engine/ops/elementwise.h"
+#include "engine/ops/moments_norm.h"
 #include "engine/ops/pool.h"
 #include "engine/ops/resize.h"
 
@@ -90,6 +91,34 @@ Value correlation(Graph& g, Value fa, Value fb, int radius, bool lrelu, Value y)
   };
   g.add(std::move(op));
   return y;
+}
+
+std::pair<Value, Value> moments_norm(Graph& g, Value a, Value b) {
+  const Shape s = g.shape(a);
+  if (!(g.shape(b) == s))
+    throw std::invalid_argument(
+        fmt::format("nn::moments_norm: maps {} and {} differ", s.str(), g.shape(b).str()));
+  OpDef op;
+  op.name = "moments_norm";
+  op.inputs = {a, b};
+  Value ya = g.tensor(s, "moments_norm.a"), yb = g.tensor(s, "moments_norm.b");
+  Value stats = g.tensor(Shape{s.n, 2, 1, 1}, "moments_norm.stats");
+  op.outputs = {ya, yb, stats};
+  const int64_t need = ops::moments_norm_scratch_size(Tensor(nullptr, 0, s));  // shape only
+  op.forward_scratch = {Shape{1, 1, 1, int(need)}};
+  op.backward_scratch = {Shape{1, 1, 1, int(need)}};
+  op.forward = [](Recorder& rec, const NodeIO& io) {
+    ops::moments_norm_forward(rec, io.in(0), io.in(1), io.out(0), io.out(1), io.out(2),
+                              io.scratch(0));
+  };
+  op.backward = [](Recorder& rec, const NodeIO& io) {
+    ops::moments_norm_backward(rec, io.grad_out(0), io.grad_out(1), io.out(0), io.out(1), io.out(2),
+                               io.needs_grad(0) ? io.grad_in(0) : Tensor(),
+                               io.needs_grad(1) ? io.grad_in(1) : Tensor(), io.accumulate(0),
+                               io.accumulate(1), io.scratch(0));
+  };
+  g.add(std::move(op));
+  return {ya, yb};
 }
 
 static Value resize_op(Graph& g, Value x, Shape ys, bool flow, ops::ResizeScale scale,

@@ -18,6 +18,7 @@ ModelConfig ModelConfig::preset_named(const std::string& name) {
     c.appflow_estimator = {128, 128, 96, 64, 32};
     c.appflow_context = {128, 128, 128, 96, 64, 32};
     c.final_refine = true;
+    c.corr_normalize = ModelConfig::CorrNormalize::kMoments;
   } else if (name == "lite") {
     c.pyramid_channels = {16, 32, 48, 64, 96, 128};
     c.estimator_widths = {64, 64, 48, 32, 16};
@@ -26,6 +27,7 @@ ModelConfig ModelConfig::preset_named(const std::string& name) {
     c.appflow_estimator = {32, 32, 24, 16, 8};
     c.appflow_context = {32, 32, 32, 24, 16, 8};
     c.final_refine = false;
+    c.corr_normalize = ModelConfig::CorrNormalize::kMoments;
   } else {
     throw ConfigError(fmt::format("unknown preset '{}' (known: paper, lite)", name));
   }
@@ -79,7 +81,8 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j) {
                                 "appflow_reduce",
                                 "appflow_estimator",
                                 "appflow_context",
-                                "final_refine"};
+                                "final_refine",
+                                "corr_normalize"};
   for (auto it = j.begin(); it != j.end(); ++it) {
     bool ok = false;
     for (const char* k : known) ok = ok || it.key() == k;
@@ -99,6 +102,16 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j) {
   take(j, "appflow_estimator", c.appflow_estimator);
   take(j, "appflow_context", c.appflow_context);
   take(j, "final_refine", c.final_refine);
+  if (j.contains("corr_normalize")) {
+    const nlohmann::json& v = j.at("corr_normalize");
+    if (v == "moments")
+      c.corr_normalize = CorrNormalize::kMoments;
+    else if (v == "none")
+      c.corr_normalize = CorrNormalize::kNone;
+    else
+      throw ConfigError(fmt::format(
+          "model config field 'corr_normalize' must be \"moments\" or \"none\", is {}", v.dump()));
+  }
   if (j.contains("appflow_reduce") && j["appflow_reduce"] != 32)
     throw ConfigError(
         "model config field 'appflow_reduce' must be 32 (SPEC §2.4: g = conv(1, 32))");
@@ -122,7 +135,21 @@ nlohmann::json ModelConfig::to_json() const {
           {"appflow_reduce", 32},
           {"appflow_estimator", appflow_estimator},
           {"appflow_context", appflow_context},
-          {"final_refine", final_refine}};
+          {"final_refine", final_refine},
+          {"corr_normalize", corr_normalize_name(corr_normalize)}};
+}
+
+const char* ModelConfig::corr_normalize_name(CorrNormalize v) {
+  return v == CorrNormalize::kMoments ? "moments" : "none";
+}
+
+ModelConfig ModelConfig::from_stored_json(const nlohmann::json& j, bool* defaulted) {
+  const bool missing = j.is_object() && !j.contains("corr_normalize");
+  if (defaulted) *defaulted = missing;
+  if (!missing) return from_json(j);
+  nlohmann::json k = j;
+  k["corr_normalize"] = "none";
+  return from_json(k);
 }
 
 void ModelConfig::validate() const {

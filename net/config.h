@@ -25,10 +25,19 @@ struct ModelConfig {
   std::vector<int> appflow_estimator;  // dense block, 5 convs
   std::vector<int> appflow_context;    // 6 dilated convs (same dilations)
   bool final_refine = false;
+  // SPEC §2.2 step 3: the features' normalisation before the correlation. Both presets use
+  // kMoments; a stored config without the field means kNone (ModelConfig::from_stored_json).
+  enum class CorrNormalize { kNone, kMoments };
+  CorrNormalize corr_normalize = CorrNormalize::kMoments;
 
   static ModelConfig preset_named(const std::string& name);  // "paper" | "lite"
   static std::vector<std::string> preset_names();
   static ModelConfig from_json(const nlohmann::json& j);  // missing fields: from "preset" or paper
+  // A config stored in a checkpoint or dump: as from_json, except that a missing
+  // `corr_normalize` means `none` (files written before the field existed); `*defaulted`
+  // tells the caller so it can say so.
+  static ModelConfig from_stored_json(const nlohmann::json& j, bool* defaulted = nullptr);
+  static const char* corr_normalize_name(CorrNormalize v);
   nlohmann::json to_json() const;
   void validate() const;  // throws ConfigError naming the field
 

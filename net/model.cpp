@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <tuple>
 
 #include "engine/nn.h"
 #include "net/occlusion.h"
@@ -143,7 +144,10 @@ ModelOutputs OccInpFlow::forward(Graph& g, Value images, const ModelOptions& opt
     else
       Vh = nn::upsample(g, V, 2, h, w, true);
     Value Fw = i == 0 ? Fb : nn::warp(g, Fb, Vh);
-    nn::correlation(g, Fa, Fw, cfg_.search_radius, true, g.slice_channels(X, 0, nk));
+    Value Ca = Fa, Cw = Fw;  // the correlation's inputs, normalised (SPEC §2.2 step 3)
+    if (cfg_.corr_normalize == ModelConfig::CorrNormalize::kMoments)
+      std::tie(Ca, Cw) = nn::moments_norm(g, Fa, Fw);
+    nn::correlation(g, Ca, Cw, cfg_.search_radius, true, g.slice_channels(X, 0, nk));
     Value fprime = conv(g, fmt::format("reduce.{}", i), Fa, g.slice_channels(X, nk, cfg_.nc));
     if (i > 0) nn::copy_into(g, Vh, g.slice_channels(X, nk + cfg_.nc, 2));
     Value U = dense_and_context(g, X, cfg_.estimator_in(), Vh, "", cfg_.estimator_widths,

@@ -17,7 +17,13 @@ CheckpointInfo info_from(const std::map<std::string, std::string>& meta,
     nlohmann::json j = nlohmann::json::parse(it->second);
     if (auto p = meta.find("preset"); p != meta.end() && !j.contains("preset"))
       j["preset"] = p->second;
-    info.config = ModelConfig::from_json(j);
+    bool defaulted = false;
+    info.config = ModelConfig::from_stored_json(j, &defaulted);
+    if (defaulted)
+      fmt::print(stderr,
+                 "note: {}: the stored model config has no 'corr_normalize' (written before "
+                 "SPEC §2.2 step 3 normalised the features): loaded as 'none'\n",
+                 path.string());
   } catch (const std::exception& e) {
     throw FileError(fmt::format("{}: invalid model config: {}", path.string(), e.what()));
   }

@@ -4,6 +4,7 @@
 
 #include "reference/conv2d_ref.h"
 #include "reference/correlation_ref.h"
+#include "reference/moments_norm_ref.h"
 #include "reference/pool_ref.h"
 #include "reference/resize_ref.h"
 #include "reference/warp_ref.h"
@@ -179,8 +180,14 @@ ModelRefOutputs model_forward(const ParamMap& p, const RefTensor& images,
     const RefTensor& Fa = feats[size_t(l - 1)];
     const RefTensor Fb = swap_halves(Fa);
     RefTensor Vh = i == 0 ? RefTensor(Shape{in.n, 2, h, w}) : up(V, 2, h, w, true);
-    RefTensor Phi =
-        correlation_forward(Fa, i == 0 ? Fb : warp_forward(Fb, Vh), opt.search_radius, true);
+    const RefTensor Fw = i == 0 ? Fb : warp_forward(Fb, Vh);
+    RefTensor Phi;
+    if (opt.corr_normalize) {
+      MomentsNormOut nrm = moments_norm_forward(Fa, Fw);
+      Phi = correlation_forward(nrm.ya, nrm.yb, opt.search_radius, true);
+    } else {
+      Phi = correlation_forward(Fa, Fw, opt.search_radius, true);
+    }
     ModelRefLevel lv;
     lv.level = i;
     lv.fprime = conv(p, "reduce." + std::to_string(i), Fa, 1, 1, true);

@@ -21,6 +21,7 @@ struct ModelRefOptions {
   bool refine = true;         // the refinement blocks (off: V = U everywhere, no final block)
   bool final_refine = false;  // the full-resolution refinement (only with refine)
   int search_radius = 4;
+  bool corr_normalize = true;  // SPEC §2.2 step 3 `moments` (false: `none`)
   std::vector<int> context_dilations = {1, 2, 4, 8, 16, 1};
   double alpha1 = 0.05, alpha2 = 0.5;
   // Occlusion masks held fixed, per refinement block (index = decoded level 0..4, 5 = the

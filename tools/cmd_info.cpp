@@ -33,7 +33,9 @@ int run_info() {
   int h = 0, w = 0;
   if (std::sscanf(g_size.c_str(), "%dx%d", &h, &w) != 2 || h <= 0 || w <= 0)
     throw std::runtime_error("--size must be HxW, e.g. 320x320");
-  fmt::print("model: {} (final_refine {})\n", c.preset, c.final_refine ? "on" : "off");
+  fmt::print("model: {} (final_refine {}, corr_normalize {})\n", c.preset,
+             c.final_refine ? "on" : "off",
+             occ::net::ModelConfig::corr_normalize_name(c.corr_normalize));
   fmt::print("{:<12} {:>12}\n", "module", "parameters");
   int64_t total = 0, backbone = 0;
   for (const auto& m : occ::net::parameter_counts(c)) {

@@ -120,6 +120,7 @@ inline ref::ModelRefOptions reference_options(const ModelConfig& cfg, const Mode
   ref::ModelRefOptions o;
   o.refine = opt.refine;
   o.final_refine = cfg.final_refine;
+  o.corr_normalize = cfg.corr_normalize == ModelConfig::CorrNormalize::kMoments;
   o.search_radius = cfg.search_radius;
   o.context_dilations = cfg.context_dilations;
   o.alpha1 = opt.alpha1;

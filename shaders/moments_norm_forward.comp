@@ -1,0 +1,29 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// y_t = (x_t - mu_n) * rstd_n for both maps t = 0, 1 (gl_GlobalInvocationID.z), plane
+// y = n * c + ch, pixel x; (mu, rstd) of each sample from moments_norm_merge.comp.
+#include "common.glsl"
+layout(local_size_x = 256) in;
+TENSOR_BUFFER_RO(0, X0)
+TENSOR_BUFFER_RO(1, X1)
+TENSOR_BUFFER_WO(2, Y0)
+TENSOR_BUFFER_WO(3, Y1)
+TENSOR_BUFFER_RO(4, S)
+layout(push_constant) uniform PC {
+  uint x0_off, x0_cs, x0_ns, x1_off, x1_cs, x1_ns;
+  uint y0_off, y0_cs, y0_ns, y1_off, y1_cs, y1_ns;
+  uint c, hw, s_off;
+} pc;
+
+void main() {
+  const uint p = gl_GlobalInvocationID.x;
+  if (p >= pc.hw) return;
+  const uint n = gl_GlobalInvocationID.y / pc.c, ch = gl_GlobalInvocationID.y - n * pc.c;
+  const float mu = S[pc.s_off + 2u * n], rstd = S[pc.s_off + 2u * n + 1u];
+  if (gl_GlobalInvocationID.z == 0u)
+    Y0[pc.y0_off + n * pc.y0_ns + ch * pc.y0_cs + p] =
+        (X0[pc.x0_off + n * pc.x0_ns + ch * pc.x0_cs + p] - mu) * rstd;
+  else
+    Y1[pc.y1_off + n * pc.y1_ns + ch * pc.y1_cs + p] =
+        (X1[pc.x1_off + n * pc.x1_ns + ch * pc.x1_cs + p] - mu) * rstd;
+}
