@@ -29,6 +29,7 @@ LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossIn
     nn::BdwResult r = nn::bdw(g, in.raw_second, out.flow, in.p0);
     t.warped = r.warped;
     valid = t.valid = r.valid;
+    t.in_frame = nn::mean(g, g.stop_gradient(r.valid));
   } else {
     t.warped = nn::warp(g, in.second, out.flow);
   }

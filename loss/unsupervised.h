@@ -27,6 +27,10 @@ struct LossTerms {
   Value photo, census, inpaint, smooth, total;  // [1] each; inpaint invalid when off
   Value occ, occ_in_frame;                      // masks of the output flows, 2N x 1 x H x W
   Value warped, valid;                          // I2~ (2N x 3) and its validity (bdw only)
+  // [1]: the fraction of pixels whose BDW sample position p + V(p) stays inside the raw
+  // frame (bdw only): near 0 is the degenerate minimum where the normalised photometric
+  // and census terms vanish (docs/TRAINING.md).
+  Value in_frame;
 };
 
 LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossInputs& in,

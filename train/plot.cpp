@@ -10,6 +10,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "train/plot_axis.h"
+
 namespace occ::train {
 namespace {
 
@@ -19,12 +21,48 @@ struct Series {
   std::vector<std::pair<double, double>> pts;
 };
 
+// A horizontal reference line across the chart (the zero-flow EPE, a warning level).
+struct Level {
+  std::string name;
+  cv::Scalar colour;
+  double value;
+};
+
+struct Axis {
+  bool log = false;
+  double fixed_lo = NAN, fixed_hi = NAN;  // a fixed range (e.g. a fraction 0..1)
+};
+
+// The largest 1 / 2 / 5 x 10^k at most v (down) or the smallest at least v (up).
+double round125(double v, bool up) {
+  const double mag = std::pow(10.0, std::floor(std::log10(v)));
+  if (up) {
+    for (double m : {1.0, 2.0, 5.0, 10.0})
+      if (m * mag >= v * (1 - 1e-9)) return m * mag;
+    return 10 * mag;
+  }
+  for (double m : {10.0, 5.0, 2.0, 1.0})
+    if (m * mag <= v * (1 + 1e-9)) return m * mag;
+  return mag;
+}
+
+void dashed_line(cv::Mat& img, cv::Point a, cv::Point b, const cv::Scalar& c) {
+  const double len = std::hypot(b.x - a.x, b.y - a.y);
+  for (double t = 0; t < len; t += 12) {
+    const double t1 = std::min(len, t + 7);
+    cv::line(img, {a.x + int((b.x - a.x) * t / len), a.y + int((b.y - a.y) * t / len)},
+             {a.x + int((b.x - a.x) * t1 / len), a.y + int((b.y - a.y) * t1 / len)}, c, 2,
+             cv::LINE_AA);
+  }
+}
+
 void draw_chart(const std::filesystem::path& path, const std::string& title,
-                const std::vector<Series>& series, bool log_y) {
-  const int W = 900, H = 500, L = 80, R = 170, T = 40, B = 50;
+                const std::vector<Series>& series, const std::vector<Level>& levels,
+                const Axis& axis, const std::string& y_label) {
+  const int W = 900, H = 500, L = 80, R = 190, T = 40, B = 50;
+  const bool log_y = axis.log;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-  auto fy = [&](double v) { return log_y ? std::log10(std::max(v, 1e-12)) : v; };
   // A log axis cannot show zeros (e.g. an inpainting loss with no occluded pixel): skip them.
   auto shown = [&](double v) { return std::isfinite(v) && (!log_y || v > 0); };
   for (const auto& s : series)
@@ -32,47 +70,80 @@ void draw_chart(const std::filesystem::path& path, const std::string& title,
       if (!shown(y)) continue;
       x0 = std::min(x0, x);
       x1 = std::max(x1, x);
-      y0 = std::min(y0, fy(y));
-      y1 = std::max(y1, fy(y));
+      y0 = std::min(y0, y);
+      y1 = std::max(y1, y);
     }
   if (x0 > x1) return;
+  for (const Level& l : levels)
+    if (shown(l.value)) {
+      y0 = std::min(y0, l.value);
+      y1 = std::max(y1, l.value);
+    }
+  if (std::isfinite(axis.fixed_lo)) y0 = axis.fixed_lo, y1 = axis.fixed_hi;
+  // Round ends: ticks sit on 1 / 2 / 5 x 10^k values (log) or on multiples of the step.
+  std::vector<double> yt;
+  if (log_y) {
+    y0 = round125(y0, false);
+    y1 = round125(y1, true);
+    if (y1 <= y0) y1 = round125(y0 * 1.01, true);
+    yt = log_ticks(y0, y1);
+  } else {
+    if (y1 - y0 < 1e-9) y0 -= 0.5, y1 += 0.5;
+    yt = linear_ticks(y0, y1);
+    const double st = yt.size() > 1 ? yt[1] - yt[0] : 1.0;
+    y0 = std::floor(y0 / st + 1e-9) * st;
+    y1 = std::ceil(y1 / st - 1e-9) * st;
+    yt = linear_ticks(y0, y1);
+  }
   if (x1 == x0) x1 = x0 + 1;
-  if (y1 - y0 < 1e-9) {
-    y0 -= 0.5;
-    y1 += 0.5;
-  }
-  double pad = 0.05 * (y1 - y0);
-  y0 -= pad;
-  y1 += pad;
+  std::vector<double> xt = linear_ticks(x0, x1);
+  auto fy = [&](double v) { return log_y ? std::log10(std::max(v, 1e-30)) : v; };
+  const double fy0 = fy(y0), fy1 = fy(y1);
   auto px = [&](double x) { return L + int((x - x0) / (x1 - x0) * (W - L - R)); };
-  auto py = [&](double y) { return H - B - int((fy(y) - y0) / (y1 - y0) * (H - T - B)); };
-  cv::rectangle(img, {L, T}, {W - R, H - B}, cv::Scalar(0, 0, 0), 1);
-  for (int k = 0; k <= 4; ++k) {
-    double v = y0 + (y1 - y0) * k / 4;
-    int y = H - B - int(double(k) / 4 * (H - T - B));
+  auto py = [&](double y) { return H - B - int((fy(y) - fy0) / (fy1 - fy0) * (H - T - B)); };
+  for (double v : yt) {
+    const int y = py(v);
     cv::line(img, {L, y}, {W - R, y}, cv::Scalar(225, 225, 225), 1);
-    std::string label = log_y ? fmt::format("{:.3g}", std::pow(10.0, v)) : fmt::format("{:.3g}", v);
-    cv::putText(img, label, {5, y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1);
+    const std::string label = tick_label(v);
+    cv::putText(img, label, {L - 8 - 8 * int(label.size()), y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                cv::Scalar(0, 0, 0), 1);
   }
-  for (int k = 0; k <= 4; ++k) {
-    double v = x0 + (x1 - x0) * k / 4;
-    cv::putText(img, fmt::format("{:.0f}", v), {px(v) - 10, H - B + 18}, cv::FONT_HERSHEY_SIMPLEX,
-                0.4, cv::Scalar(0, 0, 0), 1);
+  for (double v : xt) {
+    const int x = px(v);
+    cv::line(img, {x, H - B}, {x, H - B + 4}, cv::Scalar(0, 0, 0), 1);
+    const std::string label = tick_label(v);
+    cv::putText(img, label, {x - 4 * int(label.size()), H - B + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                cv::Scalar(0, 0, 0), 1);
   }
+  cv::rectangle(img, {L, T}, {W - R, H - B}, cv::Scalar(0, 0, 0), 1);
   cv::putText(img, title, {L, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 0), 1);
-  cv::putText(img, "step", {W / 2 - 20, H - 10}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0),
-              1);
+  cv::putText(img, "step", {(L + W - R) / 2 - 20, H - 10}, cv::FONT_HERSHEY_SIMPLEX, 0.5,
+              cv::Scalar(0, 0, 0), 1);
+  cv::putText(img, y_label, {5, T - 8}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
   int ly = T + 10;
+  auto legend = [&](const std::string& name, const cv::Scalar& c, bool dashed) {
+    if (dashed)
+      dashed_line(img, {W - R + 10, ly}, {W - R + 35, ly}, c);
+    else
+      cv::line(img, {W - R + 10, ly}, {W - R + 35, ly}, c, 2);
+    cv::putText(img, name, {W - R + 40, ly + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                cv::Scalar(0, 0, 0), 1);
+    ly += 20;
+  };
+  for (const Level& l : levels) {
+    if (!shown(l.value)) continue;
+    dashed_line(img, {L, py(l.value)}, {W - R, py(l.value)}, l.colour);
+    legend(l.name, l.colour, true);
+  }
   for (const auto& s : series) {
     std::vector<cv::Point> poly;
     for (auto [x, y] : s.pts)
       if (shown(y)) poly.push_back({px(x), py(y)});
-    if (poly.size() == 1) cv::circle(img, poly[0], 3, s.colour, -1);
+    if (poly.empty()) continue;
     if (poly.size() > 1) cv::polylines(img, poly, false, s.colour, 2, cv::LINE_AA);
-    cv::line(img, {W - R + 10, ly}, {W - R + 35, ly}, s.colour, 2);
-    cv::putText(img, s.name, {W - R + 40, ly + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.45,
-                cv::Scalar(0, 0, 0), 1);
-    ly += 20;
+    if (poly.size() <= 12)
+      for (const cv::Point& q : poly) cv::circle(img, q, 3, s.colour, -1, cv::LINE_AA);
+    legend(s.name, s.colour, false);
   }
   if (!cv::imwrite(path.string(), img))
     throw std::runtime_error(fmt::format("{}: cannot write the plot", path.string()));
@@ -86,13 +157,13 @@ std::vector<std::filesystem::path> plot_log(const std::filesystem::path& log,
   if (!f) throw std::runtime_error(fmt::format("{}: cannot open the training log", log.string()));
   std::vector<Series> loss = {{"total", {0, 0, 0}, {}},
                               {"photo", {200, 80, 0}, {}},
-                              {"census x l", {0, 150, 0}, {}},
+                              {"lambda_c x census", {0, 150, 0}, {}},
                               {"inpaint", {0, 0, 200}, {}},
-                              {"smooth x l", {160, 0, 160}, {}}};
-  std::vector<Series> val = {{"EPE all", {0, 0, 0}, {}},
-                             {"EPE noc", {200, 80, 0}, {}},
-                             {"EPE occ", {0, 0, 200}, {}},
-                             {"zero-flow EPE", {150, 150, 150}, {}}};
+                              {"lambda_s x smooth", {160, 0, 160}, {}}};
+  std::vector<Series> val = {
+      {"EPE all", {0, 0, 0}, {}}, {"EPE noc", {200, 80, 0}, {}}, {"EPE occ", {0, 0, 200}, {}}};
+  std::vector<Series> frame = {{"out of frame", {0, 0, 200}, {}}};
+  double zero_epe = NAN;
   std::string line;
   int lineno = 0, train_records = 0;
   while (std::getline(f, line)) {
@@ -116,23 +187,33 @@ std::vector<std::filesystem::path> plot_log(const std::filesystem::path& log,
       loss[2].pts.push_back({step, num("census_weighted")});
       loss[3].pts.push_back({step, num("inpaint")});
       loss[4].pts.push_back({step, num("smooth_weighted")});
+      frame[0].pts.push_back({step, num("out_of_frame")});
     } else if (type == "val") {
       val[0].pts.push_back({step, num("epe")});
       val[1].pts.push_back({step, num("epe_noc")});
       val[2].pts.push_back({step, num("epe_occ")});
-      val[3].pts.push_back({step, num("zero_epe")});
+      if (std::isfinite(num("zero_epe"))) zero_epe = num("zero_epe");  // one set: a constant
     }
   }
   if (!train_records)
     throw std::runtime_error(fmt::format("{}: no training records to plot", log.string()));
   std::vector<std::filesystem::path> out;
   std::filesystem::path lp = prefix.string() + "_loss.png";
-  draw_chart(lp, "training loss terms (log scale)", loss, true);
+  draw_chart(lp, "training loss terms (log scale)", loss, {}, Axis{true}, "loss");
   out.push_back(lp);
   if (!val[0].pts.empty()) {
     std::filesystem::path vp = prefix.string() + "_val.png";
-    draw_chart(vp, "validation end-point error (px)", val, false);
+    draw_chart(vp, "validation end-point error", val,
+               {{"zero-flow EPE", {150, 150, 150}, zero_epe}}, Axis{false}, "EPE (px)");
     out.push_back(vp);
+  }
+  const bool any_frame = std::any_of(frame[0].pts.begin(), frame[0].pts.end(),
+                                     [](auto p) { return std::isfinite(p.second); });
+  if (any_frame) {
+    std::filesystem::path fp = prefix.string() + "_frame.png";
+    draw_chart(fp, "warped pixels sampling outside the raw frame (BDW)", frame,
+               {{"warning level", {0, 140, 255}, 0.5}}, Axis{false, 0.0, 1.0}, "fraction");
+    out.push_back(fp);
   }
   return out;
 }

@@ -48,6 +48,10 @@ StepGraph::StepGraph(Context& ctx, const TrainConfig& cfg, const StageConfig& st
   g.keep(t.census, "loss.census");
   g.keep(t.smooth, "loss.smooth");
   g.keep(t.total, "loss.total");
+  if (t.in_frame.valid()) {
+    g.keep(t.in_frame, "loss.in_frame");
+    has_in_frame_ = true;
+  }
   if (t.inpaint.valid()) {
     g.keep(t.inpaint, "loss.inpaint");
     has_inpaint_ = true;
@@ -78,6 +82,7 @@ StepResult StepGraph::run(float lr) {
   r.smooth = g_->read("loss.smooth")[0];
   r.inpaint = has_inpaint_ ? g_->read("loss.inpaint")[0] : 0.0f;
   r.total = g_->read("loss.total")[0];
+  if (has_in_frame_) r.out_of_frame = 1.0f - g_->read("loss.in_frame")[0];
   r.finite = g_->last_step_finite() && std::isfinite(r.total);
   r.grad_norm = g_->last_grad_norm();
   return r;

@@ -15,7 +15,8 @@ namespace occ::train {
 
 struct StepResult {
   float photo = 0, census = 0, inpaint = 0, smooth = 0, total = 0;
-  bool finite = true;  // loss and every gradient finite (else the update was skipped)
+  float out_of_frame = -1;  // fraction of BDW samples outside the raw frame; -1: bdw off
+  bool finite = true;       // loss and every gradient finite (else the update was skipped)
   double grad_norm = 0;
 };
 
@@ -37,6 +38,7 @@ class StepGraph {
   std::unique_ptr<Graph> g_;
   int n_, h_, w_, rh_, rw_;
   bool has_inpaint_ = false;
+  bool has_in_frame_ = false;
 };
 
 // Copies parameters and Adam moments (and the Adam step) by name between graphs.

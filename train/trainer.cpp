@@ -25,6 +25,9 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
+// The out-of-frame fraction above which a run is warned of the degenerate minimum.
+constexpr float kOutOfFrameWarning = 0.5f;
+
 std::string duration(double s) {
   if (!std::isfinite(s) || s < 0) return "?";
   int t = int(s + 0.5);
@@ -152,6 +155,7 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
     };
     auto t_stage = Clock::now();
     int stage_steps_run = 0;
+    bool warned_out_of_frame = false;
     while (global < stage_end) {
       if (stop_requested() || (opt.stop_after >= 0 && done_here >= opt.stop_after)) {
         save(global);
@@ -210,8 +214,22 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
              {"inpaint", stage.inpainting ? nlohmann::json(r.inpaint) : nlohmann::json(nullptr)},
              {"smooth", r.smooth},
              {"smooth_weighted", r.smooth * stage.lambdas.smooth},
+             {"out_of_frame",
+              r.out_of_frame >= 0 ? nlohmann::json(r.out_of_frame) : nlohmann::json(nullptr)},
              {"grad_norm", r.grad_norm},
              {"steps_per_s", rate}});
+        // Most sample positions off the raw frame: the degenerate minimum where the
+        // normalised photometric and census terms vanish (docs/TRAINING.md). Said once
+        // each time the run enters it.
+        const bool degenerate = r.out_of_frame > kOutOfFrameWarning;
+        if (degenerate && !warned_out_of_frame)
+          fmt::print(stderr,
+                     "\noccflow: warning: step {}: {:.0f}% of the warped pixels sample outside "
+                     "the raw frame; the photometric and census terms are losing their support "
+                     "(the degenerate minimum of docs/TRAINING.md; lower the learning rate or "
+                     "raise the smoothness weight)\n",
+                     global, 100.0 * r.out_of_frame);
+        warned_out_of_frame = degenerate;
       }
       if (!opt.quiet && (tty || global % cfg.log_interval == 0 || global == stage_end)) {
         double eta = (total - global) / std::max(rate, 1e-9);
