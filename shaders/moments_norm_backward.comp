@@ -3,12 +3,13 @@
 // The gradient by the un-normalised map t (gl_GlobalInvocationID.z), through mu and var:
 //   dx_t (+)= rstd_n * (g_t - mean(g) - xhat_t * mean(g * xhat)),
 // the means over both maps of sample n (moments_norm_merge.comp, MODE 1), xhat the
-// normalised maps. Plane y = n * c + ch, pixel x. A map whose gradient is not wanted
-// (want_t = 0) is skipped; ACCUM_t adds into dx_t.
+// normalised maps. A map whose gradient is not wanted (want_t = 0) is skipped; ACCUM_t
+// adds into dx_t. Grid: see moments_norm_index.glsl.
 #include "common.glsl"
 layout(local_size_x = 256) in;
 layout(constant_id = 0) const bool ACCUM0 = false;
 layout(constant_id = 1) const bool ACCUM1 = false;
+layout(constant_id = 2) const bool FLAT = false;
 TENSOR_BUFFER_RO(0, G0)
 TENSOR_BUFFER_RO(1, G1)
 TENSOR_BUFFER_RO(2, Y0)
@@ -21,15 +22,15 @@ layout(push_constant) uniform PC {
   uint g0_off, g0_cs, g0_ns, g1_off, g1_cs, g1_ns;
   uint y0_off, y0_cs, y0_ns, y1_off, y1_cs, y1_ns;
   uint d0_off, d0_cs, d0_ns, d1_off, d1_cs, d1_ns;
-  uint c, hw, s_off, d_off, want0, want1;
+  uint c, hw, s_off, d_off, want0, want1, total;
+  float inv_hw, inv_c;
 } pc;
+#include "moments_norm_index.glsl"
 
 void main() {
-  const uint p = gl_GlobalInvocationID.x;
-  if (p >= pc.hw) return;
-  const uint t = gl_GlobalInvocationID.z;
+  uint n, ch, p, t;
+  if (!element(n, ch, p, t)) return;
   if ((t == 0u ? pc.want0 : pc.want1) == 0u) return;
-  const uint n = gl_GlobalInvocationID.y / pc.c, ch = gl_GlobalInvocationID.y - n * pc.c;
   const float rstd = S[pc.s_off + 2u * n + 1u];
   const float mg = D[pc.d_off + 2u * n], mgx = D[pc.d_off + 2u * n + 1u];
   if (t == 0u) {

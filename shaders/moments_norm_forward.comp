@@ -1,9 +1,10 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// y_t = (x_t - mu_n) * rstd_n for both maps t = 0, 1 (gl_GlobalInvocationID.z), plane
-// y = n * c + ch, pixel x; (mu, rstd) of each sample from moments_norm_merge.comp.
+// y_t = (x_t - mu_n) * rstd_n for both maps t = 0, 1; (mu, rstd) of each sample from
+// moments_norm_merge.comp. Grid: see moments_norm_index.glsl.
 #include "common.glsl"
 layout(local_size_x = 256) in;
+layout(constant_id = 0) const bool FLAT = false;
 TENSOR_BUFFER_RO(0, X0)
 TENSOR_BUFFER_RO(1, X1)
 TENSOR_BUFFER_WO(2, Y0)
@@ -12,15 +13,16 @@ TENSOR_BUFFER_RO(4, S)
 layout(push_constant) uniform PC {
   uint x0_off, x0_cs, x0_ns, x1_off, x1_cs, x1_ns;
   uint y0_off, y0_cs, y0_ns, y1_off, y1_cs, y1_ns;
-  uint c, hw, s_off;
+  uint c, hw, s_off, total;
+  float inv_hw, inv_c;
 } pc;
+#include "moments_norm_index.glsl"
 
 void main() {
-  const uint p = gl_GlobalInvocationID.x;
-  if (p >= pc.hw) return;
-  const uint n = gl_GlobalInvocationID.y / pc.c, ch = gl_GlobalInvocationID.y - n * pc.c;
+  uint n, ch, p, t;
+  if (!element(n, ch, p, t)) return;
   const float mu = S[pc.s_off + 2u * n], rstd = S[pc.s_off + 2u * n + 1u];
-  if (gl_GlobalInvocationID.z == 0u)
+  if (t == 0u)
     Y0[pc.y0_off + n * pc.y0_ns + ch * pc.y0_cs + p] =
         (X0[pc.x0_off + n * pc.x0_ns + ch * pc.x0_cs + p] - mu) * rstd;
   else

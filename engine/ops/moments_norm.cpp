@@ -13,7 +13,8 @@ constexpr int64_t kK = 16;  // REDUCE_K in shaders/reduce_common.glsl
 
 struct PartialPC {
   ViewPC x0, x1, y0, y1;
-  uint32_t c, hw, chunks, p_off;
+  uint32_t c, hw, stride, p_off;
+  float inv_hw;
 };
 struct MergePC {
   uint32_t p_off, sample_stride, m, stride, s_off;
@@ -21,22 +22,39 @@ struct MergePC {
 };
 struct ForwardPC {
   ViewPC x0, x1, y0, y1;
-  uint32_t c, hw, s_off;
+  uint32_t c, hw, s_off, total;
+  float inv_hw, inv_c;
 };
 struct BackwardPC {
   ViewPC g0, g1, y0, y1, d0, d1;
-  uint32_t c, hw, s_off, d_off, want0, want1;
+  uint32_t c, hw, s_off, d_off, want0, want1, total;
+  float inv_hw, inv_c;
 };
+
+// Planes smaller than a workgroup are taken in one flat range (moments_norm_index.glsl).
+constexpr int64_t kFlatBelow = 256;
+
+// The elementwise passes' grid: FLAT (x folded with z: the element, y: the map) or 2-D
+// (x: the pixel, y: the plane, z: the map).
+struct ApplyGrid {
+  bool flat;
+  uint32_t x, y, z;
+};
+ApplyGrid apply_grid(const Tensor& a) {
+  const int64_t hw = a.shape().hw(), total = a.numel();
+  if (hw < kFlatBelow) {
+    FoldedGroups fg = folded_groups(uint64_t(total), 256);
+    return {true, fg.x, 2, fg.z};
+  }
+  return {false, groups(uint64_t(hw), 256), uint32_t(a.n() * a.c()), 2};
+}
 
 int64_t ceil_div(int64_t a, int64_t b) {
   return (a + b - 1) / b;
 }
-int64_t chunks_of(const Tensor& a) {
-  return ceil_div(a.shape().hw(), kK);
-}
-// Partial triples of one sample: 2 maps x C planes x chunks.
+// Partial triples of one sample: 16 of its 2 * C * H * W values each.
 int64_t partials_per_sample(const Tensor& a) {
-  return 2 * int64_t(a.c()) * chunks_of(a);
+  return ceil_div(2 * int64_t(a.c()) * a.shape().hw(), kK);
 }
 
 void check_pair(const char* op, const Tensor& a, const Tensor& b, const Tensor& ya,
@@ -57,8 +75,11 @@ void check_pair(const char* op, const Tensor& a, const Tensor& b, const Tensor& 
   require(int64_t(a.n()) * partials_per_sample(a) * 3 < (int64_t(1) << 31), op,
           "more than 2^31 partials");
   require(a.shape().hw() * 2 * a.c() < (int64_t(1) << 24), op,
-          fmt::format("{}: a sample of 2^24 values or more (float counts would round)",
+          fmt::format("{}: a sample of 2^24 values or more (float counts and the shaders' "
+                      "float-division indexing would round)",
                       a.shape().str()));
+  require(a.shape().hw() >= kFlatBelow || a.numel() < (int64_t(1) << 24), op,
+          fmt::format("{}: small planes of 2^24 values or more", a.shape().str()));
 }
 
 void check_scratch(const char* op, const Tensor& a, const Tensor& scratch) {
@@ -79,13 +100,13 @@ void reduce_pairs(Recorder& rec, uint32_t mode, const Tensor& x0, const Tensor& 
                   float eps) {
   Context& ctx = rec.context();
   const int n = x0.n();
-  const int64_t chunks = chunks_of(x0), per = partials_per_sample(x0);
-  PartialPC pc{view_pc(ctx, x0), view_pc(ctx, x1),          view_pc(ctx, y0), view_pc(ctx, y1),
-               uint32_t(x0.c()), uint32_t(x0.shape().hw()), uint32_t(chunks), bind_offset(ctx, p)};
+  const int64_t per = partials_per_sample(x0);
+  PartialPC pc{view_pc(ctx, x0), view_pc(ctx, x1),    view_pc(ctx, y0),
+               view_pc(ctx, y1), uint32_t(x0.c()),    uint32_t(x0.shape().hw()),
+               uint32_t(per),    bind_offset(ctx, p), 1.0f / float(x0.shape().hw())};
   const Kernel& partial = ctx.kernels().get("moments_norm_partial", 5, {int32_t(mode)});
-  FoldedGroups fg = folded_groups(uint64_t(chunks), 256);
-  rec.dispatch(partial, {in(x0), in(x1), in(y0), in(y1), out(p)}, pc, fg.x,
-               uint32_t(2 * x0.c() * n), fg.z);
+  FoldedGroups fg = folded_groups(uint64_t(per), 256);
+  rec.dispatch(partial, {in(x0), in(x1), in(y0), in(y1), out(p)}, pc, fg.x, uint32_t(n), fg.z);
   const Kernel& merge = ctx.kernels().get("moments_norm_merge", 2, {int32_t(mode), 0});
   int64_t m = per;
   while (m > kK) {
@@ -116,11 +137,13 @@ void moments_norm_forward(Recorder& rec, const Tensor& a, const Tensor& b, const
   Context& ctx = rec.context();
   Tensor p = scratch_slice(scratch, 0, 3 * int64_t(a.n()) * partials_per_sample(a));
   reduce_pairs(rec, 0u, a, b, a, b, p, stats, eps);
-  ForwardPC pc{view_pc(ctx, a), view_pc(ctx, b),          view_pc(ctx, ya),       view_pc(ctx, yb),
-               uint32_t(a.c()), uint32_t(a.shape().hw()), bind_offset(ctx, stats)};
-  const Kernel& k = ctx.kernels().get("moments_norm_forward", 5);
-  rec.dispatch(k, {in(a), in(b), out(ya), out(yb), in(stats)}, pc,
-               groups(uint64_t(a.shape().hw()), 256), uint32_t(a.n() * a.c()), 2);
+  const ApplyGrid grid = apply_grid(a);
+  ForwardPC pc{view_pc(ctx, a),         view_pc(ctx, b),     view_pc(ctx, ya),
+               view_pc(ctx, yb),        uint32_t(a.c()),     uint32_t(a.shape().hw()),
+               bind_offset(ctx, stats), uint32_t(a.numel()), 1.0f / float(a.shape().hw()),
+               1.0f / float(a.c())};
+  const Kernel& k = ctx.kernels().get("moments_norm_forward", 5, {grid.flat ? 1 : 0});
+  rec.dispatch(k, {in(a), in(b), out(ya), out(yb), in(stats)}, pc, grid.x, grid.y, grid.z);
 }
 
 void moments_norm_backward(Recorder& rec, const Tensor& ga, const Tensor& gb, const Tensor& ya,
@@ -141,15 +164,21 @@ void moments_norm_backward(Recorder& rec, const Tensor& ga, const Tensor& gb, co
   reduce_pairs(rec, 1u, ga, gb, ya, yb, p, d, 0.0f);
   const Tensor& t0 = da.defined() ? da : db;
   const Tensor& t1 = db.defined() ? db : da;
-  BackwardPC pc{view_pc(ctx, ga),    view_pc(ctx, gb),          view_pc(ctx, ya),
-                view_pc(ctx, yb),    view_pc(ctx, t0),          view_pc(ctx, t1),
-                uint32_t(ya.c()),    uint32_t(ya.shape().hw()), bind_offset(ctx, stats),
-                bind_offset(ctx, d), da.defined() ? 1u : 0u,    db.defined() ? 1u : 0u};
-  const Kernel& k = ctx.kernels().get("moments_norm_backward", 8, {acc_a ? 1 : 0, acc_b ? 1 : 0});
+  const ApplyGrid grid = apply_grid(ya);
+  BackwardPC pc{view_pc(ctx, ga),        view_pc(ctx, gb),
+                view_pc(ctx, ya),        view_pc(ctx, yb),
+                view_pc(ctx, t0),        view_pc(ctx, t1),
+                uint32_t(ya.c()),        uint32_t(ya.shape().hw()),
+                bind_offset(ctx, stats), bind_offset(ctx, d),
+                da.defined() ? 1u : 0u,  db.defined() ? 1u : 0u,
+                uint32_t(ya.numel()),    1.0f / float(ya.shape().hw()),
+                1.0f / float(ya.c())};
+  const Kernel& k = ctx.kernels().get("moments_norm_backward", 8,
+                                      {acc_a ? 1 : 0, acc_b ? 1 : 0, grid.flat ? 1 : 0});
   rec.dispatch(k,
                {in(ga), in(gb), in(ya), in(yb), in(stats), in(d), Access{t0, da.defined()},
                 Access{t1, db.defined()}},
-               pc, groups(uint64_t(ya.shape().hw()), 256), uint32_t(ya.n() * ya.c()), 2);
+               pc, grid.x, grid.y, grid.z);
 }
 
 }  // namespace occ::ops
