@@ -96,8 +96,9 @@ def main(argv=None):
         if not name:
             print("check_dump: neither the dump nor the checkpoint names a config or preset")
             return 2
-        cfg = M.make_config(name)
-        warn.append("no config JSON; using preset %r" % name)
+        cfg = M.stored_config({"preset": name})
+        warn.append("no config JSON; using preset %r with corr_normalize %r (a stored config "
+                    "without the field means 'none')" % (name, cfg["corr_normalize"]))
     switches = M.make_switches(meta_json(meta, "switches", M.DEFAULT_SWITCHES, warn))
     lambdas = M.make_lambdas(meta_json(meta, "lambdas", M.DEFAULT_LAMBDAS, warn))
     alpha1 = float(meta_json(meta, "alpha1", M.ALPHA1, warn))

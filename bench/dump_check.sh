@@ -2,23 +2,28 @@
 # The independent check of one training step (SPEC §8): occflow writes a step dump of a
 # tiny configuration with every switch on (refine, BDW, exclude_occlusion, inpainting,
 # final_refine), and the PyTorch implementation (bench/check_dump.py, Debian's
-# python3-torch) recomputes outputs, loss terms and every gradient from it.
+# python3-torch) recomputes outputs, loss terms and every gradient from it. Run twice:
+# with the correlation's feature normalisation (corr_normalize, SPEC §2.2 step 3) on and off.
 # Usage: bench/dump_check.sh [WORKDIR]   (needs build/occflow and /usr/bin/python3 + torch)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:-out/dump-check}
 mkdir -p "$work"
 build/occflow synth --out "$work/synth" --count 4 --size 80x80 --seed 3 > /dev/null
-cat > "$work/cfg.json" <<JSON
+for norm in moments none; do
+  cat > "$work/cfg-$norm.json" <<JSON
 {"model": {"preset": "custom", "pyramid_channels": [8, 8, 8, 8, 8, 8], "nc": 8,
   "estimator_widths": [8, 8, 8, 8, 8], "context_widths": [8, 8, 8, 8, 8, 8],
   "appflow_encoder": [8, 8], "appflow_estimator": [8, 8, 8, 8, 8],
-  "appflow_context": [8, 8, 8, 8, 8, 8], "final_refine": true},
+  "appflow_context": [8, 8, 8, 8, 8, 8], "final_refine": true, "corr_normalize": "$norm"},
  "crop": [64, 64], "batch": 1, "seed": 7, "loader_threads": 1,
  "train": [{"kind": "synth", "root": "$work/synth", "split": "train"}], "val": null,
  "stages": [{"name": "stage3", "steps": 1, "lr": 1e-5, "refine": true,
              "exclude_occlusion": true, "inpainting": true}],
- "out_dir": "$work/run"}
+ "out_dir": "$work/run-$norm"}
 JSON
-build/occflow train --quiet --config "$work/cfg.json" --dump-step "$work/step.safetensors"
-exec /usr/bin/python3 bench/check_dump.py "$work/step.safetensors" "$work/step.checkpoint.safetensors"
+  echo "dump_check: corr_normalize $norm"
+  build/occflow train --quiet --config "$work/cfg-$norm.json" --dump-step "$work/step-$norm.safetensors"
+  /usr/bin/python3 bench/check_dump.py "$work/step-$norm.safetensors" \
+    "$work/step-$norm.checkpoint.safetensors"
+done

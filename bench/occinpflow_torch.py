@@ -42,6 +42,7 @@ PRESETS = {
         "appflow_estimator": [128, 128, 96, 64, 32],
         "appflow_context": [128, 128, 128, 96, 64, 32],
         "final_refine": True,
+        "corr_normalize": "moments",
     },
     "lite": {
         "pyramid_channels": [16, 32, 48, 64, 96, 128],
@@ -55,10 +56,13 @@ PRESETS = {
         "appflow_estimator": [32, 32, 24, 16, 8],
         "appflow_context": [32, 32, 32, 24, 16, 8],
         "final_refine": False,
+        "corr_normalize": "moments",
     },
 }
 
 CONFIG_KEYS = list(PRESETS["paper"].keys())
+CORR_NORMALIZE = ("moments", "none")   # SPEC section 2.2 step 3
+CORR_NORM_EPS = 1e-6
 
 DEFAULT_SWITCHES = {"refine": True, "bdw": True, "exclude_occlusion": True, "inpainting": True}
 DEFAULT_LAMBDAS = {"photo": 1.0, "census": 0.01, "inpaint": 1.0, "smooth": 0.05}
@@ -73,7 +77,9 @@ def make_config(preset_or_cfg):
     """A full config dict from a preset name, a (partial) dict or a JSON string.
 
     A dict is completed from the `paper` defaults only for `appflow_reduce` (32, the SPEC
-    section 2.4 constant) and `context_dilations`; every other field is required."""
+    section 2.4 constant) and `context_dilations`, and `corr_normalize` defaults to "none"
+    (SPEC section 2.2 step 3: a stored config without the field predates it); every other
+    field is required.  Presets use "moments"."""
     if isinstance(preset_or_cfg, str):
         s = preset_or_cfg.strip()
         if s.startswith("{"):
@@ -85,6 +91,7 @@ def make_config(preset_or_cfg):
     cfg = dict(preset_or_cfg)
     cfg.setdefault("appflow_reduce", 32)
     cfg.setdefault("context_dilations", [1, 2, 4, 8, 16, 1])
+    cfg.setdefault("corr_normalize", "none")
     missing = [k for k in CONFIG_KEYS if k not in cfg]
     if missing:
         raise ValueError("config lacks %s" % ", ".join(missing))
@@ -95,7 +102,25 @@ def make_config(preset_or_cfg):
     if len(cfg["appflow_context"]) != len(cfg["context_dilations"]):
         raise ValueError("appflow_context and context_dilations differ in length")
     cfg["final_refine"] = bool(cfg["final_refine"])
+    if cfg["corr_normalize"] not in CORR_NORMALIZE:
+        raise ValueError("corr_normalize %r is not one of %s"
+                         % (cfg["corr_normalize"], ", ".join(CORR_NORMALIZE)))
     return {k: cfg[k] for k in CONFIG_KEYS}
+
+
+def stored_config(meta):
+    """The model config a checkpoint's or dump's `__metadata__` names: its `config` JSON
+    (completed by make_config, so a config without `corr_normalize` means "none"), else its
+    `preset` name.  A preset name alone is stored metadata without the field too, so it
+    also gets corr_normalize "none" (SPEC section 2.2 step 3) unless the metadata carries a
+    `corr_normalize` entry of its own.  None when the metadata names neither."""
+    if "config" in meta:
+        return make_config(meta["config"])
+    if meta.get("preset"):
+        cfg = make_config(meta["preset"])
+        cfg["corr_normalize"] = meta.get("corr_normalize", "none")
+        return make_config(cfg)
+    return None
 
 
 def make_switches(s=None):
@@ -345,6 +370,27 @@ def correlation(Fa, Fw, r):
     return _Correlation.apply(Fa, Fw, r)
 
 
+def corr_normalize(Fa, Fw, mode):
+    """SPEC section 2.2 step 3 normalisation before the correlation.
+
+    "moments": per sample b of the batch, mu and var are the mean and population variance
+    of all 2*C*h*w values of Fa[b] and Fw[b] together (Fw after warping, zero-padded pixels
+    included); both are mapped to (x - mu) / sqrt(var + 1e-6).  Plain autograd, so the
+    gradients flow through mu and var.  "none": identity."""
+    if mode == "none":
+        return Fa, Fw
+    if mode != "moments":
+        raise ValueError("corr_normalize %r is not one of %s" % (mode, ", ".join(CORR_NORMALIZE)))
+    B = Fa.shape[0]
+    both = torch.cat([Fa.reshape(B, -1), Fw.reshape(B, -1)], 1)
+    mu = both.mean(1)
+    var = ((both - mu[:, None]) ** 2).mean(1)
+    shape = (B,) + (1,) * (Fa.dim() - 1)
+    mu = mu.view(shape)
+    inv = torch.rsqrt(var + CORR_NORM_EPS).view(shape)
+    return (Fa - mu) * inv, (Fw - mu) * inv
+
+
 def correlation_naive(Fa, Fw, r):
     """The same through plain autograd (used by the tests)."""
     B, C, H, W = Fa.shape
@@ -501,7 +547,8 @@ def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_b
         else:
             Vh = up_flow(V, 2, h, w)
             Fw = warp(Fb, Vh, sampler)
-        corr = lrelu(correlation(Fa, Fw, r))
+        Fa_n, Fw_n = corr_normalize(Fa, Fw, cfg.get("corr_normalize", "none"))
+        corr = lrelu(correlation(Fa_n, Fw_n, r))
         Fp = lrelu(conv(params, "reduce.%d" % i, Fa))
         x5, res = dense_block(params, "estimator", torch.cat([corr, Fp, Vh], 1),
                               cfg["estimator_widths"])
@@ -735,11 +782,8 @@ def load_checkpoint(path, cfg=None, dtype=torch.float32, requires_grad=True):
     """-> (params, cfg, metadata).  Checks every expected parameter is present with its shape."""
     tensors, meta = read_safetensors(path)
     if cfg is None:
-        if "config" in meta:
-            cfg = make_config(meta["config"])
-        elif meta.get("preset"):
-            cfg = make_config(meta["preset"])
-        else:
+        cfg = stored_config(meta)
+        if cfg is None:
             raise ValueError("%s: no config or preset in the metadata" % path)
     params = {}
     for name, shape in param_shapes(cfg).items():

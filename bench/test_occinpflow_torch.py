@@ -14,7 +14,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import occinpflow_torch as M  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-torch.set_num_threads(2)
+# OCCFLOW_TEST_THREADS=1 keeps a core free on a busy machine
+torch.set_num_threads(int(os.environ.get("OCCFLOW_TEST_THREADS", "2")))
 
 
 class ParamCounts(unittest.TestCase):
@@ -135,6 +136,152 @@ class Primitives(unittest.TestCase):
         U = M.up_flow(V, 2, 5, 5)
         self.assertEqual(tuple(U.shape), (1, 2, 5, 5))
         self.assertTrue(torch.allclose(U, torch.full_like(U, 2.0)))
+
+
+def _corr_normalize_naive(Fa, Fw, mode):
+    """SPEC section 2.2 step 3 written out per sample in Python doubles."""
+    if mode == "none":
+        return Fa.clone(), Fw.clone()
+    a = Fa.detach().double().clone()
+    b = Fw.detach().double().clone()
+    for n in range(a.shape[0]):
+        vals = a[n].flatten().tolist() + b[n].flatten().tolist()
+        mu = sum(vals) / len(vals)
+        var = sum((v - mu) ** 2 for v in vals) / len(vals)
+        sd = (var + 1e-6) ** 0.5
+        a[n] = (a[n] - mu) / sd
+        b[n] = (b[n] - mu) / sd
+    return a, b
+
+
+class CorrNormalize(unittest.TestCase):
+    """SPEC section 2.2 step 3: `corr_normalize` moments / none."""
+
+    def _feats(self, B=3, C=4, h=5, w=6, seed=7):
+        g = torch.Generator().manual_seed(seed)
+        Fa = torch.randn(B, C, h, w, generator=g, dtype=torch.float64) * 2.5 + 1.5
+        Fw = torch.randn(B, C, h, w, generator=g, dtype=torch.float64) * 0.7 - 0.3
+        Fw[:, :, :, -2:] = 0.0          # zero-padded pixels of a warp count in the moments
+        Fa[1] *= 10.0                   # a sample with other moments: per-sample statistics
+        return Fa, Fw
+
+    def test_values_match_naive(self):
+        Fa, Fw = self._feats()
+        for mode in ("moments", "none"):
+            a, b = M.corr_normalize(Fa, Fw, mode)
+            ra, rb = _corr_normalize_naive(Fa, Fw, mode)
+            self.assertLess(float((a - ra).abs().max()), 1e-12, mode)
+            self.assertLess(float((b - rb).abs().max()), 1e-12, mode)
+        a, b = M.corr_normalize(Fa, Fw, "moments")
+        both = torch.cat([a.flatten(1), b.flatten(1)], 1)
+        self.assertLess(float(both.mean(1).abs().max()), 1e-12)
+        self.assertLess(float((both.var(1, unbiased=False) - 1).abs().max()), 1e-5)
+        # the moments are of Fa and Fw together: Fa alone is not centred
+        self.assertGreater(float(a.flatten(1).mean(1).abs().min()), 0.1)
+        # float32 follows the double result
+        a32, b32 = M.corr_normalize(Fa.float(), Fw.float(), "moments")
+        self.assertLess(float((a32.double() - a).abs().max()), 1e-5)
+
+    def test_constant_features_use_eps(self):
+        Fa = torch.full((1, 2, 3, 3), 4.0, dtype=torch.float64)
+        a, b = M.corr_normalize(Fa, Fa.clone(), "moments")
+        self.assertEqual(float(a.abs().max()), 0.0)
+        Fw = Fa.clone()
+        Fw[0, 0, 0, 0] = 4.0 + 1e-3     # var ~ 5e-8, below eps: eps dominates
+        a, b = M.corr_normalize(Fa, Fw, "moments")
+        ra, rb = _corr_normalize_naive(Fa, Fw, "moments")
+        self.assertLess(float((b - rb).abs().max()), 1e-9)
+
+    def test_gradcheck(self):
+        Fa, Fw = self._feats(B=2, C=2, h=3, w=4)
+        Fa.requires_grad_(True)
+        Fw.requires_grad_(True)
+        for mode in ("moments", "none"):
+            self.assertTrue(torch.autograd.gradcheck(
+                lambda x, y: M.corr_normalize(x, y, mode), (Fa, Fw)), mode)
+            # through the correlation (r = 1), as the network uses it
+            self.assertTrue(torch.autograd.gradcheck(
+                lambda x, y: M.correlation(*M.corr_normalize(x, y, mode), 1), (Fa, Fw)), mode)
+
+    def test_config_field(self):
+        for preset in ("paper", "lite"):
+            self.assertEqual(M.make_config(preset)["corr_normalize"], "moments")
+        cfg = dict(M.make_config("lite"))
+        del cfg["corr_normalize"]
+        self.assertEqual(M.make_config(cfg)["corr_normalize"], "none")        # stored, no field
+        self.assertEqual(M.make_config(json_dumps(cfg))["corr_normalize"], "none")
+        cfg["corr_normalize"] = "moments"
+        self.assertEqual(M.make_config(cfg)["corr_normalize"], "moments")
+        cfg["corr_normalize"] = "layer"
+        with self.assertRaises(ValueError):
+            M.make_config(cfg)
+        with self.assertRaises(ValueError):
+            M.corr_normalize(torch.zeros(1, 1, 1, 1), torch.zeros(1, 1, 1, 1), "layer")
+        self.assertEqual(M.stored_config({"preset": "lite"})["corr_normalize"], "none")
+        self.assertEqual(M.stored_config({"preset": "lite", "corr_normalize": "moments"})
+                         ["corr_normalize"], "moments")
+        self.assertIsNone(M.stored_config({}))
+
+    def test_checkpoint_and_dump_metadata(self):
+        cfg = M.make_config("lite")
+        P = M.init_params(cfg, 0, requires_grad=False)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "c.safetensors")
+            for mode in ("moments", "none"):
+                c = dict(cfg, corr_normalize=mode)
+                M.save_checkpoint(path, P, c, preset="lite")
+                _, got, meta = M.load_checkpoint(path)
+                self.assertEqual(got["corr_normalize"], mode)
+                self.assertEqual(json_loads(meta["config"])["corr_normalize"], mode)
+                dm = M.dump_metadata(c, "lite", M.make_switches(), M.make_lambdas(), 0.05, 0.5, "t")
+                self.assertEqual(M.stored_config(dm)["corr_normalize"], mode)
+            # a checkpoint written before the field existed
+            old = {k: v for k, v in cfg.items() if k != "corr_normalize"}
+            M.write_safetensors(path, {k: v for k, v in P.items()},
+                                {"config": json_dumps(old), "preset": "lite"})
+            self.assertEqual(M.load_checkpoint(path)[1]["corr_normalize"], "none")
+            M.write_safetensors(path, {k: v for k, v in P.items()}, {"preset": "lite"})
+            self.assertEqual(M.load_checkpoint(path)[1]["corr_normalize"], "none")
+
+    def test_forward_normalises_before_every_correlation(self):
+        cfg = M.make_config("lite")
+        P = M.init_params(cfg, 0, dtype=torch.float64, requires_grad=False)
+        ins = _inputs(1, 64)
+        seen = []
+        orig = M.correlation
+
+        def spy(a, b, r):
+            seen.append(torch.cat([a.flatten(1), b.flatten(1)], 1))
+            return orig(a, b, r)
+
+        flows = {}
+        try:
+            M.correlation = spy
+            for mode in ("moments", "none"):
+                seen.clear()
+                c = dict(cfg, corr_normalize=mode)
+                flows[mode] = M.forward(P, c, ins[0], ins[1], "refine=0,inpainting=0")["flow"]
+                self.assertEqual(len(seen), 5)
+                for x in seen:
+                    if mode == "moments":
+                        self.assertLess(float(x.mean(1).abs().max()), 1e-9)
+                        # var / (var + 1e-6): the deepest features at init have var ~ 1e-3
+                        self.assertLess(float((x.var(1, unbiased=False) - 1).abs().max()), 1e-2)
+                    else:   # raw LReLU features: positive mean, not unit variance
+                        self.assertGreater(float(x.mean(1).min()), 0.0)
+        finally:
+            M.correlation = orig
+        self.assertGreater(float((flows["moments"] - flows["none"]).abs().max()), 1e-6)
+
+
+def json_dumps(x):
+    import json
+    return json.dumps(x)
+
+
+def json_loads(x):
+    import json
+    return json.loads(x)
 
 
 def _inputs(N, H, margin=8, seed=1, dtype=torch.float64):

@@ -62,7 +62,12 @@ void write_step_dump(const std::filesystem::path& path, StepGraph& sg, const dat
   f.metadata["alpha2"] = fmt::format("{}", cfg.alpha2);
   f.metadata["step"] = std::to_string(step);
   f.metadata["stage"] = stage.name;
-  f.metadata["lr"] = fmt::format("{}", stage.lr);
+  int stage_begin = 0;  // the stage's first global step, for a scheduled lr
+  for (const StageConfig& s : cfg.stages) {
+    if (&s == &stage || s.name == stage.name) break;
+    stage_begin += s.steps;
+  }
+  f.metadata["lr"] = fmt::format("{}", stage.lr_at(step - stage_begin));
   f.metadata["checkpoint"] = dump_checkpoint_path(path).filename().string();
   f.metadata["inputs"] =
       "in.img1/in.img2: the network input (jittered crops); in.crop1/in.crop2: the un-jittered "

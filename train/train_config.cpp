@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <set>
 
 namespace occ::train {
@@ -64,18 +66,37 @@ TrainConfig TrainConfig::defaults() {
 }
 
 TrainConfig TrainConfig::demo(const std::string& out_dir) {
+  // The recipe of docs/TRAINING.md ("The demo's recipe"): 64 x 64 crops of batch 4 give
+  // about twice the steps of 128 x 128 crops of batch 2 in the same time, at the same pixels
+  // a step, and learn faster per second on the twin; stage 1 only (the refinement of
+  // stages 2 and 3 needs far more than ten minutes to pay off), with a cosine decay that
+  // ends on a settled model.
   TrainConfig c;
   c.model = net::ModelConfig::preset_named("lite");
-  c.crop_h = c.crop_w = 128;
-  c.batch = 2;  // two pairs a step: twice the steps of batch 4 in the demo's 10 minutes
+  c.crop_h = c.crop_w = 64;
+  c.batch = 4;
   c.out_dir = out_dir;
   c.train = {{"synth", out_dir + "/synth-train", "train", 0}};
   c.val = {"synth", out_dir + "/synth-val", "train", 0};
-  c.stages = paper_stages(160, 30, 30);  // ~8.5 minutes of steps on an idle 2-core lavapipe
-  c.val_interval = 100;
-  c.checkpoint_interval = 100;
+  StageConfig s1 = paper_stages(kDemoSteps, 0, 0)[0];
+  s1.lr = 4e-4f;
+  s1.lr_schedule = "cosine";
+  s1.lr_final = 0.05f;
+  c.stages = {s1};
+  // No colour jitter: in a few hundred steps it only adds noise to what the photometric
+  // loss compares (the flips and the frame swap stay).
+  c.augment.brightness = c.augment.contrast = c.augment.saturation = 0;
+  c.augment.hue = c.augment.gamma = 0;
+  c.val_interval = kDemoSteps / 4;
+  c.checkpoint_interval = kDemoSteps / 4;
   c.log_interval = 10;
   return c;
+}
+
+float StageConfig::lr_at(int k) const {
+  if (lr_schedule != "cosine" || steps <= 1) return lr;
+  const double t = double(std::clamp(k, 0, steps - 1)) / double(steps - 1);
+  return float(lr * (lr_final + (1.0 - lr_final) * 0.5 * (1.0 + std::cos(M_PI * t))));
 }
 
 int TrainConfig::total_steps() const {
@@ -147,12 +168,22 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
       const json& s = j["stages"][i];
       std::string p = fmt::format("stages[{}].", i);
       only(s, p,
-           {"name", "steps", "lr", "refine", "bdw", "exclude_occlusion", "inpainting", "lambdas"});
+           {"name", "steps", "lr", "lr_schedule", "lr_final", "refine", "bdw", "exclude_occlusion",
+            "inpainting", "lambdas"});
       StageConfig st;
       st.name = fmt::format("stage{}", i + 1);
       field(s, p, "name", st.name);
       field(s, p, "steps", st.steps);
       field(s, p, "lr", st.lr);
+      field(s, p, "lr_schedule", st.lr_schedule);
+      field(s, p, "lr_final", st.lr_final);
+      if (st.lr_schedule != "constant" && st.lr_schedule != "cosine")
+        throw ConfigError(fmt::format(
+            "config field '{}lr_schedule' must be \"constant\" or \"cosine\", is \"{}\"", p,
+            st.lr_schedule));
+      if (!(st.lr_final >= 0.0f && st.lr_final <= 1.0f))
+        throw ConfigError(
+            fmt::format("config field '{}lr_final' must be in [0, 1], is {}", p, st.lr_final));
       field(s, p, "refine", st.refine);
       field(s, p, "bdw", st.bdw);
       field(s, p, "exclude_occlusion", st.exclude_occlusion);
@@ -191,6 +222,8 @@ json TrainConfig::to_json() const {
     st.push_back({{"name", s.name},
                   {"steps", s.steps},
                   {"lr", s.lr},
+                  {"lr_schedule", s.lr_schedule},
+                  {"lr_final", s.lr_final},
                   {"refine", s.refine},
                   {"bdw", s.bdw},
                   {"exclude_occlusion", s.exclude_occlusion},

@@ -19,6 +19,11 @@ struct StageConfig {
   float lr = 1e-4f;
   bool refine = false, bdw = true, exclude_occlusion = false, inpainting = false;
   Lambdas lambdas;
+  // The learning rate over the stage: "constant" (lr throughout) or "cosine" (from lr at
+  // the stage's first step down to lr * lr_final at its last, half a cosine).
+  std::string lr_schedule = "constant";
+  float lr_final = 0.1f;
+  float lr_at(int step_in_stage) const;
 };
 
 struct DatasetRef {
@@ -33,6 +38,10 @@ struct AugmentConfig {
   bool hflip = true, vflip = true, swap = true;
   float brightness = 0.2f, contrast = 0.2f, saturation = 0.2f, hue = 0.05f, gamma = 0.1f;
 };
+
+// Steps of the demo's single stage: about 8 minutes on an idle 2-core lavapipe machine,
+// so the whole `occflow demo` stays within 10 (docs/TRAINING.md).
+inline constexpr int kDemoSteps = 480;
 
 struct TrainConfig {
   net::ModelConfig model = net::ModelConfig::preset_named("paper");

@@ -175,7 +175,8 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
       if (dump_now)
         net::save_model_checkpoint(dump_checkpoint_path(opt.dump_step_file), sg->graph(), cfg.model,
                                    checkpoint_meta(cfg, global, int(si)));
-      StepResult r = sg->run(stage.lr);
+      const float lr = stage.lr_at(global - stage_begin);
+      StepResult r = sg->run(lr);
       if (dump_now) {
         write_step_dump(opt.dump_step_file, *sg, batch, cfg, stage, global);
         dumped = true;
@@ -206,7 +207,7 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
             {{"type", "train"},
              {"step", global},
              {"stage", stage.name},
-             {"lr", stage.lr},
+             {"lr", lr},
              {"loss", r.total},
              {"photo", r.photo},
              {"census", r.census},
