@@ -53,7 +53,12 @@ inline net::ModelConfig tiny_config() {
   return c;
 }
 
-// A checkpoint of tiny_config(), random-initialised (seed 7), written once per process
+// The tiny checkpoint's seed: its random flows leave both occlusion classes on the 70 x 50
+// test pair (with corr_normalize most seeds' flows are large enough to mark every pixel
+// occluded, and the mask test would have nothing to check).
+inline constexpr uint64_t kTinySeed = 15;
+
+// A checkpoint of tiny_config(), random-initialised (kTinySeed), written once per process
 // (tests/infer/infer_test.cpp).
 const std::filesystem::path& tiny_checkpoint();
 

@@ -36,7 +36,7 @@ const std::filesystem::path& tiny_checkpoint() {
     Value img = g.input("images", {2, 3, 64, 64});
     model.forward(g, img, {true});
     g.compile();
-    model.initialize(g, 7);
+    model.initialize(g, kTinySeed);
     net::save_model_checkpoint(dir / "tiny.safetensors", g, model.config(), {{"stage", "3"}},
                                /*with_optimizer=*/false);
     return dir / "tiny.safetensors";
@@ -212,7 +212,7 @@ TEST(FlowPredictor, WeightsFromALiveGraphAsInValidation) {
   net::OccInpFlow model(testing::tiny_config());
   model.forward(g, g.input("images", {2, 3, 64, 64}), {true});
   g.compile();
-  model.initialize(g, 7);  // the tiny checkpoint's seed
+  model.initialize(g, testing::kTinySeed);  // the tiny checkpoint's seed
   auto dir = testing::temp_dir("validator");
   data::synth::SynthConfig sc;
   sc.w = 70;

@@ -78,5 +78,30 @@ TEST(Layout, ForwardCostIsPlausible) {
   EXPECT_NEAR(forward_gflop(c, 300, 310), g, 1e-9);  // padded to 320 x 320 first
 }
 
+// SPEC §2.2 step 3: both presets normalise; a user's config inherits its preset's value; a
+// config stored before the field existed means `none`, and the loader is told so.
+TEST(Config, CorrNormalize) {
+  using CN = ModelConfig::CorrNormalize;
+  EXPECT_EQ(ModelConfig::preset_named("paper").corr_normalize, CN::kMoments);
+  EXPECT_EQ(ModelConfig::preset_named("lite").corr_normalize, CN::kMoments);
+  nlohmann::json j = ModelConfig::preset_named("lite").to_json();
+  EXPECT_EQ(j["corr_normalize"], "moments");
+  j.erase("corr_normalize");
+  j["preset"] = "lite";
+  EXPECT_EQ(ModelConfig::from_json(j).corr_normalize, CN::kMoments);
+  bool defaulted = false;
+  const ModelConfig old = ModelConfig::from_stored_json(j, &defaulted);
+  EXPECT_TRUE(defaulted);
+  EXPECT_EQ(old.corr_normalize, CN::kNone);
+  EXPECT_EQ(old.preset, "custom");  // differs from the preset now
+  j["corr_normalize"] = "none";
+  EXPECT_EQ(ModelConfig::from_stored_json(j, &defaulted).corr_normalize, CN::kNone);
+  EXPECT_FALSE(defaulted);
+  j["corr_normalize"] = "layer";
+  EXPECT_THROW(ModelConfig::from_json(j), ConfigError);
+  j["corr_normalize"] = true;
+  EXPECT_THROW(ModelConfig::from_json(j), ConfigError);
+}
+
 }  // namespace
 }  // namespace occ::net
