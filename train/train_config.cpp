@@ -83,10 +83,6 @@ TrainConfig TrainConfig::demo(const std::string& out_dir) {
   s1.lr_schedule = "cosine";
   s1.lr_final = 0.05f;
   c.stages = {s1};
-  // No colour jitter: in a few hundred steps it only adds noise to what the photometric
-  // loss compares (the flips and the frame swap stay).
-  c.augment.brightness = c.augment.contrast = c.augment.saturation = 0;
-  c.augment.hue = c.augment.gamma = 0;
   c.val_interval = kDemoSteps / 4;
   c.checkpoint_interval = kDemoSteps / 4;
   c.log_interval = 10;
