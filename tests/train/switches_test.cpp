@@ -25,7 +25,10 @@ TrainConfig tiny() {
                       {"appflow_encoder", {4, 4}},
                       {"appflow_estimator", {4, 4, 4, 4, 4}},
                       {"appflow_context", {4, 4, 4, 4, 4, 4}},
-                      {"final_refine", false}};
+                      {"final_refine", false},
+                      // Unnormalised features keep this random network's flows near zero,
+                      // which the BDW-against-plain-warp comparison below relies on.
+                      {"corr_normalize", "none"}};
   c.model = net::ModelConfig::from_json(m);
   c.crop_h = c.crop_w = 64;
   c.batch = 1;
