@@ -49,9 +49,6 @@ ApplyGrid apply_grid(const Tensor& a) {
   return {false, groups(uint64_t(hw), 256), uint32_t(a.n() * a.c()), 2};
 }
 
-int64_t ceil_div(int64_t a, int64_t b) {
-  return (a + b - 1) / b;
-}
 // Partial triples of one sample: 16 of its 2 * C * H * W values each.
 int64_t partials_per_sample(const Tensor& a) {
   return ceil_div(2 * int64_t(a.c()) * a.shape().hw(), kK);
@@ -87,10 +84,6 @@ void check_scratch(const char* op, const Tensor& a, const Tensor& scratch) {
   require(scratch.numel() >= moments_norm_scratch_size(a), op,
           fmt::format("scratch of {} floats, needs {} (moments_norm_scratch_size)", scratch.numel(),
                       moments_norm_scratch_size(a)));
-}
-
-Tensor scratch_slice(const Tensor& scratch, int64_t off, int64_t count) {
-  return scratch.reshaped(Shape{1, int(scratch.numel()), 1, 1}).channels(int(off), int(count));
 }
 
 // The partial pass over (x0, x1) [and (y0, y1) in mode 1] into p, then merges until one

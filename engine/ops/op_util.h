@@ -56,6 +56,16 @@ void over_batch_slices(const Context& ctx, std::initializer_list<Tensor> ts, int
   for (int n0 = 0; n0 < n; n0 += std::max(step, 1)) fn(n0, std::min(std::max(step, 1), n - n0));
 }
 
+inline int64_t ceil_div(int64_t a, int64_t b) {
+  return (a + b - 1) / b;
+}
+
+// Elements [off, off + count) of a contiguous scratch tensor as a view (the reductions'
+// partial sums).
+inline Tensor scratch_slice(const Tensor& scratch, int64_t off, int64_t count) {
+  return scratch.reshaped(Shape{1, int(scratch.numel()), 1, 1}).channels(int(off), int(count));
+}
+
 // Throws std::invalid_argument naming the op when cond is false.
 inline void require(bool cond, const char* op, const std::string& what) {
   if (!cond) throw std::invalid_argument(std::string(op) + ": " + what);

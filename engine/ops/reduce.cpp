@@ -35,9 +35,6 @@ struct RatioPC {
   float eps;
 };
 
-int64_t ceil_div(int64_t a, int64_t b) {
-  return (a + b - 1) / b;
-}
 
 // How the first pass walks x: as one flat plane when x (and w) are dense, else plane by
 // plane (n * c planes of h * w).
@@ -80,11 +77,6 @@ void first_pass(Recorder& rec, const char* op, const Tensor& x, const Tensor* w,
   const Kernel& k = ctx.kernels().get("reduce_partial", 3, {int32_t(mode)});
   FoldedGroups fg = folded_groups(uint64_t(chunks), 256);
   rec.dispatch(k, {in(x), in(w ? *w : x), out(slice)}, pc, fg.x, uint32_t(L.planes), fg.z);
-}
-
-// Elements [off, off + count) of the (contiguous) scratch as a view.
-Tensor scratch_slice(const Tensor& scratch, int64_t off, int64_t count) {
-  return scratch.reshaped(Shape{1, int(scratch.numel()), 1, 1}).channels(int(off), int(count));
 }
 
 // A group of partial sums still to be reduced into one output scalar.
