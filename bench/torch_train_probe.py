@@ -106,6 +106,8 @@ def main():
     ap.add_argument("--threads", type=int, default=os.cpu_count())
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default="", help="append one JSON line with the curve and result")
+    ap.add_argument("--head-scale", type=float, default=1.0,
+                    help="multiply the flow-predicting convs (*.predict) at init (0: zero flow)")
     a = ap.parse_args()
     if a.crop % 64:
         raise SystemExit("--crop must be a multiple of 64")
@@ -115,6 +117,11 @@ def main():
     cfg = M.make_config("lite")
     cfg["corr_normalize"] = a.normalize
     params = M.init_params(cfg, a.seed)
+    if a.head_scale != 1.0:
+        with torch.no_grad():
+            for k, v in params.items():
+                if ".predict." in k:
+                    v.mul_(a.head_scale)
     opt = M.make_optimizer(params, lr=a.lr)
     train, val = load(a.train, a.max_train), load(a.val, 100000)
     sw1 = M.make_switches("bdw=1,exclude_occlusion=0,inpainting=0,refine=0")

@@ -12,12 +12,15 @@ nlohmann::json num_or_null(bool present, double v) {
 }
 
 nlohmann::json fields(const FlowMetrics& m, const FlowMetrics& zero, double seconds, bool kitti) {
+  // Over no valid pixel (an all-NaN ground truth, say) there is no EPE: null, never a
+  // perfect-looking 0.
   nlohmann::json j;
-  j["epe"] = m.epe;
+  j["epe"] = num_or_null(m.n_valid > 0, m.epe);
   j["epe_noc"] = num_or_null(m.has_occ && m.n_noc > 0, m.epe_noc);
   j["epe_occ"] = num_or_null(m.has_occ && m.n_occ > 0, m.epe_occ);
-  j["fl_all"] = num_or_null(kitti, m.fl_all);
-  j["zero_epe"] = zero.epe;
+  j["fl_all"] = num_or_null(kitti && m.n_valid > 0, m.fl_all);
+  j["zero_epe"] = num_or_null(zero.n_valid > 0, zero.epe);
+  j["valid_pixels"] = m.n_valid;
   j["seconds"] = seconds;
   return j;
 }
@@ -71,6 +74,7 @@ Evaluation evaluate_dataset(const Dataset& ds, const std::string& kind, const st
     p.metrics = evaluate_flow(est, gt, occ);
     p.zero = zero_flow_metrics(gt, occ);
     p.seconds = sec;
+    if (p.metrics.n_valid == 0) e.empty_pairs.push_back(s.name);
     all.add(est, gt, occ);
     zero_all.add(FlowField(gt.w, gt.h), gt, occ);
     total_s += sec;
@@ -79,6 +83,11 @@ Evaluation evaluate_dataset(const Dataset& ds, const std::string& kind, const st
   }
   e.overall = all.result();
   e.overall_zero = zero_all.result();
+  if (n > 0 && e.overall.n_valid == 0)
+    throw DataError(fmt::format(
+        "{}: no pair has a valid ground-truth pixel (all {} flows are invalid or non-finite); "
+        "there is nothing to measure",
+        kind, n));
   e.seconds = n ? total_s / double(n) : 0.0;
   return e;
 }

@@ -29,15 +29,18 @@ struct Evaluation {
   std::string dataset, method;
   bool kitti = false;  // Fl-all is reported (KITTI 2012 / 2015)
   std::vector<PairEvaluation> pairs;
-  FlowMetrics overall, overall_zero;  // summed over the pixels of every pair
-  double seconds = 0;                 // mean per pair
+  FlowMetrics overall, overall_zero;     // summed over the pixels of every pair
+  double seconds = 0;                    // mean per pair
+  std::vector<std::string> empty_pairs;  // pairs without one valid ground-truth pixel
 };
 
 // True for kitti2012 / kitti2015 (the datasets whose benchmark reports Fl-all).
 bool reports_fl_all(const std::string& dataset_kind);
 
 // Runs `estimate` on the first max_pairs pairs (0: all). Throws DataError when the dataset
-// or a sample has no ground truth, or an estimate's size differs from the ground truth's.
+// or a sample has no ground truth, no pair has a valid ground-truth pixel, or an estimate's
+// size differs from the ground truth's. A pair without valid pixels is listed in
+// empty_pairs and has null metrics.
 // progress(done, total) is called after each pair when given.
 Evaluation evaluate_dataset(const Dataset& ds, const std::string& dataset_kind,
                             const std::string& method, const FlowEstimator& estimate,
@@ -45,9 +48,9 @@ Evaluation evaluate_dataset(const Dataset& ds, const std::string& dataset_kind,
                             const std::function<void(size_t, size_t)>& progress = {});
 
 // {"dataset", "method", "pairs": [{"name", "epe", "epe_noc", "epe_occ", "fl_all", "zero_epe",
-// "seconds"}], "overall": {the same fields but "name"}}. epe_noc / epe_occ are null where
-// the dataset has no occlusion mask (or the mask leaves that class empty), fl_all is null
-// unless the dataset is KITTI.
+// "valid_pixels", "seconds"}], "overall": {the same fields but "name"}}. epe_noc / epe_occ
+// are null where the dataset has no occlusion mask (or the mask leaves that class empty),
+// fl_all is null unless the dataset is KITTI; every EPE is null over 0 valid pixels.
 nlohmann::json evaluation_json(const Evaluation& e);
 // A Markdown table: one row per pair and the overall row.
 std::string evaluation_markdown(const Evaluation& e);

@@ -24,9 +24,18 @@ FlowField decode_flo(const uint8_t* b, size_t n, const std::string& name, const 
   if (n < 12)
     throw DataError(fmt::format("{}: truncated .flo header ({} bytes, need 12)", name, n));
   float magic = load<float>(b);
-  if (magic != kFloMagic)
-    throw DataError(
-        fmt::format("{}: wrong .flo magic {} (expected 202021.25 'PIEH')", name, magic));
+  if (magic != kFloMagic) {
+    // The first four bytes as text (with hex for the unprintable), as a user would look at
+    // them: not as the float they happen to make.
+    std::string seen;
+    for (int i = 0; i < 4; ++i)
+      seen += (b[i] >= 0x20 && b[i] < 0x7f && b[i] != '\\') ? std::string(1, char(b[i]))
+                                                            : fmt::format("\\x{:02x}", b[i]);
+    throw DataError(fmt::format(
+        "{}: not a Middlebury .flo file (wrong magic: it starts with \"{}\", a .flo starts "
+        "with \"PIEH\")",
+        name, seen));
+  }
   int64_t w = load<int32_t>(b + 4), h = load<int32_t>(b + 8);
   check_size(w, h, name, lim);
   const size_t need = 12 + size_t(w) * size_t(h) * 8;

@@ -8,6 +8,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <vector>
 
+#include "data/io_util.h"
+
 namespace occ::data {
 namespace {
 
@@ -172,16 +174,24 @@ Image read_image(const std::filesystem::path& path) {
   return decode_image(bytes.data(), bytes.size(), path.string());
 }
 
+void write_mat(const std::filesystem::path& path, const cv::Mat& m, const std::string& what) {
+  std::vector<uint8_t> buf;
+  bool ok = false;
+  try {
+    ok = cv::imencode(path.extension().string(), m, buf);
+  } catch (const cv::Exception& e) {
+    throw DataError(fmt::format("{}: cannot encode the {} ({})", path.string(), what, e.what()));
+  }
+  if (!ok)
+    throw DataError(fmt::format("{}: cannot encode the {} as '{}'", path.string(), what,
+                                path.extension().string()));
+  write_bytes(path, buf.data(), buf.size());
+}
+
 void write_image(const std::filesystem::path& path, const Image& img) {
   if (img.empty())
     throw DataError(fmt::format("{}: refusing to write an empty image", path.string()));
-  bool ok = false;
-  try {
-    ok = cv::imwrite(path.string(), image_to_bgr8(img));
-  } catch (const cv::Exception& e) {
-    throw DataError(fmt::format("{}: cannot write image ({})", path.string(), e.what()));
-  }
-  if (!ok) throw DataError(fmt::format("{}: cannot write image", path.string()));
+  write_mat(path, image_to_bgr8(img), "image");
 }
 
 Mask decode_mask(const uint8_t* bytes, size_t n, const std::string& name, const DecodeLimits& lim) {
@@ -206,13 +216,7 @@ void write_mask(const std::filesystem::path& path, const Mask& m) {
   cv::Mat out(m.h, m.w, CV_8UC1);
   for (int y = 0; y < m.h; ++y)
     for (int x = 0; x < m.w; ++x) out.at<uint8_t>(y, x) = m.at(y, x) ? 255 : 0;
-  bool ok = false;
-  try {
-    ok = cv::imwrite(path.string(), out);
-  } catch (const cv::Exception& e) {
-    throw DataError(fmt::format("{}: cannot write mask ({})", path.string(), e.what()));
-  }
-  if (!ok) throw DataError(fmt::format("{}: cannot write mask", path.string()));
+  write_mat(path, out, "mask");
 }
 
 }  // namespace occ::data

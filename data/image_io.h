@@ -16,6 +16,9 @@ Image decode_image(const uint8_t* bytes, size_t n, const std::string& name,
                    const DecodeLimits& lim = {});
 // 8-bit output; the format follows the extension (.png, .ppm, .jpg, ...).
 void write_image(const std::filesystem::path& path, const Image& img);
+// Encodes by the path's extension (.png, .jpg, .ppm...) and writes atomically
+// (write_bytes); throws DataError naming the path and `what`.
+void write_mat(const std::filesystem::path& path, const cv::Mat& m, const std::string& what);
 
 // Any non-zero grey value counts as 1 (Sintel and KITTI-style masks store 0/255).
 Mask read_mask(const std::filesystem::path& path);

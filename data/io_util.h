@@ -19,8 +19,14 @@ struct DecodeLimits {
 
 // Reads a whole file; throws DataError("<path>: cannot open/read ...").
 std::vector<uint8_t> read_bytes(const std::filesystem::path& path);
-// Writes a whole file; throws DataError on failure.
+// Writes a whole file atomically (a temporary beside it, renamed over it); throws DataError
+// on failure and leaves no partial file.
 void write_bytes(const std::filesystem::path& path, const void* data, size_t n);
+// Before any work: throws DataError naming the path and the `what` (e.g. "forward flow")
+// when the file could not be written: the path is a folder, its folder is missing, or the
+// folder refuses a new file (read-only, full, permissions).
+void check_writable(const std::filesystem::path& path, const std::string& what);
+void check_writable_folder(const std::filesystem::path& dir, const std::string& what);
 
 // Throws DataError naming `what` when w x h is non-positive or beyond the limits.
 void check_size(int64_t w, int64_t h, const std::string& what, const DecodeLimits& lim = {});

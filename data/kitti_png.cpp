@@ -48,19 +48,16 @@ void write_kitti_flow(const std::filesystem::path& path, const FlowField& f) {
     uint16_t* row = m.ptr<uint16_t>(y);
     for (int x = 0; x < f.w; ++x) {
       size_t i = size_t(y) * f.w + x;
-      bool ok = !has_valid || f.valid[i];
+      // A NaN, Inf or out-of-range vector (KITTI stores [-512, 512) px) cannot be written as
+      // a flow: it is written invalid, never clamped into a valid-looking one.
+      const float u = f.u()[i], v = f.v()[i];
+      bool ok = (!has_valid || f.valid[i]) && std::fabs(u) < 512.0f && std::fabs(v) < 512.0f;
       row[3 * x + 0] = ok ? 1 : 0;
-      row[3 * x + 1] = ok ? enc(f.v()[i]) : 0;
-      row[3 * x + 2] = ok ? enc(f.u()[i]) : 0;
+      row[3 * x + 1] = ok ? enc(v) : 0;
+      row[3 * x + 2] = ok ? enc(u) : 0;
     }
   }
-  bool ok = false;
-  try {
-    ok = cv::imwrite(path.string(), m);
-  } catch (const cv::Exception& e) {
-    throw DataError(fmt::format("{}: cannot write KITTI flow PNG ({})", path.string(), e.what()));
-  }
-  if (!ok) throw DataError(fmt::format("{}: cannot write KITTI flow PNG", path.string()));
+  write_mat(path, m, "KITTI flow PNG");
 }
 
 }  // namespace occ::data

@@ -13,7 +13,8 @@ namespace occ::data {
 FlowField read_kitti_flow(const std::filesystem::path& path);
 FlowField decode_kitti_flow(const uint8_t* bytes, size_t n, const std::string& name,
                             const DecodeLimits& lim = {});
-// Values are rounded to 1/64 px and clamped to the 16-bit range (about +-512 px).
+// Values are rounded to 1/64 px. A pixel that is invalid, NaN or Inf, or outside the
+// format's range (|u|, |v| < 512 px) is written invalid (first channel 0), never clamped.
 void write_kitti_flow(const std::filesystem::path& path, const FlowField& flow);
 
 }  // namespace occ::data

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <chrono>
 #include <numeric>
 
 namespace occ::data {
@@ -85,15 +86,33 @@ TrainBatch Loader::build(uint64_t step) const {
       std::swap(order[i], order[size_t(rng.uniform_int(0, int64_t(i)))]);
   }
   std::vector<AugmentedSample> samples;
-  for (int j = 0; j < cfg_.batch; ++j) {
-    const size_t idx = order[k * size_t(cfg_.batch) + size_t(j)];
-    Rng rng(derive_seed(cfg_.seed, epoch, idx, 0x415547ull));
-    samples.push_back(augment(ds_->get(idx), cfg_.augment, rw_, rh_, rng));
-  }
+  std::vector<std::string> skipped;
+  for (int j = 0; j < cfg_.batch; ++j)
+    samples.push_back(load_slot(order, k * size_t(cfg_.batch) + size_t(j), epoch, skipped));
   TrainBatch b = make_batch(samples);
   b.epoch = epoch;
   b.step = step;
+  b.skipped = std::move(skipped);
   return b;
+}
+
+AugmentedSample Loader::load_slot(const std::vector<size_t>& order, size_t pos, uint64_t epoch,
+                                  std::vector<std::string>& skipped) const {
+  // Without skip_bad_samples the first failure is the batch's error. With it, the order's
+  // next samples (wrapping) stand in, so the replacement depends on (seed, step) only.
+  const size_t tries = cfg_.skip_bad_samples ? order.size() : 1;
+  for (size_t t = 0; t < tries; ++t) {
+    const size_t idx = order[(pos + t) % order.size()];
+    try {
+      Rng rng(derive_seed(cfg_.seed, epoch, idx, 0x415547ull));
+      return augment(ds_->get(idx), cfg_.augment, rw_, rh_, rng);
+    } catch (const DataError& e) {
+      if (!cfg_.skip_bad_samples) throw;
+      skipped.push_back(fmt::format("sample {}: {}", idx, e.what()));
+    }
+  }
+  throw DataError(
+      fmt::format("loader: no sample of {} could be read ({} tried)", ds_->name(), order.size()));
 }
 
 void Loader::worker() {
@@ -101,7 +120,8 @@ void Loader::worker() {
     uint64_t step;
     {
       std::unique_lock<std::mutex> lk(mu_);
-      cv_.wait(lk, [&] { return stop_ || next_claim_ < next_out_ + uint64_t(cfg_.queue_depth); });
+      // next_claim_ >= next_out_ always; the difference cannot overflow where a sum would.
+      cv_.wait(lk, [&] { return stop_ || next_claim_ - next_out_ < uint64_t(cfg_.queue_depth); });
       if (stop_) return;
       step = next_claim_++;
     }
@@ -126,7 +146,9 @@ void Loader::worker() {
 TrainBatch Loader::next() {
   if (threads_.empty()) return build(next_out_++);
   std::unique_lock<std::mutex> lk(mu_);
-  cv_.wait(lk, [&] { return ready_.count(next_out_) || failed_.count(next_out_); });
+  const auto have = [&] { return ready_.count(next_out_) || failed_.count(next_out_); };
+  while (!cv_.wait_for(lk, std::chrono::milliseconds(100), have))
+    if (cfg_.interrupted && cfg_.interrupted()) throw LoaderInterrupted();
   const uint64_t step = next_out_++;
   if (auto f = failed_.find(step); f != failed_.end()) {
     std::exception_ptr e = f->second;

@@ -7,9 +7,11 @@
 #include <condition_variable>
 #include <cstdint>
 #include <exception>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -34,6 +36,15 @@ struct TrainBatch {
   std::vector<float> occ;  // n x 1 x h x w, 1 = occluded
   std::vector<std::string> names;
   uint64_t epoch = 0, step = 0;  // step = batch number since the start
+  // With LoaderConfig::skip_bad_samples: one "sample I: reason" per sample that failed to load
+  // and was replaced by the next readable one of the epoch's order.
+  std::vector<std::string> skipped;
+};
+
+// Thrown by Loader::next() when LoaderConfig::interrupted says so while it waits.
+class LoaderInterrupted : public std::runtime_error {
+ public:
+  LoaderInterrupted() : std::runtime_error("loader: interrupted while waiting for a batch") {}
 };
 
 TrainBatch make_batch(const std::vector<AugmentedSample>& samples);
@@ -46,6 +57,12 @@ struct LoaderConfig {
   bool shuffle = true;
   AugmentConfig augment;
   int raw_w = 0, raw_h = 0;  // 0: raw_window_size() of the first sample's frames
+  // A sample that fails to load (DataError) is replaced by the next readable sample of the
+  // epoch's order and reported in TrainBatch::skipped, instead of failing the batch.
+  bool skip_bad_samples = false;
+  // Polled while next() waits for a worker (a stop signal, say); true makes next() throw
+  // LoaderInterrupted, so a stuck read never holds the caller forever.
+  std::function<bool()> interrupted;
 };
 
 class Loader {
@@ -66,6 +83,8 @@ class Loader {
 
  private:
   void worker();
+  AugmentedSample load_slot(const std::vector<size_t>& order, size_t pos, uint64_t epoch,
+                            std::vector<std::string>& skipped) const;
 
   std::shared_ptr<const Dataset> ds_;
   LoaderConfig cfg_;

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <set>
 
 #include "engine/transfer.h"
@@ -16,6 +17,17 @@ std::string shape_str(const std::vector<int64_t>& v) {
 }
 
 }  // namespace
+
+void require_finite(const StFile& file, const std::filesystem::path& path) {
+  for (const auto& t : file.tensors) {
+    size_t bad = 0;
+    for (float v : t.data) bad += std::isfinite(v) ? 0 : 1;
+    if (bad)
+      throw FileError(fmt::format(
+          "{}: tensor '{}' holds {} non-finite value{} (NaN or Inf) of {}; refusing to load it",
+          path.string(), t.name, bad, bad == 1 ? "" : "s", t.data.size()));
+  }
+}
 
 void save_checkpoint(const std::filesystem::path& path, Graph& g,
                      const std::map<std::string, std::string>& metadata, bool with_optimizer) {
@@ -56,11 +68,29 @@ void load_into(const StFile& file, const std::filesystem::path& path, Graph& g,
                       "of another configuration?)",
                       path.string(), t.name));
   }
+  require_finite(file, path);
   for (const auto& p : g.parameters()) upload(ctx, p.data, file.find(p.name)->data);
   if (with_optimizer) {
-    bool have = true;
-    for (const auto& p : g.parameters())
-      have = have && file.find("adam.m." + p.name) && file.find("adam.v." + p.name);
+    // All moments or none: a checkpoint written without the optimizer (weights only) starts
+    // Adam afresh, said on stderr; one with some moments missing is damaged, and zeroing the
+    // rest would silently break the bit-identical resume (docs/TRAINING.md).
+    size_t present = 0, wanted = 0;
+    for (const auto& p : g.parameters()) {
+      if (!p.m.defined()) continue;
+      ++wanted;
+      present += (file.find("adam.m." + p.name) && file.find("adam.v." + p.name)) ? 1 : 0;
+    }
+    if (present != 0 && present != wanted)
+      throw FileError(
+          fmt::format("{}: Adam moments for {} of {} parameters are missing (a damaged training "
+                      "checkpoint); refusing to resume with zeroed moments",
+                      path.string(), wanted - present, wanted));
+    const bool have = present == wanted && wanted > 0;
+    if (!have && wanted > 0)
+      fmt::print(stderr,
+                 "note: {}: no optimizer state (a weights-only checkpoint); Adam starts afresh, "
+                 "so this run will not match an uninterrupted one bit for bit\n",
+                 path.string());
     for (const auto& p : g.parameters()) {
       if (!p.m.defined()) continue;
       if (have) {
@@ -79,12 +109,14 @@ void load_into(const StFile& file, const std::filesystem::path& path, Graph& g,
     auto it = file.metadata.find("adam.step");
     uint64_t step = 0;
     if (have && it != file.metadata.end()) {
-      try {
-        step = std::stoull(it->second);
-      } catch (...) {
+      const std::string& v = it->second;
+      const bool digits =
+          !v.empty() && v.size() <= 12 && v.find_first_not_of("0123456789") == std::string::npos;
+      if (!digits)
         throw FileError(
-            fmt::format("{}: metadata adam.step '{}' is not a number", path.string(), it->second));
-      }
+            fmt::format("{}: metadata adam.step '{}' is not a step count (0 to 999999999999)",
+                        path.string(), v));
+      step = std::stoull(v);
     }
     g.set_adam_step(step);
   }

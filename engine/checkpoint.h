@@ -16,12 +16,15 @@ void save_checkpoint(const std::filesystem::path& path, Graph& g,
                      bool with_optimizer = true);
 
 // Loads parameters by name, checking that every graph parameter is present with the same
-// shape and that the file holds no unknown parameter. Adam moments (when with_optimizer
-// and present) and the step are restored too. Returns the metadata.
+// shape, that the file holds no unknown parameter and no NaN or Inf. Adam moments (when
+// with_optimizer: all of them, or none and Adam starts afresh with a note; some missing is
+// an error) and the step are restored too. Returns the metadata.
 std::map<std::string, std::string> load_checkpoint(const std::filesystem::path& path, Graph& g,
                                                    bool with_optimizer = true);
 // The same checks against an already read file.
 void load_into(const StFile& file, const std::filesystem::path& path, Graph& g,
                bool with_optimizer);
+// Throws FileError naming the file and the tensor when any value is NaN or Inf.
+void require_finite(const StFile& file, const std::filesystem::path& path);
 
 }  // namespace occ

@@ -107,6 +107,10 @@ void write_safetensors(const std::filesystem::path& path, const StFile& file) {
 }
 
 StFile read_safetensors(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) fail(path, "is a directory, not a safetensors file");
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+    fail(path, "is not a regular file (a FIFO, socket or device?)");
   std::ifstream f(path, std::ios::binary);
   if (!f) fail(path, "cannot open (missing or unreadable)");
   f.seekg(0, std::ios::end);

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include "net/json_read.h"
+
 namespace occ::net {
 
 ModelConfig ModelConfig::preset_named(const std::string& name) {
@@ -49,12 +51,9 @@ namespace {
 template <class T>
 void take(const nlohmann::json& j, const char* key, T& out) {
   if (!j.contains(key)) return;
-  try {
-    out = j.at(key).get<T>();
-  } catch (const std::exception&) {
-    throw ConfigError(
-        fmt::format("model config field '{}' has the wrong type: {}", key, j.at(key).dump()));
-  }
+  if (!json_read(j.at(key), out))
+    throw ConfigError(fmt::format("model config field '{}' must be {}, is {}", key,
+                                  JsonKind<T>::name(), j.at(key).dump()));
 }
 
 void check_list(const std::vector<int>& v, size_t n, const char* field) {

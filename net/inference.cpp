@@ -119,6 +119,7 @@ void FlowPredictor::init(const std::filesystem::path& checkpoint, const Predicto
   std::erase_if(weights_.tensors, [](const StTensor& t) {
     return t.name.rfind("adam.m.", 0) == 0 || t.name.rfind("adam.v.", 0) == 0;
   });
+  require_finite(weights_, checkpoint);  // before any work, not at the first frame
   const auto& meta = info_.metadata;
   refine_ = true;
   if (auto it = meta.find("refine"); it != meta.end())

@@ -28,12 +28,15 @@ CheckpointInfo info_from(const std::map<std::string, std::string>& meta,
     throw FileError(fmt::format("{}: invalid model config: {}", path.string(), e.what()));
   }
   if (auto s = meta.find("step"); s != meta.end()) {
-    try {
-      info.step = std::stoll(s->second);
-    } catch (...) {
-      throw FileError(
-          fmt::format("{}: metadata step '{}' is not a number", path.string(), s->second));
-    }
+    // A step count: digits only, below 2^31 (a negative one once made --resume train
+    // "negative" steps and hang the loader).
+    const std::string& v = s->second;
+    const bool digits =
+        !v.empty() && v.size() <= 10 && v.find_first_not_of("0123456789") == std::string::npos;
+    if (!digits || std::stoll(v) > kMaxCheckpointStep)
+      throw FileError(fmt::format("{}: metadata step '{}' is not a step count (0 to {})",
+                                  path.string(), v, kMaxCheckpointStep));
+    info.step = std::stoll(v);
   }
   if (auto s = meta.find("stage"); s != meta.end()) info.stage = s->second;
   return info;

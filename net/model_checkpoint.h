@@ -11,6 +11,9 @@
 
 namespace occ::net {
 
+// The largest step a checkpoint may carry (a step indexes an int in the trainer).
+inline constexpr int64_t kMaxCheckpointStep = 2147483647;
+
 struct CheckpointInfo {
   ModelConfig config;
   std::map<std::string, std::string> metadata;  // everything in __metadata__

@@ -27,9 +27,18 @@ foreach(area_dir ${areas})
   target_link_libraries(test_${area} PRIVATE occflow_testing GTest::gtest_main ${OCCFLOW_ALL_LAYERS})
   add_dependencies(test_${area} occflow)
   target_compile_definitions(test_${area} PRIVATE OCCFLOW_BINARY_PATH="$<TARGET_FILE:occflow>")
+  if(area STREQUAL "reliability")
+    continue()  # two entries below, so that ctest -j can run them side by side
+  endif()
   add_test(NAME ${area} COMMAND test_${area})
   set_tests_properties(${area} PROPERTIES ENVIRONMENT "${OCCFLOW_TEST_ENV}" TIMEOUT 900)
 endforeach()
+
+# docs/RELIABILITY.md: the bad-input catalogue (and config fields), and the fault catalogue.
+add_test(NAME reliability COMMAND test_reliability --gtest_filter=-Faults.*)
+add_test(NAME reliability_faults COMMAND test_reliability --gtest_filter=Faults.*)
+set_tests_properties(reliability reliability_faults PROPERTIES
+  ENVIRONMENT "${OCCFLOW_TEST_ENV}" TIMEOUT 900)
 
 # The conformance suite once more under the Khronos validation layer: any message fails.
 if(TARGET test_ops)

@@ -166,8 +166,9 @@ occ::tools::Registration reg(
           "demo", "Synthesise data, train `lite` for about 8 minutes, report beside the baselines");
       s->add_option("--out", g_out, "Output folder");
       s->add_option("--device", g_device, "Vulkan device index or name substring");
-      s->add_option("--train-pairs", g_train_pairs, "Synthetic training pairs");
-      s->add_option("--val-pairs", g_val_pairs, "Held-out pairs");
+      s->add_option("--train-pairs", g_train_pairs, "Synthetic training pairs")
+          ->check(CLI::Range(4, 99999));  // at least one batch of 4
+      s->add_option("--val-pairs", g_val_pairs, "Held-out pairs")->check(CLI::Range(1, 99999));
       s->add_option("--steps", g_steps,
                     "S1: steps of the demo's stage 1; S1,S2,S3: also stages 2 and 3 of SPEC §6");
       s->add_flag("--quiet", g_quiet, "No progress line");

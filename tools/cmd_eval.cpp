@@ -112,6 +112,11 @@ int run_eval() {
     tools::Progress bar(n, "pairs");
     evals.push_back(data::evaluate_dataset(*ds, o.dataset, job.name, job.fn, o.max_pairs,
                                            [&](size_t done, size_t) { bar.update(done); }));
+    for (const auto& name : evals.back().empty_pairs)
+      fmt::print(stderr,
+                 "occflow: warning: pair {} has no valid ground-truth pixel; its EPE is left "
+                 "out (\"-\", null in JSON)\n",
+                 name);
     fmt::print("{}\n", data::evaluation_markdown(evals.back()));
   }
   if (evals.size() > 1) fmt::print("{}\n", data::comparison_markdown(evals));

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <opencv2/videoio.hpp>
 #include <optional>
@@ -39,6 +40,17 @@ net::PredictorOptions predictor_options() {
   return po;
 }
 
+// NaN or Inf in a prediction is an error, not an output: it would read as a flow.
+void require_finite_flow(const std::vector<float>& v, const std::string& what) {
+  size_t bad = 0;
+  for (float x : v) bad += std::isfinite(x) ? 0 : 1;
+  if (bad)
+    throw std::runtime_error(fmt::format(
+        "the network gave {} non-finite values (NaN or Inf) of {} in the {}; nothing written for "
+        "it",
+        bad, v.size(), what));
+}
+
 void write_colour(Context& ctx, const fs::path& path, const data::FlowField& f) {
   float m = o.max_flow > 0 ? o.max_flow : viz::auto_max_flow(f);
   viz::write_bgr(path, viz::colorize(ctx, f, m));
@@ -51,9 +63,19 @@ int run_pair() {
                                  {"--out-video", o.out_video}})
     if (!val.empty())
       throw std::invalid_argument(fmt::format("infer: {} is for --frames / --video", opt));
-  // Inputs first (cheap, clear errors), then the model and the device.
+  // Inputs and outputs first (cheap, clear errors), then the model and the device.
   if (!fs::exists(o.model))
     throw std::invalid_argument(fmt::format("{}: model checkpoint not found", o.model));
+  std::string flo = o.flo;
+  if (flo.empty() && o.png.empty() && o.kitti.empty() && o.occ.empty() && o.backward.empty())
+    flo = "flow.flo";
+  const std::vector<std::pair<std::string, const char*>> outputs = {{flo, "forward flow"},
+                                                                    {o.png, "colour-coded flow"},
+                                                                    {o.kitti, "KITTI flow PNG"},
+                                                                    {o.occ, "occlusion mask"},
+                                                                    {o.backward, "backward flow"}};
+  for (const auto& [path, what] : outputs)
+    if (!path.empty()) data::check_writable(path, what);
   data::Image a = data::read_image(o.img1), b = data::read_image(o.img2);
   if (a.w != b.w || a.h != b.h)
     throw std::invalid_argument(fmt::format("{} is {}x{} but {} is {}x{}: frames must match",
@@ -69,10 +91,9 @@ int run_pair() {
       p.w, p.h, pred.padded_w(), pred.padded_h(), pred.refine() ? "on" : "off",
       pred.context().info().name, sec, pred.build_seconds(), pred.run_seconds());
 
+  require_finite_flow(p.flow, "forward flow");
+  if (want_b) require_finite_flow(p.flow_b, "backward flow");
   data::FlowField f = tools::to_flow(p.w, p.h, p.flow);
-  std::string flo = o.flo;
-  if (flo.empty() && o.png.empty() && o.kitti.empty() && o.occ.empty() && o.backward.empty())
-    flo = "flow.flo";
   auto wrote = [](const std::string& path, const char* what) {
     fmt::print("wrote {} ({})\n", path, what);
   };
@@ -115,11 +136,29 @@ int run_sequence() {
   if (!fs::exists(o.model))
     throw std::invalid_argument(fmt::format("{}: model checkpoint not found", o.model));
   const bool video = !o.video.empty();
+  if (video && !fs::exists(o.video))
+    throw std::invalid_argument(fmt::format("{}: video file not found", o.video));
+  if (video && fs::is_directory(o.video))
+    throw std::invalid_argument(
+        fmt::format("{}: is a folder; --video takes a file (--frames takes a folder)", o.video));
+  if (!video && !fs::is_directory(o.frames))
+    throw std::invalid_argument(fmt::format("{}: {}", o.frames,
+                                            fs::exists(o.frames)
+                                                ? "not a folder (--frames takes a folder)"
+                                                : "frame folder not found"));
+  {
+    std::error_code ec;
+    fs::create_directories(o.out_dir, ec);
+    if (ec)
+      throw std::invalid_argument(
+          fmt::format("{}: cannot create the output folder: {}", o.out_dir, ec.message()));
+    data::check_writable_folder(o.out_dir, "flows");
+    if (!o.out_video.empty()) data::check_writable(o.out_video, "video");
+  }
   std::unique_ptr<data::Dataset> ds =
       video ? data::open_dataset("video", o.video, fmt::format("stride={}", o.stride))
             : data::open_dataset("frames", o.frames, fmt::format("stride={}", o.stride));
   net::FlowPredictor pred(o.model, predictor_options());
-  fs::create_directories(o.out_dir);
 
   cv::VideoWriter writer;
   double fps = o.fps;
@@ -138,6 +177,7 @@ int run_sequence() {
   for (size_t i = 0; i < n; ++i) {
     data::Sample s = ds->get(i);  // throws, naming both files, when the frames differ in size
     net::FlowPrediction p = pred.predict(tools::view(s.img1), tools::view(s.img2));
+    require_finite_flow(p.flow, fmt::format("flow of pair {} ({})", i, s.name));
     data::FlowField f = tools::to_flow(p.w, p.h, p.flow);
     std::string stem = video ? fmt::format("{:06d}", i) : s.name;
     data::write_flo(fs::path(o.out_dir) / (stem + ".flo"), f);

@@ -38,6 +38,28 @@ int run_render() {
       throw std::invalid_argument(fmt::format("{} is {}x{} but the ground truth {} is {}x{}",
                                               g.flow, flow.w, flow.h, g.gt, gt->w, gt->h));
   }
+  // Every input read and every output checked before any work, so a bad path costs nothing
+  // and leaves nothing behind.
+  std::optional<data::Image> frame;
+  std::optional<data::Mask> occ_mask;
+  if (!g.panel_img.empty()) {
+    frame = data::read_image(g.panel_img);
+    if (frame->w != flow.w || frame->h != flow.h)
+      throw std::invalid_argument(fmt::format("{} is {}x{} but the flow is {}x{}", g.panel_img,
+                                              frame->w, frame->h, flow.w, flow.h));
+    if (!g.occ.empty()) {
+      occ_mask = data::read_mask(g.occ);
+      if (occ_mask->w != flow.w || occ_mask->h != flow.h)
+        throw std::invalid_argument(fmt::format("{} is {}x{} but the flow is {}x{}", g.occ,
+                                                occ_mask->w, occ_mask->h, flow.w, flow.h));
+    }
+  }
+  const fs::path err_out = g.error_out.empty() ? with_suffix(g.out, "_epe") : fs::path(g.error_out);
+  const fs::path panel_out =
+      g.panel_out.empty() ? with_suffix(g.out, "_panel") : fs::path(g.panel_out);
+  data::check_writable(g.out, "colour-coded flow");
+  if (gt) data::check_writable(err_out, "error map");
+  if (frame) data::check_writable(panel_out, "panel");
   // One normalisation for flow and ground truth, so their colours compare; taken from the
   // ground truth when there is one.
   float max_flow =
@@ -66,32 +88,20 @@ int run_render() {
   if (gt) {
     data::FlowMetrics m = data::evaluate_flow(flow, *gt);
     err_img = viz::epe_map(flow, *gt);
-    fs::path err_out = g.error_out.empty() ? with_suffix(g.out, "_epe") : fs::path(g.error_out);
     viz::write_bgr(err_out, err_img);
     fmt::print("EPE {:.4f} px over {} valid ground-truth pixels (Fl-all {:.2f} %)\n", m.epe,
                m.n_valid, m.fl_all);
     fmt::print("wrote {} (end-point error, log2 bins 0.1875 .. 48 px)\n", err_out.string());
     gt_img = decorate(viz::colorize(ctx, *gt, max_flow), *gt);
   }
-  if (!g.panel_img.empty()) {
-    data::Image frame = data::read_image(g.panel_img);
-    if (frame.w != flow.w || frame.h != flow.h)
-      throw std::invalid_argument(fmt::format("{} is {}x{} but the flow is {}x{}", g.panel_img,
-                                              frame.w, frame.h, flow.w, flow.h));
-    std::vector<std::pair<std::string, cv::Mat>> tiles = {{"frame", viz::image_bgr(frame)},
+  if (frame) {
+    std::vector<std::pair<std::string, cv::Mat>> tiles = {{"frame", viz::image_bgr(*frame)},
                                                           {"flow", flow_img}};
     if (gt) {
       tiles.push_back({"ground truth", gt_img});
       tiles.push_back({"end-point error", err_img});
     }
-    if (!g.occ.empty()) {
-      data::Mask occ = data::read_mask(g.occ);
-      if (occ.w != flow.w || occ.h != flow.h)
-        throw std::invalid_argument(
-            fmt::format("{} is {}x{} but the flow is {}x{}", g.occ, occ.w, occ.h, flow.w, flow.h));
-      tiles.push_back({"occlusion", viz::mask_bgr(occ)});
-    }
-    fs::path panel_out = g.panel_out.empty() ? with_suffix(g.out, "_panel") : fs::path(g.panel_out);
+    if (occ_mask) tiles.push_back({"occlusion", viz::mask_bgr(*occ_mask)});
     cv::Mat p = viz::panel(tiles);
     viz::write_bgr(panel_out, p);
     fmt::print("wrote {} ({}x{}, {} tiles)\n", panel_out.string(), p.cols, p.rows, tiles.size());

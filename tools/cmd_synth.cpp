@@ -62,18 +62,25 @@ occ::tools::Registration reg(
       c->add_option("--count", o.count, "Number of pairs")->check(CLI::Range(1, 99999));
       c->add_option("--size", o.size, "Frame size HxW");
       c->add_option("--seed", o.seed, "Seed; sample i depends only on (seed, i)");
-      c->add_option("--motion", o.cfg.foreground.translation,
-                    "Max shape translation per axis (px)");
-      c->add_option("--rotation", o.cfg.foreground.rotation, "Max shape rotation (degrees)");
-      c->add_option("--zoom", o.cfg.foreground.zoom, "Max shape zoom |s - 1|");
-      c->add_option("--bg-motion", o.cfg.background.translation, "Max background translation (px)");
-      c->add_option("--bg-rotation", o.cfg.background.rotation,
-                    "Max background rotation (degrees)");
-      c->add_option("--bg-zoom", o.cfg.background.zoom, "Max background zoom |s - 1|");
+      c->add_option("--motion", o.cfg.foreground.translation, "Max shape translation per axis (px)")
+          ->check(CLI::NonNegativeNumber);
+      c->add_option("--rotation", o.cfg.foreground.rotation, "Max shape rotation (degrees)")
+          ->check(CLI::NonNegativeNumber);
+      c->add_option("--zoom", o.cfg.foreground.zoom, "Max shape zoom |s - 1|")
+          ->check(CLI::NonNegativeNumber);
+      c->add_option("--bg-motion", o.cfg.background.translation, "Max background translation (px)")
+          ->check(CLI::NonNegativeNumber);
+      c->add_option("--bg-rotation", o.cfg.background.rotation, "Max background rotation (degrees)")
+          ->check(CLI::NonNegativeNumber);
+      c->add_option("--bg-zoom", o.cfg.background.zoom, "Max background zoom |s - 1|")
+          ->check(CLI::NonNegativeNumber);
       c->add_option("--shapes", o.shapes, "Foreground shapes: N or MIN-MAX");
-      c->add_option("--noise", o.cfg.noise, "Pixel noise sd (0..1 units)");
-      c->add_option("--blur", o.cfg.blur, "Gaussian blur sigma (px)");
-      c->add_option("--brightness", o.cfg.brightness, "Frame 2 gain range 1 +- b");
+      c->add_option("--noise", o.cfg.noise, "Pixel noise sd (0..1 units)")
+          ->check(CLI::NonNegativeNumber);
+      c->add_option("--blur", o.cfg.blur, "Gaussian blur sigma (px)")
+          ->check(CLI::NonNegativeNumber);
+      c->add_option("--brightness", o.cfg.brightness, "Frame 2 gain range 1 +- b")
+          ->check(CLI::Range(0.0, 0.99));
       c->add_option("--detail", o.cfg.detail,
                     "Texture detail: wavelengths divided by this (>= 1 finer)")
           ->check(CLI::PositiveNumber);

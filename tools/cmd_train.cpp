@@ -5,6 +5,7 @@
 
 #include <fstream>
 
+#include "tools/arg_parse.h"
 #include "tools/commands.h"
 #include "train/plot.h"
 #include "train/trainer.h"
@@ -15,10 +16,13 @@ struct Flags {
   std::string config, preset, out, device, crop, steps;
   std::vector<std::string> datasets, sets;
   std::string val;
-  int batch = 0, threads = -1, val_interval = -1, checkpoint_interval = -1;
-  int64_t seed = -1;
+  // Numeric flags go into the JSON only when given, whatever their value, so that the config's
+  // own checks answer a flag exactly as they answer the same value in a file.
+  int64_t batch = 0, threads = 0, val_interval = 0, checkpoint_interval = 0, seed = 0;
+  CLI::Option *batch_opt = nullptr, *threads_opt = nullptr, *val_interval_opt = nullptr,
+              *checkpoint_interval_opt = nullptr, *seed_opt = nullptr;
   bool print_config = false, resume = false, quiet = false, ablation = false;
-  std::string dump_step;
+  std::string dump_step, inject_fault;
   int dump_at = -1, stop_after = -1;
 } f;
 
@@ -65,6 +69,7 @@ void apply_set(nlohmann::json& j, const std::string& kv) {
         throw std::runtime_error(fmt::format("--set {}: index {} out of range", path, i));
       next = &(*cur)[i];
     } else {
+      if (cur->is_null()) *cur = nlohmann::json::object();  // a field the config leaves out
       if (!cur->is_object())
         throw std::runtime_error(fmt::format("--set {}: '{}' is not an object", path, key));
       next = &(*cur)[key];
@@ -114,25 +119,28 @@ occ::train::TrainConfig resolve() {
   }
   if (!f.crop.empty()) {
     int h = 0, w = 0;
-    if (std::sscanf(f.crop.c_str(), "%dx%d", &h, &w) != 2)
-      throw std::runtime_error("--crop must be HxW");
+    char tail = 0;
+    if (std::sscanf(f.crop.c_str(), "%dx%d%c", &h, &w, &tail) != 2)
+      throw std::runtime_error(
+          fmt::format("--crop must be HxW (two integers, e.g. 320x448), got '{}'", f.crop));
     j["crop"] = {h, w};
   }
-  if (f.batch > 0) j["batch"] = f.batch;
-  if (f.seed >= 0) j["seed"] = f.seed;
+  if (f.batch_opt->count()) j["batch"] = f.batch;
+  if (f.seed_opt->count()) j["seed"] = f.seed;
   if (!f.out.empty()) j["out_dir"] = f.out;
   if (!f.device.empty()) j["device"] = f.device;
-  if (f.threads >= 0) j["loader_threads"] = f.threads;
-  if (f.val_interval >= 0) j["val_interval"] = f.val_interval;
-  if (f.checkpoint_interval >= 0) j["checkpoint_interval"] = f.checkpoint_interval;
+  if (f.threads_opt->count()) j["loader_threads"] = f.threads;
+  if (f.val_interval_opt->count()) j["val_interval"] = f.val_interval;
+  if (f.checkpoint_interval_opt->count()) j["checkpoint_interval"] = f.checkpoint_interval;
   if (!f.steps.empty()) {
-    std::vector<int> s;
-    size_t p = 0;
-    while (p <= f.steps.size()) {
-      size_t c = f.steps.find(',', p);
-      s.push_back(std::stoi(f.steps.substr(p, c == std::string::npos ? std::string::npos : c - p)));
-      if (c == std::string::npos) break;
-      p = c + 1;
+    std::vector<int64_t> s;
+    for (const std::string& part : occ::tools::split(f.steps, ',')) {
+      int64_t v = 0;
+      if (!occ::tools::parse_int(part, v))
+        throw std::runtime_error(fmt::format(
+            "--steps '{}': '{}' is not an integer (give one step count per stage, e.g. 1000,0,0)",
+            f.steps, part));
+      s.push_back(v);
     }
     if (s.size() != j["stages"].size())
       throw std::runtime_error(
@@ -201,6 +209,16 @@ int run_train() {
   o.dump_at = f.dump_at;
   o.stop_after = f.stop_after;
   o.quiet = f.quiet;
+  if (!f.inject_fault.empty()) {
+    int64_t at = -1;
+    const std::string prefix = "device-lost@";
+    if (f.inject_fault.rfind(prefix, 0) != 0 ||
+        !occ::tools::parse_int(f.inject_fault.substr(prefix.size()), at) || at < 0 ||
+        at > occ::train::kMaxTotalSteps)
+      throw std::runtime_error(fmt::format(
+          "--inject-fault '{}': expected device-lost@STEP (STEP >= 0)", f.inject_fault));
+    o.inject_device_lost_at = int(at);
+  }
   auto s = occ::train::run_training(cfg, o);
   try {
     occ::train::plot_log(s.log, std::filesystem::path(cfg.out_dir) / "plot");
@@ -222,22 +240,28 @@ occ::tools::Registration reg(
       s->add_option("--dataset", f.datasets, "Training set KIND:ROOT[:SPLIT] (repeatable)");
       s->add_option("--val", f.val, "Validation set KIND:ROOT[:SPLIT], or none");
       s->add_option("--crop", f.crop, "Crop HxW (multiples of 64)");
-      s->add_option("--batch", f.batch, "Batch size");
-      s->add_option("--seed", f.seed, "Seed");
+      f.batch_opt = s->add_option("--batch", f.batch, "Batch size");
+      f.seed_opt = s->add_option("--seed", f.seed, "Seed");
       s->add_option("--steps", f.steps, "Steps per stage, comma separated");
       s->add_option("--out", f.out, "Output folder (checkpoints, log, plots)");
       s->add_option("--device", f.device, "Vulkan device index or name substring");
-      s->add_option("--loader-threads", f.threads, "Background loader threads");
-      s->add_option("--val-interval", f.val_interval, "Validate every K steps (0: never)");
-      s->add_option("--checkpoint-interval", f.checkpoint_interval, "Checkpoint every K steps");
+      f.threads_opt = s->add_option("--loader-threads", f.threads, "Background loader threads");
+      f.val_interval_opt =
+          s->add_option("--val-interval", f.val_interval, "Validate every K steps (0: never)");
+      f.checkpoint_interval_opt =
+          s->add_option("--checkpoint-interval", f.checkpoint_interval, "Checkpoint every K steps");
       s->add_option("--set", f.sets, "Override any config field: PATH=VALUE (repeatable)");
       s->add_flag("--print-config", f.print_config, "Print the resolved config and exit");
       s->add_flag("--resume", f.resume, "Continue from OUT/checkpoints/last.safetensors");
       s->add_option("--dump-step", f.dump_step, "Write a step dump (SPEC §8) to this file");
-      s->add_option("--dump-at", f.dump_at,
-                    "Global step of the dump (default: the first step run)");
-      s->add_option("--stop-after", f.stop_after, "Stop (with a checkpoint) after this many steps");
+      s->add_option("--dump-at", f.dump_at, "Global step of the dump (default: the first step run)")
+          ->check(CLI::NonNegativeNumber);
+      s->add_option("--stop-after", f.stop_after, "Stop (with a checkpoint) after this many steps")
+          ->check(CLI::NonNegativeNumber);
       s->add_flag("--quiet", f.quiet, "No progress output");
+      s->add_option("--inject-fault", f.inject_fault,
+                    "Test hook: device-lost@STEP fails that step as a lost device would "
+                    "(docs/RELIABILITY.md)");
       s->add_flag("--ablation", f.ablation,
                   "Train the 8 switch combinations (bdw, exclude_occlusion, inpainting) with the "
                   "configured budget each and print validation EPE as in the paper's Table 2");

@@ -16,7 +16,10 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version print and succeed; every usage error exits 1 (README), not
+    // CLI11's own codes (105 and up).
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 1;
   }
   try {
     for (auto& c : cmds)

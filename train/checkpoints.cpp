@@ -1,6 +1,8 @@
 #include "train/checkpoints.h"
 
 #include <fmt/format.h>
+#include <signal.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <fstream>
@@ -27,6 +29,30 @@ CheckpointFolder::CheckpointFolder(fs::path dir, int keep_last)
   if (ec)
     throw std::runtime_error(
         fmt::format("{}: cannot create the checkpoint folder: {}", dir_.string(), ec.message()));
+  remove_stale_temporaries();
+}
+
+int CheckpointFolder::remove_stale_temporaries() const {
+  // write_file_atomic writes ".NAME.tmpPID" and renames it; a run killed mid-write leaves
+  // one of full size behind. Those of processes still alive are another writer's.
+  int removed = 0;
+  std::error_code ec;
+  for (auto& e : fs::directory_iterator(dir_, ec)) {
+    const std::string n = e.path().filename().string();
+    const size_t t = n.rfind(".tmp");
+    if (n.empty() || n[0] != '.' || t == std::string::npos || t + 4 >= n.size() ||
+        n.find_first_not_of("0123456789", t + 4) != std::string::npos)
+      continue;
+    const long pid = std::strtol(n.c_str() + t + 4, nullptr, 10);
+    if (pid > 0 && pid != long(::getpid()) && ::kill(pid_t(pid), 0) == 0) continue;
+    std::error_code rm;
+    if (fs::remove(e.path(), rm)) ++removed;
+  }
+  if (removed)
+    fmt::print(stderr,
+               "occflow: removed {} partial checkpoint file{} of an interrupted write in {}\n",
+               removed, removed == 1 ? "" : "s", dir_.string());
+  return removed;
 }
 
 fs::path CheckpointFolder::step_path(int step) const {

@@ -1,6 +1,7 @@
 #pragma once
 // The run folder's checkpoints: step-numbered ones (the last K kept), `last.safetensors`
-// (always the newest) and `best.safetensors` (lowest validation EPE so far).
+// (always the newest) and `best.safetensors` (lowest validation EPE so far). Opening the
+// folder removes what interrupted writes left.
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -18,6 +19,9 @@ class CheckpointFolder {
   // Copies the newest step checkpoint to best (atomically).
   void mark_best(int step);
   std::vector<int> steps_on_disk() const;
+  // Deletes the temporaries of writes a killed run left behind (done on construction);
+  // returns how many.
+  int remove_stale_temporaries() const;
 
  private:
   std::filesystem::path dir_;

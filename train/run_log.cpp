@@ -16,6 +16,9 @@ RunLog::RunLog(const std::filesystem::path& path, bool append) : path_(path) {
 void RunLog::write(const nlohmann::json& record) {
   out_ << record.dump() << "\n";
   out_.flush();
+  if (!out_)
+    throw std::runtime_error(
+        fmt::format("{}: cannot write the training log (disk full or read-only?)", path_.string()));
 }
 
 }  // namespace occ::train

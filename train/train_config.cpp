@@ -6,6 +6,8 @@
 #include <cmath>
 #include <set>
 
+#include "net/json_read.h"
+
 namespace occ::train {
 
 using net::ConfigError;
@@ -13,16 +15,14 @@ using nlohmann::json;
 
 namespace {
 
-// Reads j[key] into out when present, naming `path.key` when the type is wrong.
+// Reads j[key] into out when present, naming `path.key` and what it must be when the
+// value is not exactly a T (net/json_read.h: no bool as a number, no 1.5 as 1).
 template <class T>
 void field(const json& j, const std::string& path, const char* key, T& out) {
   if (!j.contains(key)) return;
-  try {
-    out = j.at(key).get<T>();
-  } catch (const std::exception&) {
-    throw ConfigError(
-        fmt::format("config field '{}{}' has the wrong type: {}", path, key, j.at(key).dump()));
-  }
+  if (!net::json_read(j.at(key), out))
+    throw ConfigError(fmt::format("config field '{}{}' must be {}, is {}", path, key,
+                                  net::JsonKind<T>::name(), j.at(key).dump()));
 }
 
 void only(const json& j, const std::string& path, std::initializer_list<const char*> keys) {
@@ -266,15 +266,33 @@ void TrainConfig::validate() const {
     throw ConfigError(fmt::format("config field 'crop' must be positive multiples of 64, got {}x{}",
                                   crop_h, crop_w));
   if (margin < 0 || margin > 256) throw ConfigError("config field 'margin' must be 0..256");
+  if (crop_h > kMaxCropSide || crop_w > kMaxCropSide)
+    throw ConfigError(fmt::format("config field 'crop' is {}x{}; each side must be at most {}",
+                                  crop_h, crop_w, kMaxCropSide));
   if (batch <= 0 || batch > 256) throw ConfigError("config field 'batch' must be 1..256");
+  // Sizes inside the engine are 32-bit: a batch past this many crop pixels would overflow
+  // them long before it fit in memory.
+  if (int64_t(batch) * crop_h * crop_w > kMaxBatchPixels)
+    throw ConfigError(fmt::format(
+        "config fields 'batch' x 'crop' give {} x {} x {} = {} pixels a step; at most {} fit",
+        batch, crop_h, crop_w, int64_t(batch) * crop_h * crop_w, kMaxBatchPixels));
+  for (size_t i = 0; i < train.size(); ++i)
+    if (train[i].max_pairs < 0)
+      throw ConfigError(fmt::format("config field 'train[{}].max_pairs' must be >= 0", i));
+  if (val.max_pairs < 0) throw ConfigError("config field 'val.max_pairs' must be >= 0");
   if (train.empty()) throw ConfigError("config field 'train' names no dataset");
   for (size_t i = 0; i < train.size(); ++i)
     if (train[i].kind.empty() || train[i].root.empty())
       throw ConfigError(fmt::format("config field 'train[{}]' needs a kind and a root", i));
   if (stages.empty()) throw ConfigError("config field 'stages' is empty");
+  int64_t total = 0;
   for (size_t i = 0; i < stages.size(); ++i) {
     if (stages[i].steps < 0)
       throw ConfigError(fmt::format("config field 'stages[{}].steps' is negative", i));
+    total += stages[i].steps;
+    const Lambdas& l = stages[i].lambdas;
+    if (!(l.photo >= 0) || !(l.census >= 0) || !(l.inpaint >= 0) || !(l.smooth >= 0))
+      throw ConfigError(fmt::format("config field 'stages[{}].lambdas' must all be >= 0", i));
     if (!(stages[i].lr >= 0) || stages[i].lr > 1)
       throw ConfigError(fmt::format("config field 'stages[{}].lr' must be in [0, 1]", i));
     if (stages[i].inpainting && !stages[i].refine)
@@ -283,12 +301,25 @@ void TrainConfig::validate() const {
                       "refinement block)",
                       i));
   }
+  if (total > kMaxTotalSteps)
+    throw ConfigError(
+        fmt::format("config field 'stages' sums to {} steps; at most {}", total, kMaxTotalSteps));
   if (log_interval <= 0) throw ConfigError("config field 'log_interval' must be positive");
+  if (max_bad_steps < 1) throw ConfigError("config field 'max_bad_steps' must be at least 1");
+  if (!(weight_decay >= 0))
+    throw ConfigError(fmt::format("config field 'weight_decay' must be >= 0, is {}", weight_decay));
   if (val_interval < 0 || checkpoint_interval < 0)
     throw ConfigError("config fields 'val_interval' / 'checkpoint_interval' must be >= 0");
   if (keep_last < 1) throw ConfigError("config field 'keep_last' must be at least 1");
   if (loader_threads < 0 || loader_threads > 64)
     throw ConfigError("config field 'loader_threads' must be 0..64");
+  for (float a :
+       {augment.brightness, augment.contrast, augment.saturation, augment.hue, augment.gamma})
+    if (!(a >= 0 && a <= 1))
+      throw ConfigError(fmt::format(
+          "config field 'augment': brightness, contrast, saturation, hue and gamma must be in "
+          "[0, 1], one is {}",
+          a));
   if (!(alpha1 >= 0) || !(alpha2 >= 0))
     throw ConfigError("config fields 'alpha1' / 'alpha2' must be >= 0");
 }

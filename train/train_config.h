@@ -43,6 +43,11 @@ struct AugmentConfig {
 // so the whole `occflow demo` stays within 10 (docs/TRAINING.md).
 inline constexpr int kDemoSteps = 480;
 
+// Bounds validate() holds a config to (engine sizes are 32-bit; steps index an int).
+inline constexpr int kMaxCropSide = 4096;
+inline constexpr int64_t kMaxBatchPixels = int64_t(1) << 24;
+inline constexpr int64_t kMaxTotalSteps = 1000000000;
+
 struct TrainConfig {
   net::ModelConfig model = net::ModelConfig::preset_named("paper");
   std::vector<DatasetRef> train;

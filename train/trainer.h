@@ -19,6 +19,9 @@ struct TrainOptions {
   int dump_at = -1;            // ... at this global step (-1: the first step run)
   int stop_after = -1;         // stop (with a checkpoint) after this many steps (tests)
   bool quiet = false;          // no progress line
+  // Test hook of the fault catalogue (docs/RELIABILITY.md): before this global step runs,
+  // fail as the device would with VK_ERROR_DEVICE_LOST (-1: never).
+  int inject_device_lost_at = -1;
 };
 
 struct TrainSummary {

@@ -199,13 +199,7 @@ cv::Mat panel(const std::vector<std::pair<std::string, cv::Mat>>& tiles) {
 }
 
 void write_bgr(const std::filesystem::path& path, const cv::Mat& img) {
-  bool ok = false;
-  try {
-    ok = cv::imwrite(path.string(), img);
-  } catch (const cv::Exception& e) {
-    throw data::DataError(fmt::format("{}: cannot write image ({})", path.string(), e.what()));
-  }
-  if (!ok) throw data::DataError(fmt::format("{}: cannot write image", path.string()));
+  data::write_mat(path, img, "image");
 }
 
 }  // namespace occ::viz

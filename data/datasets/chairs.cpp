@@ -67,6 +67,20 @@ void scan(const fs::path& dir, std::map<long long, PairFiles>& out) {
           fmt::format("{}: sample number {} appears twice in {}", p.string(), id, dir.string()));
     out.emplace(key, std::move(f));
   }
+  // A sample's other files without its first frame: the pair would vanish silently.
+  static const std::regex orphan(
+      R"((\d+)(_img2\.ppm|_flow\.flo|-img1\.ppm|-gt\.flo|-img_1\.png|-flow_01\.flo))");
+  for (const auto& p : list_files(dir)) {
+    const std::string fname = p.filename().string();
+    std::smatch m;
+    if (!std::regex_match(fname, m, orphan)) continue;
+    const std::string id = m[1];
+    const long long key = std::stoll(id.size() > 15 ? id.substr(id.size() - 15) : id);
+    if (!out.count(key))
+      throw DataError(
+          fmt::format("{}: sample {} has this file but no first frame ({}, {} or {} is missing)",
+                      p.string(), id, id + "_img1.ppm", id + "-img0.ppm", id + "-img_0.png"));
+  }
 }
 
 }  // namespace

@@ -42,7 +42,11 @@ std::unique_ptr<Dataset> open_kitti(const fs::path& root, int year, const std::s
       throw DataError(
           fmt::format("{}: no KITTI {} folder {}", root.string(), year, (base / img).string()));
     for (auto& [seq, frames] : scan_frames(base / img)) {
-      if (!frames.count(10) || !frames.count(11)) continue;
+      if (!frames.count(10) && !frames.count(11)) continue;
+      if (!frames.count(10) || !frames.count(11))
+        throw DataError(fmt::format("{}: sequence {} has frame {} but not frame {}",
+                                    (base / img).string(), seq, frames.count(10) ? "_10" : "_11",
+                                    frames.count(10) ? "_11" : "_10"));
       PairFiles f;
       f.name = seq;
       f.img1 = frames[10];

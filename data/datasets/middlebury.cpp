@@ -13,7 +13,12 @@ std::unique_ptr<Dataset> open_middlebury(const fs::path& root) {
   const fs::path frames_root = official ? root / "other-data" : root;
   std::vector<PairFiles> files;
   for (const auto& scene : list_dirs(frames_root)) {
-    if (!fs::exists(scene / "frame10.png") || !fs::exists(scene / "frame11.png")) continue;
+    const bool a = fs::exists(scene / "frame10.png"), b = fs::exists(scene / "frame11.png");
+    if (!a && !b) continue;  // not a scene folder
+    if (!a || !b)
+      throw DataError(fmt::format("{}: scene has {} but not {}", scene.string(),
+                                  a ? "frame10.png" : "frame11.png",
+                                  a ? "frame11.png" : "frame10.png"));
     PairFiles f;
     f.name = scene.filename().string();
     f.img1 = scene / "frame10.png";

@@ -19,12 +19,37 @@ FlowField read_flow_file(const fs::path& p) {
   throw DataError(fmt::format("{}: unknown flow format (expected .flo or KITTI .png)", p.string()));
 }
 
+namespace {
+
+bool is_data_file_name(const fs::path& p) {
+  auto ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  return is_image_file(p) || ext == ".flo";
+}
+
+}  // namespace
+
 std::vector<fs::path> list_files(const fs::path& dir) {
   std::vector<fs::path> out;
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return out;
-  for (const auto& e : fs::directory_iterator(dir, ec))
-    if (e.is_regular_file(ec)) out.push_back(e.path());
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (e.is_regular_file(ec)) {
+      out.push_back(e.path());
+      continue;
+    }
+    // A frame or flow name that is not a readable file would otherwise drop its pair from
+    // the dataset without a word.
+    if (!is_data_file_name(e.path())) continue;
+    if (e.is_symlink(ec) && !fs::exists(e.path(), ec))
+      throw DataError(fmt::format("{}: a dangling symbolic link (its target {} does not exist)",
+                                  e.path().string(), fs::read_symlink(e.path(), ec).string()));
+    if (e.is_directory(ec))
+      throw DataError(
+          fmt::format("{}: a folder where a frame or flow file is expected", e.path().string()));
+    throw DataError(
+        fmt::format("{}: not a regular file (a FIFO, socket or device?)", e.path().string()));
+  }
   std::sort(out.begin(), out.end());
   return out;
 }

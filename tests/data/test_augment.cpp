@@ -2,7 +2,10 @@
 // determinism across thread counts.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <thread>
 
 #include "data/augment.h"
 #include "data/dataset.h"
@@ -316,3 +319,83 @@ TEST(Loader, WorkerErrorsReachTheCaller) {
 }
 
 }  // namespace
+
+// A dataset whose sample `bad` throws DataError and whose sample `stuck` blocks until
+// released (a read that never returns).
+class FaultyDataset : public Dataset {
+ public:
+  FaultyDataset(std::shared_ptr<const Dataset> ds, size_t bad, size_t stuck = size_t(-1))
+      : ds_(std::move(ds)), bad_(bad), stuck_(stuck) {}
+  size_t size() const override { return ds_->size(); }
+  Sample get(size_t i) const override {
+    if (i == bad_) throw DataError("sample " + std::to_string(i) + " is corrupt");
+    if (i == stuck_)
+      while (!released) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    return ds_->get(i);
+  }
+  std::string name() const override { return "faulty"; }
+  bool has_ground_truth() const override { return true; }
+  mutable std::atomic<bool> released{false};
+
+ private:
+  std::shared_ptr<const Dataset> ds_;
+  size_t bad_, stuck_;
+};
+
+TEST(Loader, StartsAtAnyStepWithoutOverflow) {
+  // A negative checkpoint step once arrived here as 2^64 - 3: the queue bound overflowed
+  // and every thread waited forever.
+  auto ds = memory_set(4);
+  LoaderConfig c;
+  c.batch = 2;
+  c.threads = 2;
+  c.augment.crop_w = 32;
+  c.augment.crop_h = 24;
+  Loader l(ds, c, ~uint64_t(0) - 2);
+  EXPECT_EQ(l.next().step, ~uint64_t(0) - 2);
+}
+
+TEST(Loader, ABadSampleFailsItsBatchOrIsReplaced) {
+  auto base = memory_set(4);
+  LoaderConfig c;
+  c.batch = 4;
+  c.threads = 1;
+  c.augment.crop_w = 32;
+  c.augment.crop_h = 24;
+  {
+    Loader l(std::make_shared<FaultyDataset>(base, 2), c);
+    EXPECT_THROW(l.next(), DataError);
+  }
+  c.skip_bad_samples = true;
+  Loader l(std::make_shared<FaultyDataset>(base, 2), c);
+  TrainBatch b = l.next();
+  EXPECT_EQ(b.n, 4);
+  ASSERT_EQ(b.skipped.size(), 1u);
+  EXPECT_NE(b.skipped[0].find("sample 2 is corrupt"), std::string::npos);
+  // Deterministic: the same replacement with another thread count.
+  c.threads = 0;
+  Loader again(std::make_shared<FaultyDataset>(base, 2), c);
+  EXPECT_EQ(again.next().img1, b.img1);
+}
+
+TEST(Loader, AStuckReadDoesNotHoldTheCallerForever) {
+  auto faulty = std::make_shared<FaultyDataset>(memory_set(4), size_t(-1), 0);
+  std::atomic<bool> stop{false};
+  LoaderConfig c;
+  c.batch = 4;
+  c.threads = 1;
+  c.shuffle = false;
+  c.raw_w = 48;  // no first-sample probe (it would block the constructor)
+  c.raw_h = 40;
+  c.augment.crop_w = 32;
+  c.augment.crop_h = 24;
+  c.interrupted = [&] { return stop.load(); };
+  Loader l(faulty, c);
+  std::thread signal([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    stop = true;
+  });
+  EXPECT_THROW(l.next(), LoaderInterrupted);
+  signal.join();
+  faulty->released = true;  // lets the worker finish so the loader can close
+}

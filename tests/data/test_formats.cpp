@@ -165,6 +165,22 @@ TEST(KittiPng, RoundTrip) {
   }
 }
 
+TEST(KittiPng, NonFiniteOrOutOfRangeVectorsAreWrittenInvalid) {
+  // They were once written valid at (-512, -512) px, the clamp of NaN.
+  auto dir = occ::testing::temp_dir("kittinan");
+  FlowField f(4, 1);
+  const float nan = std::nanf(""), inf = INFINITY;
+  const float u[4] = {1.5f, nan, inf, 600.f}, v[4] = {-2.f, 0.f, 0.f, 0.f};
+  for (int i = 0; i < 4; ++i) {
+    f.u()[i] = u[i];
+    f.v()[i] = v[i];
+  }
+  write_kitti_flow(dir / "nan.png", f);
+  FlowField g = read_kitti_flow(dir / "nan.png");
+  EXPECT_EQ(g.valid, (std::vector<uint8_t>{1, 0, 0, 0}));
+  EXPECT_NEAR(g.u()[0], 1.5f, 1e-6);
+}
+
 TEST(KittiPng, SparseTestFileAndBadInput) {
   auto dir = occ::testing::temp_dir("kittibad");
   cv::Mat m8(4, 4, CV_8UC3, cv::Scalar(1, 2, 3));

@@ -12,8 +12,12 @@
 #include <sstream>
 #include <string>
 
+#include "engine/graph.h"
 #include "net/config.h"
+#include "net/model.h"
+#include "net/model_checkpoint.h"
 #include "tests/common/occflow_binary.h"
+#include "tests/common/test_context.h"
 
 namespace occ::testing {
 
@@ -58,8 +62,18 @@ inline net::ModelConfig tiny_config() {
 // occluded, and the mask test would have nothing to check).
 inline constexpr uint64_t kTinySeed = 15;
 
-// A checkpoint of tiny_config(), random-initialised (kTinySeed), written once per process
-// (tests/infer/infer_test.cpp).
+// Writes a weights-only checkpoint of tiny_config(), random-initialised with `seed`.
+inline void write_tiny_checkpoint(const std::filesystem::path& path, uint64_t seed = kTinySeed) {
+  Graph g(context());
+  net::OccInpFlow model(tiny_config());
+  Value img = g.input("images", {2, 3, 64, 64});
+  model.forward(g, img, {true});
+  g.compile();
+  model.initialize(g, seed);
+  net::save_model_checkpoint(path, g, model.config(), {{"stage", "3"}}, /*with_optimizer=*/false);
+}
+
+// write_tiny_checkpoint once per process (tests/infer/infer_test.cpp).
 const std::filesystem::path& tiny_checkpoint();
 
 }  // namespace occ::testing

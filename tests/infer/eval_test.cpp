@@ -149,8 +149,8 @@ TEST_F(EvalCli, GroundTruthAndTheJsonSchemaOnSynth) {
       eval("--dataset synth --root " + q(dir / "synth") + " --method gt --max-pairs 2");
   ASSERT_TRUE(j.is_object()) << last;
   const std::set<std::string> top = {"dataset", "method", "pairs", "overall"};
-  const std::set<std::string> fields = {"epe",    "epe_noc",  "epe_occ",
-                                        "fl_all", "zero_epe", "seconds"};
+  const std::set<std::string> fields = {"epe",      "epe_noc", "epe_occ",     "fl_all",
+                                        "zero_epe", "seconds", "valid_pixels"};
   std::set<std::string> keys;
   for (auto it = j.begin(); it != j.end(); ++it) keys.insert(it.key());
   EXPECT_EQ(keys, top);
@@ -292,6 +292,45 @@ TEST(EvalMetrics, KittiFlCountsOnAHandMadeField) {
   EXPECT_NEAR(m.epe_occ, 4.0, 1e-12);
   EXPECT_NEAR(m.epe, (4.0 * 2 + 4.0 * 3 + 2.0 * 3 + 3.0 * 3) / 11, 1e-12);
   EXPECT_NEAR(m.epe_noc, (4.0 * 1 + 4.0 * 2 + 2.0 * 3 + 3.0 * 3) / 9, 1e-12);
+}
+
+// Pairs of 8 x 8 frames with a constant ground truth of (1, 0); `invalid` pairs have none valid.
+class ConstantPairs : public data::Dataset {
+ public:
+  explicit ConstantPairs(std::vector<bool> invalid) : invalid_(std::move(invalid)) {}
+  size_t size() const override { return invalid_.size(); }
+  data::Sample get(size_t i) const override {
+    data::Sample s;
+    s.name = "pair" + std::to_string(i);
+    s.img1 = s.img2 = data::Image(8, 8);
+    data::FlowField f(8, 8);
+    for (int k = 0; k < 64; ++k) f.u()[k] = 1;
+    if (invalid_[i]) std::fill(f.valid.begin(), f.valid.end(), 0);
+    s.flow = f;
+    return s;
+  }
+  std::string name() const override { return "constant"; }
+  bool has_ground_truth() const override { return true; }
+
+ private:
+  std::vector<bool> invalid_;
+};
+
+TEST(EvalMetrics, NoValidPixelIsNoEpeNotAPerfectOne) {
+  // An all-NaN ground truth once gave "EPE 0.0000" in the table and JSON.
+  auto zero = [](const data::Sample& s) { return data::FlowField(s.img1.w, s.img1.h); };
+  data::Evaluation e = data::evaluate_dataset(ConstantPairs({false, true}), "x", "zero", zero);
+  EXPECT_EQ(e.empty_pairs, std::vector<std::string>{"pair1"});
+  const nlohmann::json j = data::evaluation_json(e);
+  EXPECT_EQ(j["pairs"][0]["epe"].get<double>(), 1.0);
+  EXPECT_TRUE(j["pairs"][1]["epe"].is_null());
+  EXPECT_TRUE(j["pairs"][1]["zero_epe"].is_null());
+  EXPECT_EQ(j["pairs"][1]["valid_pixels"], 0);
+  EXPECT_EQ(j["overall"]["epe"].get<double>(), 1.0);  // over the valid pair only
+  EXPECT_NE(data::evaluation_markdown(e).find("| pair1 | - |"), std::string::npos)
+      << data::evaluation_markdown(e);
+  EXPECT_THROW(data::evaluate_dataset(ConstantPairs({true, true}), "x", "zero", zero),
+               data::DataError);
 }
 
 // The same rule end to end: a hand-made KITTI 2015 layout, zero flow, Fl = share of |gt| > 3.

@@ -31,14 +31,7 @@ namespace testing {
 const std::filesystem::path& tiny_checkpoint() {
   static std::filesystem::path p = [] {
     std::filesystem::path dir = temp_dir("infer-ckpt");
-    Graph g(context());
-    net::OccInpFlow model(tiny_config());
-    Value img = g.input("images", {2, 3, 64, 64});
-    model.forward(g, img, {true});
-    g.compile();
-    model.initialize(g, kTinySeed);
-    net::save_model_checkpoint(dir / "tiny.safetensors", g, model.config(), {{"stage", "3"}},
-                               /*with_optimizer=*/false);
+    write_tiny_checkpoint(dir / "tiny.safetensors");
     return dir / "tiny.safetensors";
   }();
   return p;

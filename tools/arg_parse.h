@@ -1,0 +1,31 @@
+#pragma once
+// Strict parsing of the pieces of flag values (lists, sizes) that CLI11 does not type:
+// a whole token or nothing, so "64x64x64" or "a,b" is an error instead of a guess.
+#include <charconv>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace occ::tools {
+
+inline std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  size_t p = 0;
+  for (;;) {
+    const size_t c = s.find(sep, p);
+    out.push_back(s.substr(p, c == std::string::npos ? std::string::npos : c - p));
+    if (c == std::string::npos) return out;
+    p = c + 1;
+  }
+}
+
+// True when the whole of s is a decimal integer that fits an int64.
+inline bool parse_int(std::string_view s, int64_t& out) {
+  if (s.empty()) return false;
+  const char* end = s.data() + s.size();
+  auto [p, ec] = std::from_chars(s.data(), end, out);
+  return ec == std::errc() && p == end;
+}
+
+}  // namespace occ::tools
