@@ -13,6 +13,7 @@ namespace occ {
 namespace {
 
 constexpr uint64_t kMaxHeader = 100ull << 20;
+constexpr uint64_t kMaxFile = 16ull << 30;
 
 [[noreturn]] void fail(const std::filesystem::path& p, const std::string& what) {
   throw FileError(fmt::format("{}: {}", p.string(), what));
@@ -114,18 +115,25 @@ StFile read_safetensors(const std::filesystem::path& path) {
   std::ifstream f(path, std::ios::binary);
   if (!f) fail(path, "cannot open (missing or unreadable)");
   f.seekg(0, std::ios::end);
-  uint64_t size = uint64_t(f.tellg());
+  const std::streamoff size = f.tellg();
+  if (size < 0) fail(path, "cannot read");
+  if (uint64_t(size) > kMaxFile)
+    fail(path, fmt::format("{} bytes is beyond the {} GiB cap", size, kMaxFile >> 30));
   f.seekg(0);
+  std::vector<uint8_t> bytes(static_cast<size_t>(size));
+  if (size > 0 && !f.read(reinterpret_cast<char*>(bytes.data()), size)) fail(path, "read failed");
+  return parse_safetensors(bytes.data(), bytes.size(), path);
+}
+
+StFile parse_safetensors(const uint8_t* bytes, size_t n, const std::filesystem::path& path) {
+  const uint64_t size = n;
   if (size < 8) fail(path, fmt::format("truncated: {} bytes, not even a header length", size));
-  unsigned char len[8];
-  f.read(reinterpret_cast<char*>(len), 8);
   uint64_t hlen = 0;
-  for (int i = 0; i < 8; ++i) hlen |= uint64_t(len[i]) << (8 * i);
+  for (int i = 0; i < 8; ++i) hlen |= uint64_t(bytes[i]) << (8 * i);
   if (hlen > kMaxHeader) fail(path, fmt::format("header length {} is absurd (> 100 MiB)", hlen));
   if (8 + hlen > size)
     fail(path, fmt::format("truncated: header of {} bytes but the file has {}", hlen, size));
-  std::string h(hlen, '\0');
-  f.read(h.data(), std::streamsize(hlen));
+  const std::string h(reinterpret_cast<const char*>(bytes) + 8, hlen);
   nlohmann::json header;
   try {
     header = nlohmann::json::parse(h);
@@ -166,6 +174,9 @@ StFile read_safetensors(const std::filesystem::path& path) {
       if (!d.is_number_integer() || d.get<int64_t>() < 0 || d.get<int64_t>() > (int64_t(1) << 32))
         fail(path, fmt::format("tensor '{}': bad dimension {}", it.key(), d.dump()));
       e.shape.push_back(d.get<int64_t>());
+      // Checked before the product, which could overflow (two dimensions of 2^32).
+      if (e.shape.back() != 0 && numel > (int64_t(1) << 34) / e.shape.back())
+        fail(path, fmt::format("tensor '{}' is absurdly large", it.key()));
       numel *= e.shape.back();
       if (numel > (int64_t(1) << 34))
         fail(path, fmt::format("tensor '{}' is absurdly large", it.key()));
@@ -193,9 +204,7 @@ StFile read_safetensors(const std::filesystem::path& path) {
            fmt::format("tensors '{}' and '{}' overlap", entries[i - 1].name, entries[i].name));
   for (auto& e : entries) {
     StTensor t{e.name, e.shape, std::vector<float>((e.end - e.begin) / 4)};
-    f.seekg(std::streamoff(8 + hlen + e.begin));
-    f.read(reinterpret_cast<char*>(t.data.data()), std::streamsize(e.end - e.begin));
-    if (!f) fail(path, fmt::format("tensor '{}': read failed (truncated?)", e.name));
+    if (e.end > e.begin) std::memcpy(t.data.data(), bytes + 8 + hlen + e.begin, e.end - e.begin);
     out.tensors.push_back(std::move(t));
   }
   return out;

@@ -35,6 +35,8 @@ void write_safetensors(const std::filesystem::path& path, const StFile& file);
 // Reads and validates (header bounds, JSON, dtype, shapes against data lengths, offsets
 // within the file). Throws FileError naming the file and the problem.
 StFile read_safetensors(const std::filesystem::path& path);
+// The same checks on a file already in memory; `path` only names it in errors.
+StFile parse_safetensors(const uint8_t* bytes, size_t n, const std::filesystem::path& path);
 
 // Writes bytes to path atomically (same protocol as write_safetensors).
 void write_file_atomic(const std::filesystem::path& path, const std::string& bytes);

@@ -8,13 +8,15 @@ endif()
 set(fuzz_parser_srcs
     ${CMAKE_SOURCE_DIR}/data/types.cpp ${CMAKE_SOURCE_DIR}/data/io_util.cpp
     ${CMAKE_SOURCE_DIR}/data/image_io.cpp ${CMAKE_SOURCE_DIR}/data/flo_io.cpp
-    ${CMAKE_SOURCE_DIR}/data/kitti_png.cpp)
+    ${CMAKE_SOURCE_DIR}/data/kitti_png.cpp ${CMAKE_SOURCE_DIR}/engine/safetensors.cpp
+    ${CMAKE_SOURCE_DIR}/net/config.cpp ${CMAKE_SOURCE_DIR}/train/train_config.cpp)
 add_library(occflow_fuzz_parsers STATIC ${fuzz_parser_srcs})
 target_include_directories(occflow_fuzz_parsers PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_options(occflow_fuzz_parsers PRIVATE -fsanitize=fuzzer-no-link,address)
-target_link_libraries(occflow_fuzz_parsers PUBLIC opencv_core opencv_imgcodecs fmt::fmt)
+target_link_libraries(occflow_fuzz_parsers PUBLIC opencv_core opencv_imgcodecs fmt::fmt
+                      nlohmann_json::nlohmann_json Vulkan::Headers)
 
-foreach(t flo kitti_png image)
+foreach(t flo kitti_png image safetensors train_config)
   add_executable(fuzz_${t} fuzz_${t}.cpp)
   target_compile_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address)
   target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address)

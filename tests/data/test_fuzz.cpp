@@ -1,7 +1,7 @@
 // Replays each libFuzzer target's entry function (the very fuzz/*.cpp sources) on its seed
 // corpus plus a few thousand deterministic mutations: bit flips, truncations, size-field
-// edits, insertions. The entry functions swallow DataError only, so any other exception
-// fails here and a crash takes the test down.
+// edits, insertions. The entry functions swallow only their parser's own error (DataError,
+// FileError, ConfigError), so any other exception fails here and a crash takes the test down.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -17,6 +17,8 @@
 #include "fuzz/fuzz_flo.cpp"
 #include "fuzz/fuzz_image.cpp"
 #include "fuzz/fuzz_kitti_png.cpp"
+#include "fuzz/fuzz_safetensors.cpp"
+#include "fuzz/fuzz_train_config.cpp"
 
 namespace {
 namespace fs = std::filesystem;
@@ -104,7 +106,8 @@ void replay(const std::string& target, int (*entry)(const uint8_t*, size_t), int
     try {
       entry(m.data(), m.size());
     } catch (const std::exception& e) {
-      ADD_FAILURE() << target << " mutation " << i << ": non-DataError exception: " << e.what();
+      ADD_FAILURE() << target << " mutation " << i
+                    << ": exception other than the parser's own error: " << e.what();
     }
     ++runs;
   }
@@ -119,6 +122,12 @@ TEST(Fuzz, KittiPngCorpusAndMutations) {
 }
 TEST(Fuzz, ImageCorpusAndMutations) {
   replay("image", occ::fuzz::fuzz_image, 3000);
+}
+TEST(Fuzz, SafetensorsCorpusAndMutations) {
+  replay("safetensors", occ::fuzz::fuzz_safetensors, 4000);
+}
+TEST(Fuzz, TrainConfigCorpusAndMutations) {
+  replay("train_config", occ::fuzz::fuzz_train_config, 3000);
 }
 
 }  // namespace

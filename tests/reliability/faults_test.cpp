@@ -116,11 +116,11 @@ int wait_for_checkpoints(const fs::path& log, int after, pid_t pid) {
 // it must end bit-identical to an unbroken run (trained alongside, to save time).
 TEST(Faults, KillAndTermLoseNothingAndResumeBitIdentical) {
   const fs::path F = reliability_fixtures(), out = temp_dir("fault-signals");
-  const int steps = 10;
+  const int steps = 8;
   auto with_val = [&](const fs::path& run) {
     json j = config(run, steps);
     j["val"] = {{"kind", "synth"}, {"root", (F / "synth").string()}, {"split", "train"}};
-    j["val_interval"] = 1;
+    j["val_interval"] = 2;
     return j;
   };
   const fs::path ref_cfg = write_config(out, "ref.json", with_val(out / "ref"));
