@@ -198,6 +198,14 @@ std::vector<Case> cases(bool quick) {
   }
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
+  // Dilations past the map (the context network's 2, 4, 8, 16 on the coarse levels' 1 x 1
+  // to 4 x 4 maps): every tap but the centre falls outside.
+  v.push_back({{2, 20, 2, 2}, 12, P{3, 1, 2, true}, 0, 0, true});
+  v.push_back({{2, 20, 1, 1}, 12, P{3, 1, 4, true}, 0, 0, true});
+  v.push_back({{2, 20, 3, 3}, 8, P{3, 1, 8, true}, 0, 0, true});
+  v.push_back({{2, 20, 2, 2}, 12, P{3, 1, 16, true}, 0, 0, true});
+  v.push_back({{4, 30, 2, 3}, 16, P{3, 1, 2, true}, 0, 0, true});
+  v.push_back({{2, 20, 4, 4}, 12, P{3, 1, 2, true}, 0, 0, true});
   return v;
 }
 

@@ -30,8 +30,14 @@ int run_bench_ops() {
   o.device = g_device;
   occ::Context ctx(o);
   occ::conf::BenchRun run(ctx, g_repeats, g_quick);
+  int matched = 0;
   for (auto& s : occ::conf::bench_suites())
-    if (g_filter.empty() || s.name.find(g_filter) != std::string::npos) s.fn(run);
+    if (g_filter.empty() || s.name.find(g_filter) != std::string::npos) {
+      s.fn(run);
+      ++matched;
+    }
+  if (matched == 0)
+    throw std::invalid_argument(fmt::format("--filter '{}' matches no bench suite", g_filter));
   fmt::print("device: {}\nhost: {}\n", ctx.info().name, occ::tools::host_cpu());
   fmt::print("{:<14} {:<12} {:>10} {:>10}  {}\n", "op", "pass", "median ms", "GFLOP/s|GB/s",
              "shape");

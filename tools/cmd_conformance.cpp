@@ -20,6 +20,9 @@ int run_conformance() {
   o.device = g_device;
   occ::Context ctx(o);
   auto results = occ::conf::run_suites(ctx, g_filter, g_quick, g_seed);
+  if (results.empty())
+    throw std::invalid_argument(
+        fmt::format("--filter '{}' matches no conformance suite", g_filter));
   struct Row {
     int cases = 0, failed = 0;
     double worst = 0, tol = 0;

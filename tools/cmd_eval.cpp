@@ -152,7 +152,7 @@ occ::tools::Registration reg(
                     "zero | gt | dis (= dis-medium) | dis-ultrafast | dis-fast | dis-medium | "
                     "farneback | deepflow | tvl1; repeat or comma-separate for several");
       s->add_option("--max-pairs", o.max_pairs, "Evaluate only the first K pairs")
-          ->check(CLI::PositiveNumber);
+          ->check(CLI::Range(1, 100000000));
       s->add_option("--json", o.json,
                     "Write the results as JSON (an array of them for several methods)");
       s->add_flag("--no-refine", o.no_refine, "Run the network without the refinement blocks");

@@ -233,11 +233,11 @@ occ::tools::Registration reg(
       auto* vi = s->add_option("--video", o.video, "Video file (read with OpenCV)");
       fr->excludes(vi);
       s->add_option("--stride", o.stride, "Pairs (i, i + S) (default 1)")
-          ->check(CLI::PositiveNumber);
+          ->check(CLI::Range(1, 100000));
       s->add_option("--out", o.out_dir, "Output folder for --frames / --video");
       s->add_option("--out-video", o.out_video, "Colour-coded video of the flows (MJPG, .avi)");
       s->add_option("--fps", o.fps, "Frame rate of --out-video (default: the source's, else 25)")
-          ->check(CLI::PositiveNumber);
+          ->check(CLI::Range(0.01, 1000.0));
       s->add_flag("--no-refine", o.no_refine, "Run without the refinement blocks");
       s->add_option("--device", o.device, "Device index or name substring");
       return s;

@@ -127,7 +127,7 @@ occ::tools::Registration reg(
           ->needs(rb);
       s->add_flag("--legend", g.legend, "Add a colour-wheel inset (bottom right)");
       s->add_option("--arrows", g.arrows, "Overlay an arrow every N pixels")
-          ->check(CLI::PositiveNumber);
+          ->check(CLI::Range(1, 4096));
       s->add_option("--gt", g.gt, "Ground truth (.flo or KITTI .png): error map and EPE");
       s->add_option("--error-out", g.error_out, "Error map output (default OUT_epe.png)")
           ->needs("--gt");
