@@ -75,3 +75,43 @@ TEST(BadInputCatalogue, EveryRowExitsWithItsCodeAndMessage) {
 
 }  // namespace
 }  // namespace occ::testing
+
+namespace occ::testing {
+namespace {
+
+// The last line of a failed run: its error message.
+std::string error_line(const std::string& out) {
+  std::string s = out;
+  while (!s.empty() && s.back() == '\n') s.pop_back();
+  return s.substr(s.rfind('\n') == std::string::npos ? 0 : s.rfind('\n') + 1);
+}
+
+TEST(BadInputCatalogue, AFlagAndTheSameValueInJsonGetTheSameAnswer) {
+  // These flags once fell back to the config's value for 0 or negative values (exit 0)
+  // while the JSON refused them.
+  const fs::path& F = reliability_fixtures();
+  const std::pair<const char*, const char*> flags[] = {
+      {"--batch", "batch"},
+      {"--seed", "seed"},
+      {"--val-interval", "val_interval"},
+      {"--checkpoint-interval", "checkpoint_interval"},
+      {"--loader-threads", "loader_threads"}};
+  for (const auto& [flag, key] : flags) {
+    for (const char* v : {"0", "-1", "-5", "3", "300", "4294967297"}) {
+      SCOPED_TRACE(fmt::format("{} {} / {}={}", flag, v, key, v));
+      const std::string base =
+          fmt::format("train --config {} --print-config ", q(F / "train.json"));
+      const CliResult a = run_occflow(base + fmt::format("{} {}", flag, v), F);
+      const CliResult b = run_occflow(base + fmt::format("--set {}={}", key, v), F);
+      EXPECT_EQ(a.code, b.code) << a.out << "\n---\n" << b.out;
+      if (a.code != 0) {
+        EXPECT_EQ(error_line(a.out), error_line(b.out));
+      } else {
+        EXPECT_EQ(a.out, b.out);  // the same resolved config
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace occ::testing
