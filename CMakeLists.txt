@@ -71,6 +71,13 @@ set(OCCFLOW_ALL_LAYERS occflow_engine occflow_reference
 file(GLOB tool_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.cpp)
 add_executable(occflow ${tool_srcs})
 target_link_libraries(occflow PRIVATE ${OCCFLOW_ALL_LAYERS} CLI11::CLI11 nlohmann_json::nlohmann_json)
+# The CLI's files only parse flags and call the libraries (where the work is, at -O3):
+# -O1 halves their build, the longest of the project (CLI11 is header-only).
+set_source_files_properties(${tool_srcs} PROPERTIES COMPILE_OPTIONS "-O1")
+# Every tools/cmd_*.cpp includes the header-only CLI11, fmt and nlohmann-json: parsed once
+# into a precompiled header instead of in each file (most of the CLI's build time).
+target_precompile_headers(occflow PRIVATE <CLI/CLI.hpp> <fmt/format.h> <nlohmann/json.hpp>
+                          <filesystem> <string> <vector>)
 
 if(OCCFLOW_TESTS)
   enable_testing()

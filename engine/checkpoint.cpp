@@ -18,6 +18,21 @@ std::string shape_str(const std::vector<int64_t>& v) {
 
 }  // namespace
 
+void require_training_state(const StFile& file, const std::filesystem::path& path) {
+  require_finite(file, path);
+  size_t params = 0, with_moments = 0;
+  for (const auto& t : file.tensors) {
+    if (t.name.rfind("adam.", 0) == 0) continue;
+    ++params;
+    with_moments += (file.find("adam.m." + t.name) && file.find("adam.v." + t.name)) ? 1 : 0;
+  }
+  if (with_moments != 0 && with_moments != params)
+    throw FileError(
+        fmt::format("{}: Adam moments for {} of {} parameters are missing (a damaged training "
+                    "checkpoint); refusing to resume with zeroed moments",
+                    path.string(), params - with_moments, params));
+}
+
 void require_finite(const StFile& file, const std::filesystem::path& path) {
   for (const auto& t : file.tensors) {
     size_t bad = 0;

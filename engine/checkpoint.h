@@ -26,5 +26,8 @@ void load_into(const StFile& file, const std::filesystem::path& path, Graph& g,
                bool with_optimizer);
 // Throws FileError naming the file and the tensor when any value is NaN or Inf.
 void require_finite(const StFile& file, const std::filesystem::path& path);
+// The checks of a resume that need no graph: require_finite, and Adam moments for every
+// parameter or for none.
+void require_training_state(const StFile& file, const std::filesystem::path& path);
 
 }  // namespace occ

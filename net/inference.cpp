@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 
@@ -56,11 +57,11 @@ float parse_float(const std::string& key, const std::string& s, const std::files
   try {
     size_t used = 0;
     float f = std::stof(s, &used);
-    if (used == s.size() && f >= 0) return f;
+    if (used == s.size() && std::isfinite(f) && f >= 0) return f;
   } catch (...) {
   }
   throw FileError(
-      fmt::format("{}: metadata '{}' = '{}' is not a number >= 0", path.string(), key, s));
+      fmt::format("{}: metadata '{}' = '{}' is not a finite number >= 0", path.string(), key, s));
 }
 
 }  // namespace

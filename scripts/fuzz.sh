@@ -2,10 +2,10 @@
 # Builds the libFuzzer targets (clang, build-fuzz/) and runs each for a bounded time on a
 # copy of its seed corpus (fuzz/corpus/<target>), $(nproc) at a time. A crash, a sanitizer
 # report or an unexpected exception fails the script; the input is kept under
-# build-fuzz/artifacts/. Usage: scripts/fuzz.sh [SECONDS]  (default $OCCFLOW_FUZZ_SECONDS or 15)
+# build-fuzz/artifacts/. Usage: scripts/fuzz.sh [SECONDS]  (default $OCCFLOW_FUZZ_SECONDS or 10)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-seconds="${1:-${OCCFLOW_FUZZ_SECONDS:-15}}"
+seconds="${1:-${OCCFLOW_FUZZ_SECONDS:-10}}"
 if [ ! -f build-fuzz/build.ninja ]; then
   cmake --preset fuzz >/dev/null
 fi

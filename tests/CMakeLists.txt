@@ -26,6 +26,15 @@ foreach(area_dir ${areas})
   add_executable(test_${area} ${srcs})
   target_link_libraries(test_${area} PRIVATE occflow_testing GTest::gtest_main ${OCCFLOW_ALL_LAYERS})
   add_dependencies(test_${area} occflow)
+  # gtest, fmt and nlohmann-json parsed once for all test executables (one precompiled
+  # header, shared: the targets' flags are the same).
+  if(NOT occflow_test_pch)
+    set(occflow_test_pch test_${area})
+    target_precompile_headers(test_${area} PRIVATE <gtest/gtest.h> <fmt/format.h>
+                              <nlohmann/json.hpp> <filesystem> <string> <vector>)
+  else()
+    target_precompile_headers(test_${area} REUSE_FROM ${occflow_test_pch})
+  endif()
   target_compile_definitions(test_${area} PRIVATE OCCFLOW_BINARY_PATH="$<TARGET_FILE:occflow>")
   if(area STREQUAL "reliability")
     continue()  # two entries below, so that ctest -j can run them side by side
@@ -39,6 +48,18 @@ add_test(NAME reliability COMMAND test_reliability --gtest_filter=-Faults.*)
 add_test(NAME reliability_faults COMMAND test_reliability --gtest_filter=Faults.*)
 set_tests_properties(reliability reliability_faults PROPERTIES
   ENVIRONMENT "${OCCFLOW_TEST_ENV}" TIMEOUT 900)
+
+# ctest -j starts the longest first (seconds on this 2-core machine), so that a fresh clone,
+# with no timings of its own yet, does not end on one long test running alone.
+foreach(t_cost reliability_faults:170 reliability:100 infer:95 net:90 learning:85 ops:80
+        train:65 ops_validated:55)
+  string(REPLACE ":" ";" pair ${t_cost})
+  list(GET pair 0 t)
+  list(GET pair 1 c)
+  if(TEST ${t})
+    set_tests_properties(${t} PROPERTIES COST ${c})
+  endif()
+endforeach()
 
 # The conformance suite once more under the Khronos validation layer: any message fails.
 if(TARGET test_ops)

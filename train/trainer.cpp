@@ -104,6 +104,8 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
     if (!fs::exists(ckpts.last()))
       throw std::runtime_error(fmt::format("--resume: no checkpoint at {}", ckpts.last().string()));
     resume_info = net::read_checkpoint_info(ckpts.last());
+    // Before the device and the graphs (seconds): a damaged checkpoint fails at once.
+    require_training_state(read_safetensors(ckpts.last()), ckpts.last());
     if (resume_info->config.to_json() != cfg.model.to_json())
       throw std::runtime_error(
           fmt::format("--resume: {} holds a different model configuration", ckpts.last().string()));
@@ -129,6 +131,18 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
   std::unique_ptr<Validator> validator;
   if (val_set)
     validator = std::make_unique<Validator>(ctx, cfg.model, val_set, cfg.alpha1, cfg.alpha2);
+  if (stop_requested()) {
+    // A signal during start-up: nothing new to save, so stop before building the graphs.
+    sum.interrupted = true;
+    sum.signal = stop_signal();
+    sum.steps_done = start;
+    log.write({{"type", "stop"}, {"step", start}, {"signal", sum.signal}});
+    if (!opt.quiet)
+      fmt::print(stderr,
+                 "occflow: stopped at step {} (signal) during start-up; resume with --resume\n",
+                 start);
+    return sum;
+  }
 
   const int total = cfg.total_steps();
   double best = 1e300;

@@ -63,7 +63,7 @@ fs::path write_config(const fs::path& dir, const std::string& name, const json& 
 }
 
 json config(const fs::path& out, int steps) {
-  json j = tiny_train_config(out, reliability_fixtures() / "synth");
+  json j = tiny_train_config(out, reliability_synth());
   j["stages"][0]["steps"] = steps;
   return j;
 }
@@ -115,11 +115,11 @@ int wait_for_checkpoints(const fs::path& log, int after, pid_t pid) {
 // SIGTERM during start-up and SIGTERM during training or validation, then resumed to the end;
 // it must end bit-identical to an unbroken run (trained alongside, to save time).
 TEST(Faults, KillAndTermLoseNothingAndResumeBitIdentical) {
-  const fs::path F = reliability_fixtures(), out = temp_dir("fault-signals");
+  const fs::path out = temp_dir("fault-signals");
   const int steps = 8;
   auto with_val = [&](const fs::path& run) {
     json j = config(run, steps);
-    j["val"] = {{"kind", "synth"}, {"root", (F / "synth").string()}, {"split", "train"}};
+    j["val"] = {{"kind", "synth"}, {"root", reliability_synth().string()}, {"split", "train"}};
     j["val_interval"] = 2;
     return j;
   };
@@ -184,16 +184,16 @@ TEST(Faults, KillAndTermLoseNothingAndResumeBitIdentical) {
 }
 
 // A copy of the fixtures' synthetic set with one frame overwritten by garbage.
-fs::path corrupt_set(const fs::path& F, const fs::path& out) {
+fs::path corrupt_set(const fs::path& out) {
   const fs::path dir = out / "synth";
-  fs::copy(F / "synth", dir, fs::copy_options::recursive);
+  fs::copy(reliability_synth(), dir, fs::copy_options::recursive);
   std::ofstream(dir / "data" / "00004_img1.ppm", std::ios::trunc) << "P6\n72 72\n255\n";
   return dir;
 }
 
 TEST(Faults, CorruptSampleSavesTheStepsDoneThenFails) {
-  const fs::path F = reliability_fixtures(), out = temp_dir("fault-sample");
-  const fs::path data = corrupt_set(F, out);
+  const fs::path out = temp_dir("fault-sample");
+  const fs::path data = corrupt_set(out);
   json j = config(out / "run", 9);
   j["train"][0]["root"] = data.string();
   j["checkpoint_interval"] = 100;  // only the error's own checkpoint

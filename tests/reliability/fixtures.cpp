@@ -63,12 +63,16 @@ fs::path synth_variant(const fs::path& F, const std::string& name,
   return dir;
 }
 
-fs::path build() {
-  const fs::path F = temp_dir("reliability");
+void write_synth(const fs::path& F) {
   must(run_occflow(fmt::format("synth --out {} --count 6 --size 72x72 --seed 3 --val-fraction 0",
                                q(F / "synth")),
                    F),
        "synth");
+}
+
+fs::path build() {
+  const fs::path F = temp_dir("reliability");
+  write_synth(F);
   write_text(F / "afile", "a regular file\n");
   fs::create_directories(F / "empty-run");
 
@@ -154,7 +158,13 @@ fs::path build() {
 }  // namespace
 
 json tiny_train_config(const fs::path& out, const fs::path& data) {
+  // Every width 8: the fewest distinct kernels, so a run's start-up (pipeline compiles on
+  // lavapipe, most of these tests' time) is a third shorter than with tiny_config().
   json model = tiny_config().to_json();
+  for (const char* k : {"pyramid_channels", "estimator_widths", "context_widths", "appflow_encoder",
+                        "appflow_estimator", "appflow_context"})
+    for (auto& w : model[k]) w = 8;
+  model["nc"] = 8;
   model["preset"] = "custom";
   return {{"model", model},
           {"train", {{{"kind", "synth"}, {"root", data.string()}, {"split", "train"}}}},
@@ -172,6 +182,15 @@ json tiny_train_config(const fs::path& out, const fs::path& data) {
 const fs::path& reliability_fixtures() {
   static const fs::path F = build();
   return F;
+}
+
+const fs::path& reliability_synth() {
+  static const fs::path S = [] {
+    const fs::path F = temp_dir("reliability-synth");
+    write_synth(F);
+    return F / "synth";
+  }();
+  return S;
 }
 
 }  // namespace occ::testing

@@ -9,6 +9,8 @@
 namespace occ::testing {
 
 const std::filesystem::path& reliability_fixtures();
+// Only the 6-pair synthetic set (what the fault catalogue needs), built once per process.
+const std::filesystem::path& reliability_synth();
 // The tiny training config of the fixtures (train.json): out_dir `out`, training set the
 // synthetic set at `data`.
 nlohmann::json tiny_train_config(const std::filesystem::path& out,
