@@ -182,6 +182,13 @@ def main(argv=None):
         if tuple(da.shape) != tuple(b.shape) and da.size == b.size and name.startswith("loss."):
             da = da.reshape(b.shape)
         e = rel_err(da, b)
+        if os.environ.get("CHECK_DUMP_CHANNELS") == name:  # per-input-channel error (diagnosis)
+            d = np.abs(np.asarray(da, np.float64) - np.asarray(b, np.float64))
+            ref_max = np.abs(np.asarray(b, np.float64)).max() + 1e-6
+            per = d.reshape(d.shape[0], d.shape[1], -1).max(axis=(0, 2)) / ref_max
+            top = np.argsort(per)[::-1][:12]
+            print("%s: %d input channels; worst: %s" % (name, d.shape[1],
+                  ", ".join("%d:%.2e" % (int(i), per[i]) for i in top)))
         ok = e <= tol
         if not ok:
             failures.append(name)
