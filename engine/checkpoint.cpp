@@ -83,23 +83,21 @@ void load_into(const StFile& file, const std::filesystem::path& path, Graph& g,
                       "of another configuration?)",
                       path.string(), t.name));
   }
-  require_finite(file, path);
+  // All moments or none: a checkpoint written without the optimizer (weights only) starts
+  // Adam afresh, said on stderr; one with some moments missing is damaged, and zeroing the
+  // rest would silently break the bit-identical resume (docs/TRAINING.md).
+  if (with_optimizer)
+    require_training_state(file, path);
+  else
+    require_finite(file, path);
   for (const auto& p : g.parameters()) upload(ctx, p.data, file.find(p.name)->data);
   if (with_optimizer) {
-    // All moments or none: a checkpoint written without the optimizer (weights only) starts
-    // Adam afresh, said on stderr; one with some moments missing is damaged, and zeroing the
-    // rest would silently break the bit-identical resume (docs/TRAINING.md).
     size_t present = 0, wanted = 0;
     for (const auto& p : g.parameters()) {
       if (!p.m.defined()) continue;
       ++wanted;
       present += (file.find("adam.m." + p.name) && file.find("adam.v." + p.name)) ? 1 : 0;
     }
-    if (present != 0 && present != wanted)
-      throw FileError(
-          fmt::format("{}: Adam moments for {} of {} parameters are missing (a damaged training "
-                      "checkpoint); refusing to resume with zeroed moments",
-                      path.string(), wanted - present, wanted));
     const bool have = present == wanted && wanted > 0;
     if (!have && wanted > 0)
       fmt::print(stderr,
