@@ -55,8 +55,11 @@ void save_model_checkpoint(const std::filesystem::path& path, Graph& g, const Mo
 }
 
 CheckpointInfo read_checkpoint_info(const std::filesystem::path& path) {
-  StFile f = read_safetensors(path);
-  return info_from(f.metadata, path);
+  return checkpoint_info(read_safetensors(path), path);
+}
+
+CheckpointInfo checkpoint_info(const StFile& file, const std::filesystem::path& path) {
+  return info_from(file.metadata, path);
 }
 
 CheckpointInfo load_model_checkpoint(const std::filesystem::path& path, Graph& g,

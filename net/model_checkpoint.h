@@ -26,6 +26,8 @@ void save_model_checkpoint(const std::filesystem::path& path, Graph& g, const Mo
 // Reads only the header metadata and the config (fast; no tensor is uploaded). Throws
 // FileError naming the file when it is unreadable or holds no valid model config.
 CheckpointInfo read_checkpoint_info(const std::filesystem::path& path);
+// The same from a file already read (`path` names it in errors).
+CheckpointInfo checkpoint_info(const StFile& file, const std::filesystem::path& path);
 // Loads the weights (and optimizer state) into a graph built for the same config.
 CheckpointInfo load_model_checkpoint(const std::filesystem::path& path, Graph& g,
                                      bool with_optimizer = true);

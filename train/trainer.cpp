@@ -100,12 +100,14 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
 
   int start = 0;
   std::optional<net::CheckpointInfo> resume_info;
+  std::optional<StFile> resume_file;
   if (opt.resume) {
     if (!fs::exists(ckpts.last()))
       throw std::runtime_error(fmt::format("--resume: no checkpoint at {}", ckpts.last().string()));
-    resume_info = net::read_checkpoint_info(ckpts.last());
-    // Before the device and the graphs (seconds): a damaged checkpoint fails at once.
-    require_training_state(read_safetensors(ckpts.last()), ckpts.last());
+    // Read once, checked before the device and the graphs (seconds), loaded after them.
+    resume_file = read_safetensors(ckpts.last());
+    resume_info = net::checkpoint_info(*resume_file, ckpts.last());
+    require_training_state(*resume_file, ckpts.last());
     if (resume_info->config.to_json() != cfg.model.to_json())
       throw std::runtime_error(
           fmt::format("--resume: {} holds a different model configuration", ckpts.last().string()));
@@ -175,7 +177,8 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
     if (prev) {
       copy_training_state(prev->graph(), sg->graph());
     } else if (resume_info) {
-      net::load_model_checkpoint(ckpts.last(), sg->graph(), true);
+      load_into(*resume_file, ckpts.last(), sg->graph(), true);
+      resume_file.reset();  // the host copy is no longer needed
     } else {
       sg->model().initialize(sg->graph(), cfg.seed);
     }

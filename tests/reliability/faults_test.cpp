@@ -32,9 +32,11 @@ struct Proc {
   fs::path log;
 };
 
-// occflow with `args` in the background, stdout and stderr to `log`.
-Proc spawn(const std::string& args, const fs::path& log) {
-  const std::string cmd = fmt::format("exec {} {} > {} 2>&1", q(occflow_binary()), args, q(log));
+// occflow with `args` in the background, stdout and stderr to `log`, after the shell
+// commands `prefix` (limits, say).
+Proc spawn(const std::string& args, const fs::path& log, const std::string& prefix = "") {
+  const std::string cmd =
+      fmt::format("{}exec {} {} > {} 2>&1", prefix, q(occflow_binary()), args, q(log));
   const char* argv[] = {"/bin/sh", "-c", cmd.c_str(), nullptr};
   Proc p{-1, log};
   if (posix_spawn(&p.pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ) != 0)
@@ -233,39 +235,56 @@ TEST(Faults, DeviceErrorKeepsTheLastGoodCheckpoint) {
   EXPECT_EQ(step_of(out / "run" / "checkpoints" / "last.safetensors"), 3);
 }
 
-// A tmpfs of `kib` KiB at dir (read-only when ro); false when mounting is not allowed here.
-bool mount_tmpfs(const fs::path& dir, int kib, bool ro) {
-  fs::create_directories(dir);
-  const std::string opts = fmt::format("size={}k", kib);
-  return ::mount("tmpfs", dir.c_str(), "tmpfs", ro ? MS_RDONLY : 0, opts.c_str()) == 0;
-}
-
 TEST(Faults, FullOutputFolderFailsWithoutPartialFiles) {
-  const fs::path out = temp_dir("fault-full"), mnt = out / "mnt";
-  if (!mount_tmpfs(mnt, 160, false))
-    GTEST_SKIP() << "cannot mount a tmpfs here (needs root): " << std::strerror(errno);
-  const fs::path cfg = write_config(out, "c.json", config(mnt / "run", 40));
-  Ended e = wait_for(spawn(fmt::format("train --config {} --quiet", q(cfg)), out / "a.log"));
+  // A full disk as the writer meets it: a write that fails partway. The shell caps the size
+  // of any file the run writes (ulimit -f, 512 blocks: 256 or 512 KiB, below the 1.1 MB
+  // checkpoint, above the config and the log) and ignores SIGXFSZ, so write() fails with
+  // EFBIG. No mount and no root needed.
+  const fs::path out = temp_dir("fault-full");
+  const fs::path cfg = write_config(out, "c.json", config(out / "run", 40));
+  Ended e = wait_for(spawn(fmt::format("train --config {} --quiet", q(cfg)), out / "a.log",
+                           "trap '' XFSZ; ulimit -f 512; "));
   EXPECT_EQ(e.exit, 1) << e.out;
-  EXPECT_NE(e.out.find("No space left on device"), std::string::npos) << e.out;
-  EXPECT_TRUE(temporaries(mnt / "run" / "checkpoints").empty());
-  const fs::path last = mnt / "run" / "checkpoints" / "last.safetensors";
+  EXPECT_NE(e.out.find("File too large"), std::string::npos) << e.out;
+  EXPECT_NE(e.out.find("step-00000001.safetensors"), std::string::npos) << e.out;
+  EXPECT_TRUE(temporaries(out / "run" / "checkpoints").empty());
+  const fs::path last = out / "run" / "checkpoints" / "last.safetensors";
   if (fs::exists(last)) {
     EXPECT_NO_THROW(read_safetensors(last));
   }
-  ::umount(mnt.c_str());
+}
+
+// A folder this process cannot write into: a read-only tmpfs where mounting is allowed,
+// else a folder of mode 0555 (enough for a user who is not root), else (root without
+// mount) a folder under a regular file. `why` is the error each gives.
+fs::path unwritable_folder(const fs::path& out, std::string& why) {
+  const fs::path mnt = out / "mnt";
+  fs::create_directories(mnt);
+  if (::mount("tmpfs", mnt.c_str(), "tmpfs", MS_RDONLY, "size=64k") == 0) {
+    why = "Read-only file system";
+    return mnt;
+  }
+  if (::geteuid() != 0) {
+    fs::permissions(mnt, fs::perms(0555));
+    why = "Permission denied";
+    return mnt;
+  }
+  std::ofstream(out / "afile") << "a regular file\n";
+  why = "Not a directory";
+  return out / "afile";
 }
 
 TEST(Faults, ReadOnlyOutputFolderFailsBeforeTraining) {
-  const fs::path out = temp_dir("fault-ro"), mnt = out / "mnt";
-  if (!mount_tmpfs(mnt, 1024, true))
-    GTEST_SKIP() << "cannot mount a tmpfs here (needs root): " << std::strerror(errno);
-  const fs::path cfg = write_config(out, "c.json", config(mnt / "run", 4));
+  const fs::path out = temp_dir("fault-ro");
+  std::string why;
+  const fs::path ro = unwritable_folder(out, why);
+  const fs::path cfg = write_config(out, "c.json", config(ro / "run", 4));
   Ended e = wait_for(spawn(fmt::format("train --config {}", q(cfg)), out / "a.log"));
   EXPECT_EQ(e.exit, 1) << e.out;
-  EXPECT_NE(e.out.find("Read-only file system"), std::string::npos) << e.out;
+  EXPECT_NE(e.out.find(why), std::string::npos) << e.out;
+  EXPECT_NE(e.out.find((ro / "run").string()), std::string::npos) << e.out;
   EXPECT_EQ(e.out.find("stage1 ["), std::string::npos) << "trained before failing:\n" << e.out;
-  ::umount(mnt.c_str());
+  ::umount((out / "mnt").c_str());
 }
 
 }  // namespace
