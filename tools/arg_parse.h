@@ -28,4 +28,16 @@ inline bool parse_int(std::string_view s, int64_t& out) {
   return ec == std::errc() && p == end;
 }
 
+// True when the whole of s is "HxW" with two integers (no trailing text, e.g. 64x64x64).
+inline bool parse_hw(const std::string& s, int& h, int& w) {
+  const std::vector<std::string> p = split(s, 'x');
+  int64_t a = 0, b = 0;
+  if (p.size() != 2 || !parse_int(p[0], a) || !parse_int(p[1], b) || a < INT32_MIN ||
+      a > INT32_MAX || b < INT32_MIN || b > INT32_MAX)
+    return false;
+  h = int(a);
+  w = int(b);
+  return true;
+}
+
 }  // namespace occ::tools

@@ -13,6 +13,7 @@
 #include "engine/context.h"
 #include "net/model.h"
 #include "reference/ref_tensor.h"
+#include "tools/arg_parse.h"
 #include "tools/commands.h"
 #include "tools/host_info.h"
 #include "train/step_graph.h"
@@ -44,7 +45,7 @@ void check_output_path(const std::string& path, const char* flag) {
 }
 
 void parse_size(int& h, int& w) {
-  if (std::sscanf(b.size.c_str(), "%dx%d", &h, &w) != 2 || h <= 0 || w <= 0 || h % 64 || w % 64)
+  if (!occ::tools::parse_hw(b.size, h, w) || h <= 0 || w <= 0 || h % 64 || w % 64)
     throw std::runtime_error("--size must be HxW, multiples of 64");
 }
 

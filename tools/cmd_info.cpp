@@ -5,6 +5,7 @@
 
 #include "net/config.h"
 #include "net/layout.h"
+#include "tools/arg_parse.h"
 #include "tools/commands.h"
 
 namespace {
@@ -31,7 +32,7 @@ int run_info() {
     c = occ::net::ModelConfig::preset_named(g_preset);
   }
   int h = 0, w = 0;
-  if (std::sscanf(g_size.c_str(), "%dx%d", &h, &w) != 2 || h <= 0 || w <= 0)
+  if (!occ::tools::parse_hw(g_size, h, w) || h <= 0 || w <= 0)
     throw std::runtime_error("--size must be HxW, e.g. 320x320");
   fmt::print("model: {} (final_refine {}, corr_normalize {})\n", c.preset,
              c.final_refine ? "on" : "off",

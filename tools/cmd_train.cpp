@@ -119,8 +119,7 @@ occ::train::TrainConfig resolve() {
   }
   if (!f.crop.empty()) {
     int h = 0, w = 0;
-    char tail = 0;
-    if (std::sscanf(f.crop.c_str(), "%dx%d%c", &h, &w, &tail) != 2)
+    if (!occ::tools::parse_hw(f.crop, h, w))
       throw std::runtime_error(
           fmt::format("--crop must be HxW (two integers, e.g. 320x448), got '{}'", f.crop));
     j["crop"] = {h, w};
