@@ -12,6 +12,9 @@ endif()
 option(OCCFLOW_WERROR "Treat warnings as errors" OFF)
 option(OCCFLOW_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(OCCFLOW_TESTS "Build the test suite" ON)
+# Unity builds of the CLI and the tests (their files share heavy headers: gtest, CLI11,
+# json): a fresh build about a minute shorter on 2 cores. Off for quicker incremental builds.
+option(OCCFLOW_UNITY "Unity-build the CLI and the test executables" ON)
 
 add_compile_options(-Wall -Wextra)
 if(OCCFLOW_WERROR)
@@ -30,7 +33,11 @@ find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
 find_program(SPIRV_VAL spirv-val REQUIRED)
 
 include(cmake/Shaders.cmake)
-occflow_add_shaders(occflow_shaders ${CMAKE_SOURCE_DIR}/shaders)
+# Each library embeds the kernels of its own folder under shaders/.
+occflow_add_shaders(occflow_engine_shaders ${CMAKE_SOURCE_DIR}/shaders/engine engine_shaders)
+occflow_add_shaders(occflow_net_shaders ${CMAKE_SOURCE_DIR}/shaders/net net_shaders)
+occflow_add_shaders(occflow_loss_shaders ${CMAKE_SOURCE_DIR}/shaders/loss loss_shaders)
+occflow_add_shaders(occflow_viz_shaders ${CMAKE_SOURCE_DIR}/shaders/viz viz_shaders)
 
 # One library per layer; arrows point down only (docs/ARCHITECTURE.md). A layer with no
 # sources yet is an interface library, so every target can always link every layer.
@@ -47,7 +54,7 @@ function(occflow_layer name dir)
   endif()
 endfunction()
 
-occflow_layer(occflow_engine engine occflow_shaders Vulkan::Vulkan fmt::fmt Threads::Threads)
+occflow_layer(occflow_engine engine occflow_engine_shaders Vulkan::Vulkan fmt::fmt Threads::Threads)
 occflow_layer(occflow_reference reference occflow_engine)
 occflow_layer(occflow_conformance conformance occflow_engine occflow_reference
               nlohmann_json::nlohmann_json)
@@ -57,12 +64,12 @@ if(TARGET opencv_optflow)
   target_compile_definitions(occflow_data PRIVATE OCCFLOW_HAVE_OPTFLOW=1)
   target_link_libraries(occflow_data PUBLIC opencv_optflow)
 endif()
-occflow_layer(occflow_net net occflow_engine nlohmann_json::nlohmann_json)
-occflow_layer(occflow_loss loss occflow_net)
-occflow_layer(occflow_viz viz occflow_engine occflow_data)
+occflow_layer(occflow_net net occflow_engine occflow_net_shaders nlohmann_json::nlohmann_json)
+occflow_layer(occflow_loss loss occflow_net occflow_loss_shaders)
+occflow_layer(occflow_viz viz occflow_engine occflow_data occflow_viz_shaders)
 occflow_layer(occflow_train train occflow_loss occflow_data occflow_viz)
-# The flow_color conformance suite runs viz's op.
-target_link_libraries(occflow_conformance PUBLIC occflow_viz)
+# The conformance suites run the kernels of every room that owns some (loss, net, viz).
+target_link_libraries(occflow_conformance PUBLIC occflow_loss occflow_viz)
 
 # Conformance suites register themselves statically: link the whole archive.
 set(OCCFLOW_ALL_LAYERS occflow_engine occflow_reference
@@ -73,9 +80,14 @@ add_executable(occflow ${tool_srcs})
 target_link_libraries(occflow PRIVATE ${OCCFLOW_ALL_LAYERS} CLI11::CLI11 nlohmann_json::nlohmann_json)
 # The CLI's files only parse flags and call the libraries (where the work is, at -O3):
 # -O1 halves their build, the longest of the project (CLI11 is header-only).
-set_source_files_properties(${tool_srcs} PROPERTIES COMPILE_OPTIONS "-O1")
+# (A target option, after the build type's -O3: per-file options would keep them out of the
+# unity build.)
+target_compile_options(occflow PRIVATE -O1)
 # Every tools/cmd_*.cpp includes the header-only CLI11, fmt and nlohmann-json: parsed once
 # into a precompiled header instead of in each file (most of the CLI's build time).
+if(OCCFLOW_UNITY)
+  set_target_properties(occflow PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 7)
+endif()
 target_precompile_headers(occflow PRIVATE <CLI/CLI.hpp> <fmt/format.h> <nlohmann/json.hpp>
                           <filesystem> <string> <vector>)
 

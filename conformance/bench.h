@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "engine/arena.h"
-#include "engine/context.h"
-#include "engine/recorder.h"
+#include "engine/runtime/arena.h"
+#include "engine/runtime/context.h"
+#include "engine/runtime/recorder.h"
 
 namespace occ::conf {
 

@@ -10,7 +10,7 @@
 
 #include "conformance/bench.h"
 #include "engine/ops/conv2d.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 namespace {
@@ -21,6 +21,7 @@ struct BenchCase {
 
 void bench_one(BenchRun& run, const BenchCase& c) {
   ops::Conv2dParams p{c.k, 1, c.dilation, true};
+  const ops::Conv2dTuning& t = ops::conv2d_tuning(run.ctx());
   // OCCFLOW_BENCH_CONV_BATCH: another batch (the network runs 8 at level 4 of lite).
   const char* nb = std::getenv("OCCFLOW_BENCH_CONV_BATCH");
   const int n = nb && *nb ? std::max(1, std::atoi(nb)) : 2;
@@ -29,9 +30,9 @@ void bench_one(BenchRun& run, const BenchCase& c) {
   Tensor x = a.tensor(xs), w = a.tensor(c.cout, c.cin, c.k, c.k), b = a.tensor(1, c.cout, 1, 1);
   Tensor y = a.tensor(ys), dy = a.tensor(ys), dx = a.tensor(xs);
   Tensor dw = a.tensor(c.cout, c.cin, c.k, c.k), db = a.tensor(1, c.cout, 1, 1);
-  size_t ns = ops::conv2d_grad_weight_scratch_floats(xs, c.cout, p);
-  ns = std::max(ns, ops::conv2d_forward_scratch_floats(xs, c.cout, p));
-  ns = std::max(ns, ops::conv2d_grad_input_scratch_floats(xs, c.cout, p));
+  size_t ns = ops::conv2d_grad_weight_scratch_floats(xs, c.cout, p, t);
+  ns = std::max(ns, ops::conv2d_forward_scratch_floats(xs, c.cout, p, t));
+  ns = std::max(ns, ops::conv2d_grad_input_scratch_floats(xs, c.cout, p, t));
   Tensor scratch = a.tensor(1, 1, 1, int(ns));
   fill(run.ctx(), x, 0.5f);
   fill(run.ctx(), w, 0.01f);
@@ -46,17 +47,17 @@ void bench_one(BenchRun& run, const BenchCase& c) {
   auto want = [&](const char* pass) { return !only || std::string(only) == pass; };
   if (want("forward")) {
     Recorder rec(run.ctx());
-    ops::conv2d_forward(rec, x, w, b, y, p, scratch);
+    ops::conv2d_forward(rec, x, w, b, y, p, t, scratch);
     run.add("conv2d", "forward", params, run.time(rec), flops);
   }
   if (want("grad_input")) {
     Recorder rec(run.ctx());
-    ops::conv2d_grad_input(rec, dy, y, w, dx, p, false, scratch);
+    ops::conv2d_grad_input(rec, dy, y, w, dx, p, t, false, scratch);
     run.add("conv2d", "grad_input", params, run.time(rec), flops);
   }
   if (want("grad_weight")) {
     Recorder rec(run.ctx());
-    ops::conv2d_grad_weight(rec, dy, y, x, dw, db, p, false, scratch);
+    ops::conv2d_grad_weight(rec, dy, y, x, dw, db, p, t, false, scratch);
     run.add("conv2d", "grad_weight", params, run.time(rec), flops);
   }
   a.reset();

@@ -14,7 +14,7 @@
 #include "conformance/harness.h"
 #include "engine/ops/conv2d.h"
 #include "engine/ops/op_util.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
 #include "reference/conv2d_ref.h"
 
 namespace occ::conf {
@@ -28,24 +28,24 @@ struct Case {
   bool acc = false;          // backward accumulates into existing dx / dw / db
   bool fd = false;           // also check the reference backward by finite differences
   uint64_t max_packed = 0;   // > 0: force batch slicing or channel chunks of the packing
-                             // (conv2d_set_max_packed_bytes)
+                             // (Conv2dTuning::max_packed_bytes)
   uint64_t max_binding = 0;  // > 0: plan bindings as if this were the device's limit
                              // (output-channel chunks and batch slices of dy / dx)
   int mirror = 0;  // > 0: x is the first x.c channels of a tensor with this many more, read
                    // through a mirror packed in three pieces (the last after the forward,
                    // as a dense block's next conv output lands in x's last block)
   uint32_t max_grid_x = 0;    // > 0: the conv kernel's grid rows hold this many workgroups
-                              // (conv2d_set_max_grid_x: the 2-D grid of a huge conv)
+                              // (Conv2dTuning::max_grid_x: the 2-D grid of a huge conv)
   int gw_pieces = 0;          // > 0: grad-weight lanes take this many slots an iteration
-                              // (conv2d_set_grad_weight_pieces; 1: the row-by-row loop)
+                              // (Conv2dTuning::gw_pieces; 1: the row-by-row loop)
   bool pixel_pack = false;    // the input packing fetches 1 pixel at a time even where the
-                              // width allows 4 (conv2d_set_pack_vec4(false))
+                              // width allows 4 (Conv2dTuning::pack_vec4 = false)
   bool gw_row = false;        // grad-weight's workgroups take one kernel row each even for a
-                              // 3x3 stride-1 conv (conv2d_set_grad_weight_all_rows(false))
+                              // 3x3 stride-1 conv (Conv2dTuning::gw_all_rows = false)
   bool grid_pack = false;     // the input packing's 2-D grid (workgroups a plane) even for
-                              // small planes (conv2d_set_pack_flat(false))
+                              // small planes (Conv2dTuning::pack_flat = false)
   bool scalar_store = false;  // the conv kernel stores pixel by pixel even where a row's 4
-                              // are aligned (conv2d_set_conv_vec4_store(false))
+                              // are aligned (Conv2dTuning::conv_vec4_store = false)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -283,14 +283,16 @@ class HookGuard {
 void run_case(SuiteRun& run, const Case& c) {
   Context& ctx = run.ctx();
   // The case's test hooks, each restored however the case ends (0: left alone).
-  const HookGuard<uint64_t> limit(ops::conv2d_set_max_packed_bytes, c.max_packed);
   const HookGuard<uint64_t> binding_limit(ops::set_binding_limit_for_tests, c.max_binding);
-  const HookGuard<uint32_t> grid_limit(ops::conv2d_set_max_grid_x, c.max_grid_x);
-  const HookGuard<int> gw_pieces(ops::conv2d_set_grad_weight_pieces, c.gw_pieces);
-  const HookGuard<bool> pixel_pack(ops::conv2d_set_pack_vec4, false, c.pixel_pack);
-  const HookGuard<bool> gw_row(ops::conv2d_set_grad_weight_all_rows, false, c.gw_row);
-  const HookGuard<bool> grid_pack(ops::conv2d_set_pack_flat, false, c.grid_pack);
-  const HookGuard<bool> scalar_store(ops::conv2d_set_conv_vec4_store, false, c.scalar_store);
+  // The context's tuning with the case's variant (0 / false: left as chosen).
+  ops::Conv2dTuning t = ops::conv2d_tuning(ctx);
+  if (c.max_packed) t.max_packed_bytes = c.max_packed;
+  if (c.max_grid_x) t.max_grid_x = c.max_grid_x;
+  if (c.gw_pieces) t.gw_pieces = c.gw_pieces;
+  if (c.pixel_pack) t.pack_vec4 = false;
+  if (c.gw_row) t.gw_all_rows = false;
+  if (c.grid_pack) t.pack_flat = false;
+  if (c.scalar_store) t.conv_vec4_store = false;
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};
@@ -327,7 +329,7 @@ void run_case(SuiteRun& run, const Case& c) {
                 ch < c.x.c ? x.at(n, ch, yy, xx) : extra.at(n, ch - c.x.c, yy, xx);
   }
   const std::optional<Shape> ms =
-      c.mirror ? ops::conv2d_mirror_shape(ctx, X.s, c.p) : std::optional<Shape>{};
+      c.mirror ? ops::conv2d_mirror_shape(ctx, X.s, c.p, t) : std::optional<Shape>{};
   if (c.mirror && !ms) {  // only devices without the blocked kernels
     run.record("conv2d", "mirror (not supported here)", describe(c), 0.0);
     return;
@@ -340,23 +342,23 @@ void run_case(SuiteRun& run, const Case& c) {
   Tensor tdx = c.acc ? run.input(dx0, c.pad_x) : run.output(c.x, c.pad_x);
   Tensor tdw = c.acc ? run.input(dw0) : run.output(ws);
   Tensor tdb = c.acc ? run.input(db0) : run.output(bs);
-  size_t scratch_n = ops::conv2d_grad_weight_scratch_floats(c.x, c.cout, c.p, ms.has_value());
+  size_t scratch_n = ops::conv2d_grad_weight_scratch_floats(c.x, c.cout, c.p, t, ms.has_value());
   Tensor scratch = run.output(Shape{1, 1, 1, int(scratch_n)});
 
   Tensor fscratch = run.output(
-      Shape{1, 1, 1, int(ops::conv2d_forward_scratch_floats(c.x, c.cout, c.p, ms.has_value()))});
+      Shape{1, 1, 1, int(ops::conv2d_forward_scratch_floats(c.x, c.cout, c.p, t, ms.has_value()))});
   Tensor iscratch =
-      run.output(Shape{1, 1, 1, int(ops::conv2d_grad_input_scratch_floats(c.x, c.cout, c.p))});
+      run.output(Shape{1, 1, 1, int(ops::conv2d_grad_input_scratch_floats(c.x, c.cout, c.p, t))});
   Recorder rec(ctx);
   if (ms) {
     const int a = c.x.c / 2;
-    ops::conv2d_pack_mirror(rec, tX, 0, a, tm, c.p);
-    ops::conv2d_pack_mirror(rec, tX, a, c.x.c, tm, c.p);
+    ops::conv2d_pack_mirror(rec, tX, 0, a, tm, c.p, t);
+    ops::conv2d_pack_mirror(rec, tX, a, c.x.c, tm, c.p, t);
   }
-  ops::conv2d_forward(rec, tx, tw, tb, ty, c.p, fscratch, tm);
-  if (ms) ops::conv2d_pack_mirror(rec, tX, c.x.c, X.s.c, tm, c.p);
-  ops::conv2d_grad_input(rec, tdy, tyf, tw, tdx, c.p, c.acc, iscratch);
-  ops::conv2d_grad_weight(rec, tdy, tyf, tx, tdw, tdb, c.p, c.acc, scratch, tm);
+  ops::conv2d_forward(rec, tx, tw, tb, ty, c.p, t, fscratch, tm);
+  if (ms) ops::conv2d_pack_mirror(rec, tX, c.x.c, X.s.c, tm, c.p, t);
+  ops::conv2d_grad_input(rec, tdy, tyf, tw, tdx, c.p, t, c.acc, iscratch);
+  ops::conv2d_grad_weight(rec, tdy, tyf, tx, tdw, tdb, c.p, t, c.acc, scratch, tm);
   rec.run();
 
   // The fused backward (conv2d_backward: dy packed once for both passes where it can be)
@@ -364,10 +366,11 @@ void run_case(SuiteRun& run, const Case& c) {
   Tensor tdx2 = c.acc ? run.input(dx0, c.pad_x) : run.output(c.x, c.pad_x);
   Tensor tdw2 = c.acc ? run.input(dw0) : run.output(ws);
   Tensor tdb2 = c.acc ? run.input(db0) : run.output(bs);
-  Tensor bscratch = run.output(
-      Shape{1, 1, 1, int(ops::conv2d_backward_scratch_floats(c.x, c.cout, c.p, ms.has_value()))});
+  Tensor bscratch = run.output(Shape{
+      1, 1, 1, int(ops::conv2d_backward_scratch_floats(c.x, c.cout, c.p, t, ms.has_value()))});
   Recorder rec2(ctx);
-  ops::conv2d_backward(rec2, tdy, tyf, tx, tw, tdx2, tdw2, tdb2, c.p, c.acc, c.acc, bscratch, tm);
+  ops::conv2d_backward(rec2, tdy, tyf, tx, tw, tdx2, tdw2, tdb2, c.p, t, c.acc, c.acc, bscratch,
+                       tm);
   rec2.run();
 
   const std::string shape = describe(c);

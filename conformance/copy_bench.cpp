@@ -2,7 +2,7 @@
 // concat), and replicate padding 2 x 3 x 300 x 300 -> 320 x 320 (GB/s read + written).
 #include "conformance/bench.h"
 #include "engine/ops/copy.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 

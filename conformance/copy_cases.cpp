@@ -7,7 +7,7 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/copy.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
 #include "reference/copy_ref.h"
 
 namespace occ::conf {

@@ -3,7 +3,7 @@
 // dispatch). FLOPs count 2 per multiply-add of the (1/C) sum; backward does two of them.
 #include "conformance/bench.h"
 #include "engine/ops/correlation.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 

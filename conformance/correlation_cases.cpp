@@ -13,8 +13,8 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/correlation.h"
-#include "engine/recorder.h"
-#include "engine/transfer.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/transfer.h"
 #include "reference/correlation_ref.h"
 
 namespace occ::conf {

@@ -1,7 +1,7 @@
 // Bench: elementwise axpby / multiply at a decoder-like activation size (memory bound).
 #include "conformance/bench.h"
 #include "engine/ops/elementwise.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 

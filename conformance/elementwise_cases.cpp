@@ -6,7 +6,7 @@
 #include "conformance/harness.h"
 #include "engine/ops/elementwise.h"
 #include "engine/ops/op_util.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
 
 namespace occ::conf {
 namespace {

@@ -1,6 +1,6 @@
 // Bench: the flow colour coding at Sintel's size (1024x436): 2 floats in, 3 floats out.
 #include "conformance/bench.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 #include "viz/flow_color.h"
 
 namespace occ::conf {

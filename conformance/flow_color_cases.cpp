@@ -1,4 +1,4 @@
-// Conformance: the Middlebury flow colour coding (viz/flow_color, shaders/flow_color.comp)
+// Conformance: the Middlebury flow colour coding (viz/flow_color, shaders/viz/flow_color.comp)
 // against its CPU definition (reference/flow_color_ref), to the byte (tol 0), and that
 // definition against the classic double-precision formula (within one level).
 #include <fmt/format.h>
@@ -8,7 +8,7 @@
 #include <numbers>
 
 #include "conformance/harness.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
 #include "reference/flow_color_ref.h"
 #include "viz/flow_color.h"
 

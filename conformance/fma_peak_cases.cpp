@@ -4,7 +4,7 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/fma_peak.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
 #include "reference/fma_peak_ref.h"
 
 namespace occ::conf {

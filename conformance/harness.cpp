@@ -3,7 +3,7 @@
 #include <cmath>
 #include <limits>
 
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 

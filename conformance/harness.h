@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/arena.h"
-#include "engine/context.h"
+#include "engine/runtime/arena.h"
+#include "engine/runtime/context.h"
 #include "reference/ref_tensor.h"
 
 namespace occ::conf {

@@ -7,8 +7,9 @@
 
 #include "conformance/harness.h"
 #include "conformance/loss_case_util.h"
-#include "engine/ops/loss_terms.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
+#include "loss/kernels.h"
+#include "net/occlusion.h"
 #include "reference/loss_ref.h"
 
 namespace occ::conf {
@@ -49,19 +50,19 @@ void census_case(SuiteRun& run, const CensusCase& cc) {
   double want = ref::census_loss(a, b, wr, half, gout, &rga, &rgb);
 
   Tensor ta = run.input(a, cc.pad), tb = run.input(b, cc.pad);
-  ops::LossWeights w;
+  loss::kernels::LossWeights w;
   if (wr.a) w.a = run.input(ma, cc.pad);
   if (wr.b) w.b = run.input(mb, cc.pad);
   w.complement_a = wr.complement_a;
-  Tensor partials = run.output(ops::census_partials(s));
-  Tensor saved = run.output(ops::census_saved_shape(s), cc.pad);
+  Tensor partials = run.output(loss::kernels::census_partials(s));
+  Tensor saved = run.output(loss::kernels::census_saved_shape(s), cc.pad);
   Tensor loss = run.output({1, 1, 1, 1}), norm = run.output({1, 1, 1, 2});
   Tensor gl = run.input(ref::RefTensor({1, 1, 1, 1}, gout));
   Tensor tga = cc.grad_a ? (cc.acc ? run.input(ga0, cc.pad) : run.output(s, cc.pad)) : Tensor();
   Tensor tgb = cc.acc ? run.input(gb0, cc.pad) : run.output(s, cc.pad);
   Recorder rec(ctx);
-  ops::census_forward(rec, ta, tb, w, half, partials, saved, loss, norm);
-  ops::census_backward(rec, ta, tb, saved, half, norm, gl, tga, cc.acc, tgb, cc.acc);
+  loss::kernels::census_forward(rec, ta, tb, w, half, partials, saved, loss, norm);
+  loss::kernels::census_backward(rec, ta, tb, saved, half, norm, gl, tga, cc.acc, tgb, cc.acc);
   rec.run();
 
   static const char* wname[] = {"w=1", "w=a", "w=(1-a)*b", "w=a*b"};

@@ -15,8 +15,9 @@
 
 #include "conformance/harness.h"
 #include "conformance/loss_case_util.h"
-#include "engine/ops/loss_terms.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
+#include "loss/kernels.h"
+#include "net/occlusion.h"
 #include "reference/loss_ref.h"
 
 namespace occ::conf {
@@ -61,7 +62,7 @@ void occlusion_case(SuiteRun& run, Shape s, FlowKind kind, double a1, double a2,
   Shape ms{s.n, 1, s.h, s.w};
   Tensor tf = run.input(f, pad), m = run.output(ms, pad), mo = run.output(ms, pad);
   Recorder rec(run.ctx());
-  ops::occlusion_masks(rec, tf, float(a1), float(a2), m, mo);
+  net::occlusion_masks(rec, tf, float(a1), float(a2), m, mo);
   rec.run();
   std::vector<float> gm = run.read(m), gmo = run.read(mo);
   int64_t bad_m = 0, bad_mo = 0, ambiguous = 0, occluded = 0, in_frame_occ = 0;

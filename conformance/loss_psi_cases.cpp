@@ -6,8 +6,9 @@
 
 #include "conformance/harness.h"
 #include "conformance/loss_case_util.h"
-#include "engine/ops/loss_terms.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
+#include "loss/kernels.h"
+#include "net/occlusion.h"
 #include "reference/loss_ref.h"
 
 namespace occ::conf {
@@ -46,18 +47,18 @@ void psi_case(SuiteRun& run, Shape s, const WeightMode& mode, int pad, bool acc,
       for (int x = 0; x < s.w; ++x) den[n / half] += wr.at(n, y, x);
 
   Tensor ta = run.input(a, pad), tb = run.input(b, pad);
-  ops::LossWeights w;
+  loss::kernels::LossWeights w;
   if (mode.a) w.a = run.input(ma, pad);
   if (mode.b) w.b = run.input(mb, pad);
   w.complement_a = mode.complement;
-  Tensor partials = run.output(ops::psi_loss_partials(s));
+  Tensor partials = run.output(loss::kernels::psi_loss_partials(s));
   Tensor loss = run.output({1, 1, 1, 1}), norm = run.output({1, 1, 1, 2});
   Tensor gl = run.input(ref::RefTensor({1, 1, 1, 1}, gout));
   Tensor tga = grad_a_too ? (acc ? run.input(ga0, pad) : run.output(s, pad)) : Tensor();
   Tensor tgb = acc ? run.input(gb0, pad) : run.output(s, pad);
   Recorder rec(ctx);
-  ops::psi_loss_forward(rec, ta, tb, w, half, partials, loss, norm);
-  ops::psi_loss_backward(rec, ta, tb, w, half, norm, gl, tga, acc, tgb, acc);
+  loss::kernels::psi_loss_forward(rec, ta, tb, w, half, partials, loss, norm);
+  loss::kernels::psi_loss_backward(rec, ta, tb, w, half, norm, gl, tga, acc, tgb, acc);
   rec.run();
 
   std::string shape = fmt::format("{} {}{}{}{}", s.str(), mode.name, binary ? " bin" : "",
@@ -103,7 +104,7 @@ void mask_out_case(SuiteRun& run, Shape s, int pad, bool acc) {
   Tensor tx = run.input(x, pad), tm = run.input(m, pad);
   Tensor ty = acc ? run.input(y0, pad) : run.output(s, pad);
   Recorder rec(run.ctx());
-  ops::mask_out(rec, tx, tm, ty, acc);
+  loss::kernels::mask_out(rec, tx, tm, ty, acc);
   rec.run();
   run.record("mask_out", "forward", s.str() + view_tag(pad, acc),
              ref::rel_error(run.read(ty), want.d), 1e-6);
@@ -134,13 +135,14 @@ OCCFLOW_CONFORMANCE_SUITE(loss_psi) {
     ref::WeightsRef wr{&ma, nullptr, false};
     ref::RefTensor rgb;
     double want = ref::psi_loss(a, b, wr, 1, 1.0, nullptr, &rgb);
-    ops::LossWeights w{run.input(ma), Tensor(), false};
+    loss::kernels::LossWeights w{run.input(ma), Tensor(), false};
     Tensor ta = run.input(a), tb = run.input(b), loss = run.output({1, 1, 1, 1});
-    Tensor norm = run.output({1, 1, 1, 2}), partials = run.output(ops::psi_loss_partials(s));
+    Tensor norm = run.output({1, 1, 1, 2}),
+           partials = run.output(loss::kernels::psi_loss_partials(s));
     Tensor gl = run.input(ref::RefTensor({1, 1, 1, 1}, 1.0)), tgb = run.output(s);
     Recorder rec(run.ctx());
-    ops::psi_loss_forward(rec, ta, tb, w, 1, partials, loss, norm);
-    ops::psi_loss_backward(rec, ta, tb, w, 1, norm, gl, Tensor(), false, tgb, false);
+    loss::kernels::psi_loss_forward(rec, ta, tb, w, 1, partials, loss, norm);
+    loss::kernels::psi_loss_backward(rec, ta, tb, w, 1, norm, gl, Tensor(), false, tgb, false);
     rec.run();
     run.record("psi_loss", "forward", s.str() + " empty dir",
                scalar_error(run.read(loss)[0], want));

@@ -7,8 +7,9 @@
 
 #include "conformance/harness.h"
 #include "conformance/loss_case_util.h"
-#include "engine/ops/loss_terms.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
+#include "loss/kernels.h"
+#include "net/occlusion.h"
 #include "reference/loss_ref.h"
 
 namespace occ::conf {
@@ -29,12 +30,12 @@ void smooth_case(SuiteRun& run, Shape s, int pad, bool acc, bool quantized, bool
   if (acc)
     for (size_t i = 0; i < rg.d.size(); ++i) rg.d[i] += g0.d[i];
   Tensor tf = run.input(f, pad), loss = run.output({1, 1, 1, 1});
-  Tensor partials = run.output(ops::smoothness_partials(s));
+  Tensor partials = run.output(loss::kernels::smoothness_partials(s));
   Tensor gl = run.input(ref::RefTensor({1, 1, 1, 1}, gout));
   Tensor tg = acc ? run.input(g0, pad) : run.output(s, pad);
   Recorder rec(run.ctx());
-  ops::smoothness_forward(rec, tf, half, partials, loss);
-  ops::smoothness_backward(rec, tf, half, gl, tg, acc);
+  loss::kernels::smoothness_forward(rec, tf, half, partials, loss);
+  loss::kernels::smoothness_backward(rec, tf, half, gl, tg, acc);
   rec.run();
   std::string shape = fmt::format("{}{}{}", s.str(), quantized ? " ties" : "", view_tag(pad, acc));
   run.record("smoothness", "forward", shape, scalar_error(run.read(loss)[0], want));

@@ -3,7 +3,7 @@
 // 320 x 320): forward (moments + apply) and backward (sums + apply).
 #include "conformance/bench.h"
 #include "engine/ops/moments_norm.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 

@@ -12,8 +12,8 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/moments_norm.h"
-#include "engine/recorder.h"
-#include "engine/transfer.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/transfer.h"
 #include "reference/moments_norm_ref.h"
 
 namespace occ::conf {

@@ -2,7 +2,7 @@
 // both passes (GB/s of input + output).
 #include "conformance/bench.h"
 #include "engine/ops/pool.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 

@@ -6,7 +6,7 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/pool.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
 #include "reference/pool_ref.h"
 
 namespace occ::conf {

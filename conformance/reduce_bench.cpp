@@ -2,7 +2,7 @@
 // the sum's backward (a broadcast write of 16M elements).
 #include "conformance/bench.h"
 #include "engine/ops/reduce.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 

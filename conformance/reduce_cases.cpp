@@ -22,8 +22,8 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/reduce.h"
-#include "engine/recorder.h"
-#include "engine/transfer.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/transfer.h"
 #include "reference/reduce_ref.h"
 
 namespace occ::conf {

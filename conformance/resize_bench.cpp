@@ -2,7 +2,7 @@
 // passes (memory bound: GB/s of input + output).
 #include "conformance/bench.h"
 #include "engine/ops/resize.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 

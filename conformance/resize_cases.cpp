@@ -9,7 +9,7 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/resize.h"
-#include "engine/recorder.h"
+#include "engine/runtime/recorder.h"
 #include "reference/resize_ref.h"
 
 namespace occ::conf {

@@ -5,7 +5,7 @@
 // and written by the scatter and read by the resolve pass).
 #include "conformance/bench.h"
 #include "engine/ops/warp.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::conf {
 
@@ -43,12 +43,12 @@ OCCFLOW_BENCH_SUITE(warp) {
       fill(run.ctx(), p0, 8.0f);
       {
         Recorder rec(run.ctx());
-        ops::bdw_forward(rec, xr, flow, p0, y, m);
+        ops::warp_window_forward(rec, xr, flow, p0, y, m);
         run.add("bdw_warp", "forward", p, run.time(rec), -1, 2 * bx + bf + bf / 2);
       }
       {
         Recorder rec(run.ctx());
-        ops::bdw_backward(rec, dy, xr, flow, p0, dflow, false);
+        ops::warp_window_backward(rec, dy, xr, flow, p0, dflow, false);
         run.add("bdw_warp", "grad_flow", p, run.time(rec), -1, 2 * bx + 2 * bf);
       }
     }

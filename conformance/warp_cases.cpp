@@ -15,8 +15,8 @@
 
 #include "conformance/harness.h"
 #include "engine/ops/warp.h"
-#include "engine/recorder.h"
-#include "engine/transfer.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/transfer.h"
 #include "reference/warp_ref.h"
 
 namespace occ::conf {
@@ -170,7 +170,7 @@ OCCFLOW_CONFORMANCE_SUITE(warp) {
     Tensor txr = run.input(xr), tf = run.input(flow), tp = run.input(p0);
     Tensor ty = run.output({1, 1, 1, 6}), tm = run.output({1, 1, 1, 6});
     Recorder rec(ctx);
-    ops::bdw_forward(rec, txr, tf, tp, ty, tm);
+    ops::warp_window_forward(rec, txr, tf, tp, ty, tm);
     rec.run();
     run.record("bdw_warp", "ref mask", "1x1x1x6 borders", ref::rel_error(m.d, want), 0.0);
     run.record("bdw_warp", "mask", "1x1x1x6 borders", ref::rel_error(run.read(tm), want), 0.0);
@@ -312,8 +312,8 @@ OCCFLOW_CONFORMANCE_SUITE(warp) {
     Tensor tg = run.input(g, k.pad);
     Tensor tdf = k.acc ? run.input(base, k.pad) : run.output(fs, k.pad);
     Recorder rec(ctx);
-    ops::bdw_forward(rec, txr, tf, tp, ty, tm);
-    ops::bdw_backward(rec, tg, txr, tf, tp, tdf, k.acc);
+    ops::warp_window_forward(rec, txr, tf, tp, ty, tm);
+    ops::warp_window_backward(rec, tg, txr, tf, tp, tdf, k.acc);
     rec.run();
     ref::RefTensor m, rdf;
     ref::RefTensor y = ref::warp_forward(xr, flow, p0v, &m);
@@ -336,9 +336,9 @@ OCCFLOW_CONFORMANCE_SUITE(warp) {
     Tensor d1 = run.output(fs), d2 = run.output(fs);
     Recorder rec(ctx);
     ops::warp_forward(rec, tx, tf, y1);
-    ops::bdw_forward(rec, tx, tf, tp, y2, m);
+    ops::warp_window_forward(rec, tx, tf, tp, y2, m);
     ops::warp_backward(rec, tg, tx, tf, Tensor(), d1, false, false);
-    ops::bdw_backward(rec, tg, tx, tf, tp, d2, false);
+    ops::warp_window_backward(rec, tg, tx, tf, tp, d2, false);
     rec.run();
     const std::string shape = s.str() + " " + flow_name(kind);
     run.record("bdw_warp", "== warp forward", shape, bit_equal(run.read(y1), run.read(y2)) ? 0 : 1,

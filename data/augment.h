@@ -8,7 +8,7 @@
 #include <optional>
 #include <string>
 
-#include "data/rng.h"
+#include "base/rng.h"
 #include "data/types.h"
 
 namespace occ::data {

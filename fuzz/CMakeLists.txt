@@ -8,7 +8,7 @@ endif()
 set(fuzz_parser_srcs
     ${CMAKE_SOURCE_DIR}/data/types.cpp ${CMAKE_SOURCE_DIR}/data/io_util.cpp
     ${CMAKE_SOURCE_DIR}/data/image_io.cpp ${CMAKE_SOURCE_DIR}/data/flo_io.cpp
-    ${CMAKE_SOURCE_DIR}/data/kitti_png.cpp ${CMAKE_SOURCE_DIR}/engine/safetensors.cpp
+    ${CMAKE_SOURCE_DIR}/data/kitti_png.cpp ${CMAKE_SOURCE_DIR}/engine/io/safetensors.cpp
     ${CMAKE_SOURCE_DIR}/net/config.cpp ${CMAKE_SOURCE_DIR}/train/train_config.cpp)
 add_library(occflow_fuzz_parsers STATIC ${fuzz_parser_srcs})
 target_include_directories(occflow_fuzz_parsers PUBLIC ${CMAKE_SOURCE_DIR})

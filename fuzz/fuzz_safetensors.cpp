@@ -4,7 +4,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "engine/safetensors.h"
+#include "engine/io/safetensors.h"
 
 namespace occ::fuzz {
 inline int fuzz_safetensors(const uint8_t* data, size_t size) {

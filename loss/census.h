@@ -5,7 +5,7 @@
 // normalised per direction by sum(w * border) + 1e-6. Same weights and batch convention as
 // loss::photometric; images must be RGB (3 channels). Gradients into second_warped and, when
 // it needs one, into first. Returns a [1] value.
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 
 namespace occ::loss {
 

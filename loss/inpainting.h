@@ -4,7 +4,7 @@
 //   Q1~ = W(Q1, A)                                 (the caller's warp op, gradient into A)
 //   L   = masked_psi(g, I1s, Q1~, M, N)           (sum M psi-mean / (sum M + 1e-6) per dir)
 // All batched as 2N (forward then backward direction); M is 2N x 1 x H x W.
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 
 namespace occ::loss {
 

@@ -8,7 +8,7 @@
 // into first. Returns a [1] value.
 //   exclude_occlusion on:  photometric(g, first, warped, m_omega, valid, N, true)
 //   exclude_occlusion off: photometric(g, first, warped, valid, {}, N)
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 
 namespace occ::loss {
 

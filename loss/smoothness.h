@@ -4,7 +4,7 @@
 // over both channels of the direction's N samples; the means divide by the number of
 // difference elements, N*2*H*(W-1) for dx and N*2*(H-1)*W for dy (a term without elements,
 // W = 1 or H = 1, is 0). d|x|/dx = 0 at 0. flow2n: 2N x 2 x H x W. Returns a [1] value.
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 
 namespace occ::loss {
 

@@ -1,13 +1,12 @@
-// Graph ops of the loss terms (loss/occlusion.h, photometric.h, census.h, smoothness.h,
-// inpainting.h) over the fused kernels of engine/ops/loss_terms.h.
+// Graph ops of the loss terms (loss/photometric.h, census.h, smoothness.h, inpainting.h)
+// over the fused kernels of loss/kernels.h.
 #include <fmt/format.h>
 
 #include <stdexcept>
 
-#include "engine/ops/loss_terms.h"
 #include "loss/census.h"
 #include "loss/inpainting.h"
-#include "loss/occlusion.h"
+#include "loss/kernels.h"
 #include "loss/photometric.h"
 #include "loss/smoothness.h"
 
@@ -36,8 +35,8 @@ void check_mask(Graph& g, const std::string& op, Value m, const Shape& s) {
 struct WeightSlots {
   int a = -1, b = -1;
   bool complement = false;
-  ops::LossWeights of(const NodeIO& io) const {
-    ops::LossWeights w;
+  kernels::LossWeights of(const NodeIO& io) const {
+    kernels::LossWeights w;
     if (a >= 0) w.a = io.in(size_t(a));
     if (b >= 0) w.b = io.in(size_t(b));
     w.complement_a = complement;
@@ -79,38 +78,21 @@ Value psi_term(Graph& g, const std::string& name, Value a, Value b, Value wa, Va
   op.inputs = {a, b};
   WeightSlots slots = add_weights(g, op, wa, wb, complement);
   op.outputs = {loss, norm};
-  op.forward_scratch = {ops::psi_loss_partials(s)};
+  op.forward_scratch = {kernels::psi_loss_partials(s)};
   op.forward = [=](Recorder& rec, const NodeIO& io) {
-    ops::psi_loss_forward(rec, io.in(0), io.in(1), slots.of(io), half_batch, io.scratch(0),
-                          io.out(0), io.out(1));
+    kernels::psi_loss_forward(rec, io.in(0), io.in(1), slots.of(io), half_batch, io.scratch(0),
+                              io.out(0), io.out(1));
   };
   op.backward = [=](Recorder& rec, const NodeIO& io) {
-    ops::psi_loss_backward(rec, io.in(0), io.in(1), slots.of(io), half_batch, io.out(1),
-                           io.grad_out(0), grad_or_none(io, 0), accumulate_of(io, 0),
-                           grad_or_none(io, 1), accumulate_of(io, 1));
+    kernels::psi_loss_backward(rec, io.in(0), io.in(1), slots.of(io), half_batch, io.out(1),
+                               io.grad_out(0), grad_or_none(io, 0), accumulate_of(io, 0),
+                               grad_or_none(io, 1), accumulate_of(io, 1));
   };
   g.add(std::move(op));
   return loss;
 }
 
 }  // namespace
-
-OcclusionMasks occlusion_masks(Graph& g, Value flow2n, float alpha1, float alpha2) {
-  const Shape s = g.shape(flow2n);
-  check(s.c == 2 && s.n > 0 && s.n % 2 == 0, "occlusion_masks",
-        fmt::format("flow {} must be 2N x 2 x H x W", s.str()));
-  Shape ms{s.n, 1, s.h, s.w};
-  OcclusionMasks m{g.tensor(ms, "occlusion"), g.tensor(ms, "occlusion_in_frame")};
-  OpDef op;
-  op.name = "occlusion_masks";
-  op.inputs = {g.stop_gradient(flow2n)};
-  op.outputs = {m.occ, m.occ_in_frame};
-  op.forward = [=](Recorder& rec, const NodeIO& io) {
-    ops::occlusion_masks(rec, io.in(0), alpha1, alpha2, io.out(0), io.out(1));
-  };
-  g.add(std::move(op));  // no backward: no gradient flows through the masks
-  return m;
-}
 
 Value photometric(Graph& g, Value first, Value second_warped, Value weight_a, Value weight_b,
                   int half_batch, bool complement_a) {
@@ -132,21 +114,21 @@ Value census(Graph& g, Value first, Value second_warped, Value weight_a, Value w
   check_mask(g, name, weight_b, s);
   Value loss = g.tensor({1, 1, 1, 1}, name);
   Value norm = g.tensor({1, 1, 1, 2}, name + ".norm");
-  Value saved = g.tensor(ops::census_saved_shape(s), name + ".saved");
+  Value saved = g.tensor(kernels::census_saved_shape(s), name + ".saved");
   OpDef op;
   op.name = name;
   op.inputs = {first, second_warped};
   WeightSlots slots = add_weights(g, op, weight_a, weight_b, complement_a);
   op.outputs = {loss, norm, saved};
-  op.forward_scratch = {ops::census_partials(s)};
+  op.forward_scratch = {kernels::census_partials(s)};
   op.forward = [=](Recorder& rec, const NodeIO& io) {
-    ops::census_forward(rec, io.in(0), io.in(1), slots.of(io), half_batch, io.scratch(0), io.out(2),
-                        io.out(0), io.out(1));
+    kernels::census_forward(rec, io.in(0), io.in(1), slots.of(io), half_batch, io.scratch(0),
+                            io.out(2), io.out(0), io.out(1));
   };
   op.backward = [=](Recorder& rec, const NodeIO& io) {
-    ops::census_backward(rec, io.in(0), io.in(1), io.out(2), half_batch, io.out(1), io.grad_out(0),
-                         grad_or_none(io, 0), accumulate_of(io, 0), grad_or_none(io, 1),
-                         accumulate_of(io, 1));
+    kernels::census_backward(rec, io.in(0), io.in(1), io.out(2), half_batch, io.out(1),
+                             io.grad_out(0), grad_or_none(io, 0), accumulate_of(io, 0),
+                             grad_or_none(io, 1), accumulate_of(io, 1));
   };
   g.add(std::move(op));
   return loss;
@@ -161,13 +143,13 @@ Value smoothness(Graph& g, Value flow2n, int half_batch) {
   op.name = "smoothness";
   op.inputs = {flow2n};
   op.outputs = {loss};
-  op.forward_scratch = {ops::smoothness_partials(s)};
+  op.forward_scratch = {kernels::smoothness_partials(s)};
   op.forward = [=](Recorder& rec, const NodeIO& io) {
-    ops::smoothness_forward(rec, io.in(0), half_batch, io.scratch(0), io.out(0));
+    kernels::smoothness_forward(rec, io.in(0), half_batch, io.scratch(0), io.out(0));
   };
   op.backward = [=](Recorder& rec, const NodeIO& io) {
-    ops::smoothness_backward(rec, io.in(0), half_batch, io.grad_out(0), io.grad_in(0),
-                             io.accumulate(0));
+    kernels::smoothness_backward(rec, io.in(0), half_batch, io.grad_out(0), io.grad_in(0),
+                                 io.accumulate(0));
   };
   g.add(std::move(op));
   return loss;
@@ -183,10 +165,10 @@ Value inpainting_source(Graph& g, Value image, Value mask) {
   op.inputs = {image, g.stop_gradient(mask)};
   op.outputs = {y};
   op.forward = [](Recorder& rec, const NodeIO& io) {
-    ops::mask_out(rec, io.in(0), io.in(1), io.out(0));
+    kernels::mask_out(rec, io.in(0), io.in(1), io.out(0));
   };
   op.backward = [](Recorder& rec, const NodeIO& io) {
-    ops::mask_out(rec, io.grad_out(0), io.in(1), io.grad_in(0), io.accumulate(0));
+    kernels::mask_out(rec, io.grad_out(0), io.in(1), io.grad_in(0), io.accumulate(0));
   };
   g.add(std::move(op));
   return y;

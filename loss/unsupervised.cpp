@@ -2,12 +2,13 @@
 
 #include <fmt/format.h>
 
-#include "engine/nn.h"
+#include "engine/nn/nn.h"
+#include "loss/bdw.h"
 #include "loss/census.h"
 #include "loss/inpainting.h"
-#include "loss/occlusion.h"
 #include "loss/photometric.h"
 #include "loss/smoothness.h"
+#include "net/occlusion.h"
 
 namespace occ::loss {
 
@@ -21,12 +22,12 @@ LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossIn
         fmt::format("loss: images {} do not match the flow {}", g.shape(in.first).str(), fs.str()));
   g.segment("losses");
   LossTerms t;
-  OcclusionMasks m = occlusion_masks(g, out.flow, alpha1, alpha2);
+  net::OcclusionMasks m = net::occlusion_masks(g, out.flow, alpha1, alpha2);
   t.occ = m.occ;
   t.occ_in_frame = m.occ_in_frame;
   Value valid;
   if (sw.bdw) {
-    nn::BdwResult r = nn::bdw(g, in.raw_second, out.flow, in.p0);
+    BdwResult r = bdw(g, in.raw_second, out.flow, in.p0);
     t.warped = r.warped;
     valid = t.valid = r.valid;
     t.in_frame = nn::mean(g, g.stop_gradient(r.valid));

@@ -1,7 +1,7 @@
 #pragma once
 // The total unsupervised loss of SPEC §5 on the network's outputs, with the ablation
 // switches of SPEC §6. Everything is batched as 2N: [forward direction; backward].
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 #include "net/model.h"
 
 namespace occ::loss {

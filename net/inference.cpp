@@ -8,10 +8,10 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "engine/checkpoint.h"
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
+#include "engine/io/checkpoint.h"
 #include "engine/ops/copy.h"
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 #include "net/model.h"
 #include "net/occlusion.h"
 
@@ -146,7 +146,7 @@ void FlowPredictor::build(int w, int h, int n) {
   ModelOutputs out = model.forward(*g, x, ModelOptions{refine_, alpha1_, alpha2_});
   g->segment("output");
   Value flow = (H == h && W == w) ? out.flow : crop_op(*g, out.flow, h, w);
-  Value occ = occlusion_mask(*g, flow, alpha1_, alpha2_);
+  Value occ = occlusion_masks(*g, flow, alpha1_, alpha2_).occ;
   g->keep(flow, "flow");
   g->keep(occ, "occ");
   g->compile();

@@ -15,8 +15,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/context.h"
-#include "engine/safetensors.h"
+#include "engine/io/safetensors.h"
+#include "engine/runtime/context.h"
 #include "net/config.h"
 #include "net/model_checkpoint.h"
 

@@ -5,9 +5,9 @@
 #include <cmath>
 #include <tuple>
 
-#include "engine/nn.h"
+#include "base/rng.h"
+#include "engine/nn/nn.h"
 #include "net/occlusion.h"
-#include "net/rng.h"
 
 namespace occ::net {
 
@@ -95,7 +95,7 @@ LevelOutputs OccInpFlow::refine(Graph& g, Value U, Value fprime, Value image,
   out.w = s.w;
   out.U = U;
   out.fprime = fprime;
-  out.M = occlusion_mask(g, U, opt.alpha1, opt.alpha2);
+  out.M = occlusion_masks(g, U, opt.alpha1, opt.alpha2).occ;
   Value in = g.tensor(Shape{s.n, cfg_.appflow_in(), s.h, s.w}, "appflow.input");
   nn::copy_into(g, fprime, g.slice_channels(in, 0, cfg_.nc));
   nn::copy_into(g, image, g.slice_channels(in, cfg_.nc, 3));
@@ -183,7 +183,7 @@ ModelOutputs OccInpFlow::forward(Graph& g, Value images, const ModelOptions& opt
 
 std::map<std::string, std::vector<float>> OccInpFlow::initial_parameters(uint64_t seed) const {
   std::map<std::string, std::vector<float>> p;
-  SplitMix rng(seed);
+  Rng rng(seed);
   for (const ConvSpec& s : conv_specs(cfg_)) {
     double fan_in = double(s.cin) * s.k * s.k;
     double std = std::sqrt(2.0 / ((1.0 + 0.1 * 0.1) * fan_in));

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 #include "net/config.h"
 #include "net/layout.h"
 

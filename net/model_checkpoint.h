@@ -6,7 +6,7 @@
 #include <map>
 #include <string>
 
-#include "engine/checkpoint.h"
+#include "engine/io/checkpoint.h"
 #include "net/config.h"
 
 namespace occ::net {

@@ -1,5 +1,5 @@
 #pragma once
-// CPU references of the Middlebury flow colour coding (shaders/flow_color.comp, SPEC §8).
+// CPU references of the Middlebury flow colour coding (shaders/viz/flow_color.comp, SPEC §8).
 //
 // - flow_color_pixel: the definition the shader implements, step for step (two correctly
 //   rounded float products, then integer CORDIC and fixed point), so shader and CPU agree to

@@ -1,5 +1,5 @@
 #pragma once
-// Double-precision references of the loss kernels (engine/ops/loss_terms.h, SPEC §3, §5),
+// Double-precision references of the loss kernels (loss/kernels.h, net/occlusion.h; SPEC §3, §5),
 // written plainly. Batch convention: 2N samples, the first N the forward direction.
 #include <vector>
 

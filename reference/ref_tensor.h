@@ -3,10 +3,10 @@
 // conformance suites share (relative error, central finite differences).
 #include <cstdint>
 #include <functional>
-#include <random>
 #include <vector>
 
-#include "engine/tensor.h"
+#include "base/rng.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ref {
 
@@ -28,23 +28,22 @@ struct RefTensor {
   static RefTensor from_float(Shape s, const std::vector<float>& v);
 };
 
-// Seeded generator; every case draws fresh inputs from it.
+// The test inputs' view of the project's generator (base/rng.h): uniform values default
+// to [-1, 1), integers and whole tensors. Every case draws fresh inputs from it.
 class Rng {
  public:
   explicit Rng(uint64_t seed) : g_(seed) {}
-  double uniform(double lo = -1.0, double hi = 1.0) {
-    return lo + (hi - lo) * double(g_() >> 11) * (1.0 / 9007199254740992.0);
-  }
-  int integer(int lo, int hi) { return lo + int(g_() % uint64_t(hi - lo + 1)); }  // [lo, hi]
+  double uniform(double lo = -1.0, double hi = 1.0) { return g_.uniform(lo, hi); }
+  int integer(int lo, int hi) { return int(g_.uniform_int(lo, hi)); }  // [lo, hi]
   RefTensor tensor(Shape s, double lo = -1.0, double hi = 1.0) {
     RefTensor t(s);
     for (auto& v : t.d) v = float(uniform(lo, hi));  // representable in float32 exactly
     return t;
   }
-  uint64_t next() { return g_(); }
+  uint64_t next() { return g_.next(); }
 
  private:
-  std::mt19937_64 g_;
+  occ::Rng g_;
 };
 
 // max|got - want| / (max|want| + 1e-6); infinity if got has a NaN/Inf or sizes differ.

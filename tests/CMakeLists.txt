@@ -26,6 +26,9 @@ foreach(area_dir ${areas})
   add_executable(test_${area} ${srcs})
   target_link_libraries(test_${area} PRIVATE occflow_testing GTest::gtest_main ${OCCFLOW_ALL_LAYERS})
   add_dependencies(test_${area} occflow)
+  if(OCCFLOW_UNITY)
+    set_target_properties(test_${area} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 6)
+  endif()
   # gtest, fmt and nlohmann-json parsed once for all test executables (one precompiled
   # header, shared: the targets' flags are the same).
   if(NOT occflow_test_pch)

@@ -6,13 +6,14 @@
 #include <nlohmann/json.hpp>
 
 #include "conformance/bench.h"
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 #include "tools/commands.h"
+#include "tools/conv_tuning_flag.h"
 #include "tools/host_info.h"
 
 namespace {
 
-std::string g_device, g_json, g_filter;
+std::string g_device, g_json, g_filter, g_conv_tuning;
 int g_repeats = 5;
 bool g_quick = false;
 
@@ -29,6 +30,7 @@ int run_bench_ops() {
   occ::ContextOptions o;
   o.device = g_device;
   occ::Context ctx(o);
+  occ::tools::apply_conv_tuning(ctx, g_conv_tuning);
   occ::conf::BenchRun run(ctx, g_repeats, g_quick);
   int matched = 0;
   for (auto& s : occ::conf::bench_suites())
@@ -38,7 +40,8 @@ int run_bench_ops() {
     }
   if (matched == 0)
     throw std::invalid_argument(fmt::format("--filter '{}' matches no bench suite", g_filter));
-  fmt::print("device: {}\nhost: {}\n", ctx.info().name, occ::tools::host_cpu());
+  fmt::print("device: {}\nhost: {}\nconv2d: {}\n", ctx.info().name, occ::tools::host_cpu(),
+             occ::ops::conv2d_tuning(ctx).str());
   fmt::print("{:<14} {:<12} {:>10} {:>10}  {}\n", "op", "pass", "median ms", "GFLOP/s|GB/s",
              "shape");
   nlohmann::json rows = nlohmann::json::array();
@@ -77,6 +80,7 @@ occ::tools::Registration reg(
       s->add_option("--filter", g_filter, "Only suites whose name contains this");
       s->add_option("--repeats", g_repeats, "Timed runs per case (median reported)");
       s->add_flag("--quick", g_quick, "Smaller shapes");
+      s->add_option("--conv-tuning", g_conv_tuning, occ::tools::kConvTuningHelp);
       return s;
     },
     run_bench_ops);

@@ -10,18 +10,19 @@
 #include <fstream>
 #include <map>
 
-#include "engine/context.h"
+#include "base/rng.h"
+#include "engine/runtime/context.h"
 #include "net/model.h"
-#include "reference/ref_tensor.h"
 #include "tools/arg_parse.h"
 #include "tools/commands.h"
+#include "tools/conv_tuning_flag.h"
 #include "tools/host_info.h"
 #include "train/step_graph.h"
 
 namespace {
 
 struct BenchFlags {
-  std::string preset = "lite", size = "128x128", device, json, switches, dispatch_csv;
+  std::string preset = "lite", size = "128x128", device, json, switches, dispatch_csv, conv_tuning;
   int batch = 4, warmup = 2, repeats = 5, kernels = 0;
   bool by_segment = false;
 } b;
@@ -206,6 +207,7 @@ int run_bench_train() {
   occ::ContextOptions co;
   co.device = b.device;
   occ::Context ctx(co);
+  occ::tools::apply_conv_tuning(ctx, b.conv_tuning);
   occ::train::TrainConfig cfg = occ::train::TrainConfig::demo("/tmp");
   cfg.model = occ::net::ModelConfig::preset_named(b.preset);
   cfg.batch = b.batch;
@@ -220,7 +222,7 @@ int run_bench_train() {
   batch.w = w;
   batch.rh = rh;
   batch.rw = rw;
-  occ::ref::Rng rng(1);
+  occ::Rng rng(1);
   auto fill = [&](std::vector<float>& v, size_t n) {
     v.resize(n);
     for (auto& x : v) x = float(rng.uniform(0, 1));
@@ -254,6 +256,7 @@ int run_bench_infer() {
   occ::ContextOptions co;
   co.device = b.device;
   occ::Context ctx(co);
+  occ::tools::apply_conv_tuning(ctx, b.conv_tuning);
   auto cfg = occ::net::ModelConfig::preset_named(b.preset);
   std::unique_ptr<occ::Graph> g;
   std::vector<float> in(size_t(2) * b.batch * 3 * h * w, 0.5f);
@@ -284,6 +287,7 @@ void common(CLI::App* s) {
   s->add_option("--batch", b.batch, "Image pairs per step");
   s->add_option("--size", b.size, "HxW (multiples of 64)");
   s->add_option("--device", b.device, "Vulkan device index or name substring");
+  s->add_option("--conv-tuning", b.conv_tuning, occ::tools::kConvTuningHelp);
   s->add_option("--json", b.json, "Write the result as JSON");
   s->add_option("--warmup", b.warmup, "Untimed runs first (the first compiles the pipelines)");
   s->add_option("--repeats", b.repeats, "Timed runs (median reported)");

@@ -6,7 +6,7 @@
 #include <tuple>
 
 #include "conformance/harness.h"
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 #include "tools/commands.h"
 
 namespace {

@@ -15,7 +15,7 @@
 #include "data/evaluation.h"
 #include "data/metrics.h"
 #include "data/synth/generator.h"
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 #include "net/model_checkpoint.h"
 #include "tools/commands.h"
 #include "train/plot.h"

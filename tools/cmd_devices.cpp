@@ -1,7 +1,7 @@
 // occflow devices: lists the Vulkan devices and which one would be chosen.
 #include <fmt/format.h>
 
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 #include "tools/commands.h"
 
 namespace {

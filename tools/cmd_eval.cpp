@@ -13,7 +13,7 @@
 #include "data/classical.h"
 #include "data/dataset.h"
 #include "data/evaluation.h"
-#include "engine/safetensors.h"
+#include "engine/io/safetensors.h"
 #include "net/inference.h"
 #include "tools/commands.h"
 #include "tools/flow_tools.h"

@@ -8,7 +8,7 @@
 
 #include "data/image_io.h"
 #include "data/metrics.h"
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 #include "tools/commands.h"
 #include "viz/render.h"
 

@@ -8,7 +8,7 @@
 #include <fstream>
 #include <iterator>
 
-#include "engine/safetensors.h"
+#include "engine/io/safetensors.h"
 
 namespace occ::train {
 namespace fs = std::filesystem;

@@ -2,8 +2,8 @@
 
 #include <fmt/format.h>
 
-#include "engine/safetensors.h"
-#include "engine/transfer.h"
+#include "engine/io/safetensors.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::train {
 

@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "engine/transfer.h"
+#include "engine/runtime/transfer.h"
 
 namespace occ::train {
 namespace {

@@ -6,7 +6,7 @@
 #include <string>
 
 #include "data/loader.h"
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 #include "loss/unsupervised.h"
 #include "net/model.h"
 #include "train/train_config.h"

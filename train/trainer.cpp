@@ -9,9 +9,9 @@
 #include <set>
 
 #include "data/loader.h"
-#include "engine/error.h"
-#include "engine/safetensors.h"
-#include "engine/transfer.h"
+#include "engine/io/safetensors.h"
+#include "engine/runtime/error.h"
+#include "engine/runtime/transfer.h"
 #include "net/model_checkpoint.h"
 #include "train/checkpoints.h"
 #include "train/datasets.h"

@@ -8,7 +8,7 @@
 #include <optional>
 #include <string>
 
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 #include "train/train_config.h"
 
 namespace occ::train {

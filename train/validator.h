@@ -6,7 +6,7 @@
 
 #include "data/dataset.h"
 #include "data/metrics.h"
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 #include "net/inference.h"
 #include "net/model.h"
 

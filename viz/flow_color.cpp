@@ -4,8 +4,8 @@
 
 #include <cmath>
 
-#include "engine/kernel.h"
 #include "engine/ops/op_util.h"
+#include "engine/runtime/kernel.h"
 
 namespace occ::viz {
 namespace {
@@ -49,7 +49,7 @@ void flow_color(Recorder& rec, const Tensor& flow, const Tensor& valid, const Te
                  uint32_t(s.hw()),
                  has_mask ? 1u : 0u,
                  1.0f / max_flow};
-  const Kernel& k = ctx.kernels().get("flow_color", 3);
+  const Kernel& k = ctx.kernels().get(viz_shaders()["flow_color"], 3);
   rec.dispatch(k, {in(flow), in(m), out(rgb)}, pc, ops::groups(uint64_t(s.n) * s.hw(), 256));
 }
 

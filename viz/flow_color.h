@@ -1,8 +1,14 @@
 #pragma once
-// The Middlebury flow colour coding as a compute op (shader: shaders/flow_color.comp; CPU
+// The Middlebury flow colour coding as a compute op (shader: shaders/viz/flow_color.comp; CPU
 // reference: reference/flow_color_ref.h, equal to the byte). docs/RENDER.md has the details.
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/shader_set.h"
+#include "engine/runtime/tensor.h"
+
+namespace occ {
+// shaders/viz: the colour coding.
+const ShaderSet& viz_shaders();
+}  // namespace occ
 
 namespace occ::viz {
 

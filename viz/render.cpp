@@ -10,9 +10,9 @@
 #include "data/flo_io.h"
 #include "data/image_io.h"
 #include "data/kitti_png.h"
-#include "engine/arena.h"
-#include "engine/recorder.h"
-#include "engine/transfer.h"
+#include "engine/runtime/arena.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/transfer.h"
 #include "viz/flow_color.h"
 
 namespace occ::viz {

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "data/types.h"
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 
 namespace occ::viz {
 
@@ -25,7 +25,7 @@ data::FlowField read_flow_file(const std::filesystem::path& path);
 // sets it is not dimmed by rounding. 1 when no valid pixel moves. Never below kMinMaxFlow.
 float auto_max_flow(const data::FlowField& f, bool robust = false, double percentile = 99.0);
 
-// The colour coding (shaders/flow_color.comp on ctx's device) as BGR8; invalid pixels black.
+// The colour coding (shaders/viz/flow_color.comp on ctx's device) as BGR8; invalid pixels black.
 cv::Mat colorize(Context& ctx, const data::FlowField& f, float max_flow);
 
 // A colour-wheel disc of diameter `size`: the flow at each pixel is its offset from the

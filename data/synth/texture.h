@@ -5,7 +5,7 @@
 // warping of the rendered frame reconstructs it well.
 #include <cstdint>
 
-#include "data/rng.h"
+#include "base/rng.h"
 
 namespace occ::data::synth {
 

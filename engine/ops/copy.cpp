@@ -4,9 +4,9 @@
 
 #include <algorithm>
 
-#include "engine/kernel.h"
 #include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
+#include "engine/runtime/kernel.h"
 
 namespace occ::ops {
 namespace {
@@ -61,7 +61,7 @@ void window_fwd(Recorder& rec, const char* op, const Tensor& x, const Tensor& y,
   }
   Context& ctx = rec.context();
   WindowPC pc = make_pc(ctx, x, y, x.shape(), y.shape(), y0, x0);
-  const Kernel& k = ctx.kernels().get("copy_window", 2, {accumulate ? 1 : 0});
+  const Kernel& k = ctx.kernels().get(engine_shaders()["copy_window"], 2, {accumulate ? 1 : 0});
   FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
@@ -79,8 +79,8 @@ void window_bwd(Recorder& rec, const char* op, const Tensor& dy, const Tensor& d
                       dx.shape().str(), dy.shape().str(), kMaxRunIters));
   Context& ctx = rec.context();
   WindowPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), y0, x0);
-  const Kernel& k =
-      ctx.kernels().get("copy_window_backward", 2, {int32_t(per), accumulate ? 1 : 0});
+  const Kernel& k = ctx.kernels().get(engine_shaders()["copy_window_backward"], 2,
+                                      {int32_t(per), accumulate ? 1 : 0});
   FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + per - 1) / per), 256);
   rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }

@@ -1,12 +1,12 @@
 #pragma once
 // Copies between views, replicate padding and cropping, with their backward. Shaders:
-// shaders/copy_window.comp and shaders/copy_window_backward.comp implement one general op,
-// a "window": y[n,c,i,j] (+)= x[n,c, clamp(i + y0, 0, H-1), clamp(j + x0, 0, W-1)], and
+// shaders/engine/copy_window.comp and shaders/engine/copy_window_backward.comp implement one
+// general op, a "window": y[n,c,i,j] (+)= x[n,c, clamp(i + y0, 0, H-1), clamp(j + x0, 0, W-1)], and
 // its transpose (a deterministic gather). copy, pad_replicate and crop are windows.
 // Every tensor may be a channel-slice view (a concat's part); src and dst must not overlap.
 // Empty tensors are a no-op. (ops::fill in elementwise.h fills views.)
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 

@@ -2,8 +2,8 @@
 
 #include <fmt/format.h>
 
-#include "engine/kernel.h"
 #include "engine/ops/op_util.h"
+#include "engine/runtime/kernel.h"
 
 namespace occ::ops {
 namespace {
@@ -68,7 +68,8 @@ void correlation_forward(Recorder& rec, const Tensor& fa, const Tensor& fb, cons
                uint32_t(fa.w()),
                lrelu ? 1u : 0u,
                tiles_x};
-  const Kernel& k = ctx.kernels().get("correlation_forward", 3, {radius, kPx}, 0b011);
+  const Kernel& k =
+      ctx.kernels().get(engine_shaders()["correlation_forward"], 3, {radius, kPx}, 0b011);
   rec.dispatch(k, {in_texels(fa), in_texels(fb), out(y)}, pc,
                groups(uint64_t(fa.h()) * tiles_x, 64), uint32_t(2 * radius + 1), uint32_t(fa.n()));
 }
@@ -122,8 +123,8 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
   for (int target = 0; target < 2; ++target) {
     if (!(target == 0 ? dfa : dfb).defined()) continue;
     rec.add_flops(volume_flops(fa, radius));
-    const Kernel& k =
-        ctx.kernels().get("correlation_backward", 6, {radius, kPx, kCb, target}, 0b001111);
+    const Kernel& k = ctx.kernels().get(engine_shaders()["correlation_backward"], 6,
+                                        {radius, kPx, kCb, target}, 0b001111);
     rec.dispatch(k,
                  {in_texels(dy), in_texels(ty), in_texels(fa), in_texels(fb),
                   Access{ta, target == 0}, Access{tb, target == 1}},

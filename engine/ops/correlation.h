@@ -2,8 +2,8 @@
 // Cost volume (SPEC §2.2 step 3; shaders: correlation_forward.comp, correlation_backward.comp).
 // Inputs and outputs may be channel-slice views (the network writes the cost volume straight
 // into the first (2r+1)^2 channels of the estimator's concat tensor).
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 

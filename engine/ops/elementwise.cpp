@@ -4,8 +4,8 @@
 
 #include <algorithm>
 
-#include "engine/kernel.h"
 #include "engine/ops/op_util.h"
+#include "engine/runtime/kernel.h"
 
 namespace occ::ops {
 namespace {
@@ -51,7 +51,8 @@ void launch(Recorder& rec, const char* op, const Tensor& a, float alpha, const T
                beta,
                1.0f / float(std::max<int64_t>(1, s.hw())),
                1.0f / float(std::max(1, s.c))};
-    const Kernel& k = ctx.kernels().get("axpby", 3, {accumulate ? 1 : 0, flat ? 1 : 0}, 0b011);
+    const Kernel& k =
+        ctx.kernels().get(engine_shaders()["axpby"], 3, {accumulate ? 1 : 0, flat ? 1 : 0}, 0b011);
     // FLAT: all planes' pixels in one range; else workgroups of a plane's pixels x planes.
     rec.dispatch(k, {in_texels(as), in_texels(bs), out(ys)}, pc,
                  groups(flat ? total : uint64_t(s.hw()), 256), flat ? 1u : uint32_t(cnt * s.c));

@@ -1,8 +1,8 @@
 #pragma once
-// Elementwise ops (shader: shaders/axpby.comp). Output views may alias nothing but
+// Elementwise ops (shader: shaders/engine/axpby.comp). Output views may alias nothing but
 // themselves; `accumulate` adds into y instead of overwriting (gradient accumulation).
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 

@@ -16,7 +16,8 @@ void fma_peak(Recorder& rec, const Tensor& y, const FmaPeak& p) {
     uint32_t y_off, count, iterations;
     float a, b, seed_step;
   } pc{bind_offset(ctx, y), uint32_t(y.numel()), uint32_t(p.iterations), p.a, p.b, p.seed_step};
-  const Kernel& k = ctx.kernels().get("fma_peak", 1, {p.chains, FmaPeak::kUnroll});
+  const Kernel& k =
+      ctx.kernels().get(engine_shaders()["fma_peak"], 1, {p.chains, FmaPeak::kUnroll});
   rec.dispatch(k, {out(y)}, pc, groups(uint64_t(y.numel()), 64));
   rec.add_flops(2.0 * p.multiply_adds(y.numel()));
 }

@@ -1,9 +1,9 @@
 #pragma once
 // The device's attainable multiply-add rate, for `occflow bench ops --filter fma_peak`: a
-// kernel of pure arithmetic (shaders/fma_peak.comp) whose rate bounds what any conv kernel
+// kernel of pure arithmetic (shaders/engine/fma_peak.comp) whose rate bounds what any conv kernel
 // can reach on the device. Not part of the network.
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 

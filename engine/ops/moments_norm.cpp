@@ -2,14 +2,14 @@
 
 #include <fmt/format.h>
 
-#include "engine/kernel.h"
 #include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
+#include "engine/runtime/kernel.h"
 
 namespace occ::ops {
 namespace {
 
-constexpr int64_t kK = 16;  // REDUCE_K in shaders/reduce_common.glsl
+constexpr int64_t kK = 16;  // REDUCE_K in shaders/engine/reduce_common.glsl
 
 struct PartialPC {
   ViewPC x0, x1, y0, y1;
@@ -97,10 +97,12 @@ void reduce_pairs(Recorder& rec, uint32_t mode, const Tensor& x0, const Tensor& 
   PartialPC pc{view_pc(ctx, x0), view_pc(ctx, x1),    view_pc(ctx, y0),
                view_pc(ctx, y1), uint32_t(x0.c()),    uint32_t(x0.shape().hw()),
                uint32_t(per),    bind_offset(ctx, p), 1.0f / float(x0.shape().hw())};
-  const Kernel& partial = ctx.kernels().get("moments_norm_partial", 5, {int32_t(mode)});
+  const Kernel& partial =
+      ctx.kernels().get(engine_shaders()["moments_norm_partial"], 5, {int32_t(mode)});
   FoldedGroups fg = folded_groups(uint64_t(per), 256);
   rec.dispatch(partial, {in(x0), in(x1), in(y0), in(y1), out(p)}, pc, fg.x, uint32_t(n), fg.z);
-  const Kernel& merge = ctx.kernels().get("moments_norm_merge", 2, {int32_t(mode), 0});
+  const Kernel& merge =
+      ctx.kernels().get(engine_shaders()["moments_norm_merge"], 2, {int32_t(mode), 0});
   int64_t m = per;
   while (m > kK) {
     const int64_t stride = ceil_div(m, kK);
@@ -109,7 +111,8 @@ void reduce_pairs(Recorder& rec, uint32_t mode, const Tensor& x0, const Tensor& 
     rec.dispatch(merge, {out(p), out(result)}, mp, g.x, uint32_t(n), g.z);
     m = stride;
   }
-  const Kernel& last = ctx.kernels().get("moments_norm_merge", 2, {int32_t(mode), 1});
+  const Kernel& last =
+      ctx.kernels().get(engine_shaders()["moments_norm_merge"], 2, {int32_t(mode), 1});
   MergePC mp{
       bind_offset(ctx, p), uint32_t(3 * per), uint32_t(m), 1u, bind_offset(ctx, result), eps};
   rec.dispatch(last, {out(p), out(result)}, mp, 1, uint32_t(n), 1);
@@ -135,7 +138,8 @@ void moments_norm_forward(Recorder& rec, const Tensor& a, const Tensor& b, const
                view_pc(ctx, yb),        uint32_t(a.c()),     uint32_t(a.shape().hw()),
                bind_offset(ctx, stats), uint32_t(a.numel()), 1.0f / float(a.shape().hw()),
                1.0f / float(a.c())};
-  const Kernel& k = ctx.kernels().get("moments_norm_forward", 5, {grid.flat ? 1 : 0});
+  const Kernel& k =
+      ctx.kernels().get(engine_shaders()["moments_norm_forward"], 5, {grid.flat ? 1 : 0});
   rec.dispatch(k, {in(a), in(b), out(ya), out(yb), in(stats)}, pc, grid.x, grid.y, grid.z);
 }
 
@@ -166,7 +170,7 @@ void moments_norm_backward(Recorder& rec, const Tensor& ga, const Tensor& gb, co
                 da.defined() ? 1u : 0u,  db.defined() ? 1u : 0u,
                 uint32_t(ya.numel()),    1.0f / float(ya.shape().hw()),
                 1.0f / float(ya.c())};
-  const Kernel& k = ctx.kernels().get("moments_norm_backward", 8,
+  const Kernel& k = ctx.kernels().get(engine_shaders()["moments_norm_backward"], 8,
                                       {acc_a ? 1 : 0, acc_b ? 1 : 0, grid.flat ? 1 : 0});
   rec.dispatch(k,
                {in(ga), in(gb), in(ya), in(yb), in(stats), in(d), Access{t0, da.defined()},

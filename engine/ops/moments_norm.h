@@ -10,8 +10,8 @@
 // the reduction order is fixed, so results are bit-identical run to run. Inputs, outputs
 // and gradients may be channel-slice views; `stats` (N x 2 x 1 x 1: mu, rstd) and the
 // scratch are contiguous.
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 

@@ -6,9 +6,10 @@
 #include <stdexcept>
 #include <string>
 
-#include "engine/context.h"
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/context.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/shader_set.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 

@@ -2,9 +2,9 @@
 
 #include <fmt/format.h>
 
-#include "engine/kernel.h"
 #include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
+#include "engine/runtime/kernel.h"
 
 namespace occ::ops {
 namespace {
@@ -35,7 +35,7 @@ void avgpool2x2(Recorder& rec, const Tensor& x, const Tensor& y) {
   check("avgpool2x2", x.shape(), y.shape());
   Context& ctx = rec.context();
   PoolPC pc = make_pc(ctx, x, y, x.shape(), y.shape());
-  const Kernel& k = ctx.kernels().get("avgpool_forward", 2);
+  const Kernel& k = ctx.kernels().get(engine_shaders()["avgpool_forward"], 2);
   FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
@@ -44,7 +44,8 @@ void avgpool2x2_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool
   check("avgpool2x2_backward", dx.shape(), dy.shape());
   Context& ctx = rec.context();
   PoolPC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape());
-  const Kernel& k = ctx.kernels().get("avgpool_backward", 2, {accumulate ? 1 : 0});
+  const Kernel& k =
+      ctx.kernels().get(engine_shaders()["avgpool_backward"], 2, {accumulate ? 1 : 0});
   FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }

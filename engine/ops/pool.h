@@ -1,13 +1,13 @@
 #pragma once
 // 2x2 average pooling, stride 2 (SPEC §1's image pyramid: I^(s) is this applied s times).
-// Shaders: shaders/avgpool_forward.comp, shaders/avgpool_backward.comp.
+// Shaders: shaders/engine/avgpool_forward.comp, shaders/engine/avgpool_backward.comp.
 //
 // The output is floor(h / 2) x floor(w / 2), like torch's avg_pool2d(2) (ceil_mode off):
 // an odd last row or column is dropped by the forward and gets gradient 0. Pyramid inputs
 // are multiples of 64, so the levels there are exact halves. x and y may be channel-slice
 // views; the input must be at least 2 x 2.
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 

@@ -2,14 +2,14 @@
 
 #include <fmt/format.h>
 
-#include "engine/kernel.h"
 #include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
+#include "engine/runtime/kernel.h"
 
 namespace occ::ops {
 namespace {
 
-constexpr int64_t kK = 16;    // REDUCE_K in shaders/reduce_common.glsl
+constexpr int64_t kK = 16;    // REDUCE_K in shaders/engine/reduce_common.glsl
 constexpr uint64_t kPer = 8;  // elements per invocation of reduce_backward.comp (PER)
 
 enum Mode : uint32_t { kSum = 0, kWeighted = 1, kSquares = 2, kNonFinite = 3 };
@@ -34,7 +34,6 @@ struct RatioPC {
   uint32_t d_off, out_off;
   float eps;
 };
-
 
 // How the first pass walks x: as one flat plane when x (and w) are dense, else plane by
 // plane (n * c planes of h * w).
@@ -74,7 +73,7 @@ void first_pass(Recorder& rec, const char* op, const Tensor& x, const Tensor* w,
                uint32_t(L.hw),
                uint32_t(chunks),
                bind_offset(ctx, slice)};
-  const Kernel& k = ctx.kernels().get("reduce_partial", 3, {int32_t(mode)});
+  const Kernel& k = ctx.kernels().get(engine_shaders()["reduce_partial"], 3, {int32_t(mode)});
   FoldedGroups fg = folded_groups(uint64_t(chunks), 256);
   rec.dispatch(k, {in(x), in(w ? *w : x), out(slice)}, pc, fg.x, uint32_t(L.planes), fg.z);
 }
@@ -92,7 +91,7 @@ struct Chain {
 // chains share the barriers between levels).
 void finish(Recorder& rec, std::vector<Chain>& chains) {
   Context& ctx = rec.context();
-  const Kernel& tree = ctx.kernels().get("reduce_tree", 1);
+  const Kernel& tree = ctx.kernels().get(engine_shaders()["reduce_tree"], 1);
   for (bool more = true; more;) {
     more = false;
     for (Chain& ch : chains) {
@@ -105,7 +104,7 @@ void finish(Recorder& rec, std::vector<Chain>& chains) {
       more = true;
     }
   }
-  const Kernel& fin = ctx.kernels().get("reduce_final", 2);
+  const Kernel& fin = ctx.kernels().get(engine_shaders()["reduce_final"], 2);
   for (Chain& ch : chains) {
     FinalPC pc{bind_offset(ctx, ch.slice), uint32_t(ch.m), bind_offset(ctx, ch.out), ch.final_mode,
                ch.scale};
@@ -177,8 +176,8 @@ void backward(Recorder& rec, const char* op, const Tensor& g, const Tensor* w, c
                 wsum ? bind_offset(ctx, *wsum) : 0u,
                 scale,
                 eps};
-  const Kernel& k =
-      ctx.kernels().get("reduce_backward", 4, {w ? 1 : 0, accumulate ? 1 : 0, wsum ? 1 : 0});
+  const Kernel& k = ctx.kernels().get(engine_shaders()["reduce_backward"], 4,
+                                      {w ? 1 : 0, accumulate ? 1 : 0, wsum ? 1 : 0});
   FoldedGroups fg = folded_groups((uint64_t(dx.shape().hw()) + kPer - 1) / kPer, 256);
   rec.dispatch(k, {in(g), in(w ? *w : g), out(dx), in(wsum ? *wsum : g)}, pc, fg.x,
                uint32_t(dx.n() * dx.c()), fg.z);
@@ -233,7 +232,8 @@ void weighted_mean(Recorder& rec, const Tensor& x, const Tensor& w, const Tensor
   finish(rec, chains);
   Context& ctx = rec.context();
   RatioPC pc{bind_offset(ctx, wsum), bind_offset(ctx, out), eps};
-  rec.dispatch(ctx.kernels().get("reduce_ratio", 2), {in(wsum), occ::out(out)}, pc, 1);
+  rec.dispatch(ctx.kernels().get(engine_shaders()["reduce_ratio"], 2), {in(wsum), occ::out(out)},
+               pc, 1);
 }
 
 void sum_per_sample(Recorder& rec, const Tensor& x, const Tensor& out, const Tensor& scratch) {

@@ -1,6 +1,6 @@
 #pragma once
 // Reductions to a scalar: sum, mean, weighted sum, squared norm, all-finite flag, per-sample
-// sums, and the backward of sum / mean / weighted sum. Shaders: shaders/reduce_partial.comp
+// sums, and the backward of sum / mean / weighted sum. Shaders: shaders/engine/reduce_partial.comp
 // (first pass over the tensor), reduce_tree.comp (in-place middle passes),
 // reduce_final.comp (last pass, writes the scalar), reduce_backward.comp.
 //
@@ -17,8 +17,8 @@
 // Inputs may be channel-slice views.
 #include <vector>
 
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 

@@ -5,9 +5,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include "engine/kernel.h"
 #include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
+#include "engine/runtime/kernel.h"
 
 namespace occ::ops {
 namespace {
@@ -76,7 +76,7 @@ void resize(Recorder& rec, const Tensor& x, const Tensor& y, bool flow, ResizeSc
   Geometry g = geometry("resize", x.shape(), y.shape(), flow, scale);
   Context& ctx = rec.context();
   ResizePC pc = make_pc(ctx, x, y, x.shape(), y.shape(), g, flow);
-  const Kernel& k = ctx.kernels().get("resize_forward", 2);
+  const Kernel& k = ctx.kernels().get(engine_shaders()["resize_forward"], 2);
   FoldedGroups fg = folded_groups(uint64_t(y.h()) * ((y.w() + kPer - 1) / kPer), 256);
   rec.dispatch(k, {in(x), out(y)}, pc, fg.x, uint32_t(y.n() * y.c()), fg.z);
 }
@@ -93,7 +93,8 @@ void resize_backward(Recorder& rec, const Tensor& dy, const Tensor& dx, bool acc
                       dx.shape().str(), dy.shape().str(), kMaxWindowIters));
   Context& ctx = rec.context();
   ResizePC pc = make_pc(ctx, dy, dx, dx.shape(), dy.shape(), g, flow);
-  const Kernel& k = ctx.kernels().get("resize_backward", 2, {int32_t(per), accumulate ? 1 : 0});
+  const Kernel& k =
+      ctx.kernels().get(engine_shaders()["resize_backward"], 2, {int32_t(per), accumulate ? 1 : 0});
   FoldedGroups fg = folded_groups(uint64_t(dx.h()) * ((dx.w() + per - 1) / per), 256);
   rec.dispatch(k, {in(dy), out(dx)}, pc, fg.x, uint32_t(dx.n() * dx.c()), fg.z);
 }

@@ -2,7 +2,7 @@
 // Bilinear resize with half-pixel centres (SPEC §1), exactly
 // torch.nn.functional.interpolate(mode='bilinear', align_corners=False) (no antialias:
 // downsampling is the same 2-tap formula, no area filter). Shaders:
-// shaders/resize_forward.comp, shaders/resize_backward.comp.
+// shaders/engine/resize_forward.comp, shaders/engine/resize_backward.comp.
 //
 // Geometry, per axis, for output index o of an input of `in` pixels:
 //   s  = max(0, (o + 0.5) / factor - 0.5)        (factor = output pixels per input pixel)
@@ -16,8 +16,8 @@
 // the y factor (up2 multiplies flow values by 2, SPEC §1).
 //
 // x and y (dy and dx) may be channel-slice views; y must not overlap x.
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 

@@ -2,8 +2,8 @@
 
 #include <fmt/format.h>
 
-#include "engine/kernel.h"
 #include "engine/ops/op_util.h"
+#include "engine/runtime/kernel.h"
 
 namespace occ::ops {
 namespace {
@@ -89,7 +89,7 @@ void launch_forward(Recorder& rec, const char* op, const Tensor& x, const Tensor
                uint32_t(flow.w()),
                uint32_t(x.h()),
                uint32_t(x.w())};
-  const Kernel& k = ctx.kernels().get("warp_forward", 5,
+  const Kernel& k = ctx.kernels().get(engine_shaders()["warp_forward"], 5,
                                       {p0 ? 1 : 0, has_mask ? 1 : 0, kForwardChannels}, 0b00111);
   rec.dispatch(k, {in_texels(x), in_texels(flow), in_texels(tp), out(y), out(tm)}, pc,
                groups(uint64_t(flow.h()) * flow.w(), 64),
@@ -126,7 +126,7 @@ void launch_backward(Recorder& rec, const char* op, const Tensor& dy, const Tens
   if (want_dx) {
     rec.fill(scratch, 0.0f);
     AbsmaxPC apc{vg.off, vg.cs, vg.ns, vacc.off, c, uint32_t(dy.shape().hw())};
-    const Kernel& ka = ctx.kernels().get("warp_grad_absmax", 2, {kAbsmaxChunk});
+    const Kernel& ka = ctx.kernels().get(engine_shaders()["warp_grad_absmax"], 2, {kAbsmaxChunk});
     rec.dispatch(ka, {in(dy), out(scratch)}, apc,
                  groups((uint64_t(dy.shape().hw()) + kAbsmaxChunk - 1) / kAbsmaxChunk, 64), c, n);
   }
@@ -155,7 +155,7 @@ void launch_backward(Recorder& rec, const char* op, const Tensor& dy, const Tens
                 uint32_t(x.w()),
                 log2_hw,
                 accumulate_dflow ? 1u : 0u};
-  const Kernel& kb = ctx.kernels().get("warp_backward", 6,
+  const Kernel& kb = ctx.kernels().get(engine_shaders()["warp_backward"], 6,
                                        {p0 ? 1 : 0, want_dv ? 1 : 0, want_dx ? 1 : 0}, 0b001111);
   rec.dispatch(kb,
                {in_texels(dy), in_texels(x), in_texels(flow), in_texels(tp), Access{tdv, want_dv},
@@ -173,7 +173,7 @@ void launch_backward(Recorder& rec, const char* op, const Tensor& dy, const Tens
                   uint32_t(x.shape().hw()),
                   log2_hw,
                   accumulate_dx ? 1u : 0u};
-    const Kernel& kr = ctx.kernels().get("warp_grad_resolve", 2);
+    const Kernel& kr = ctx.kernels().get(engine_shaders()["warp_grad_resolve"], 2);
     rec.dispatch(kr, {in(scratch), out(dx)}, rpc, groups(uint64_t(x.numel()), 256));
   }
 }
@@ -203,15 +203,15 @@ void warp_backward(Recorder& rec, const Tensor& dy, const Tensor& x, const Tenso
                   scratch);
 }
 
-void bdw_forward(Recorder& rec, const Tensor& xraw, const Tensor& flow, const Tensor& p0,
-                 const Tensor& y, const Tensor& mask) {
-  launch_forward(rec, "bdw_forward", xraw, flow, &p0, y, mask);
+void warp_window_forward(Recorder& rec, const Tensor& xraw, const Tensor& flow, const Tensor& p0,
+                         const Tensor& y, const Tensor& mask) {
+  launch_forward(rec, "warp_window_forward", xraw, flow, &p0, y, mask);
 }
 
-void bdw_backward(Recorder& rec, const Tensor& dy, const Tensor& xraw, const Tensor& flow,
-                  const Tensor& p0, const Tensor& dflow, bool accumulate) {
-  launch_backward(rec, "bdw_backward", dy, xraw, flow, &p0, Tensor(), dflow, false, accumulate,
-                  Tensor());
+void warp_window_backward(Recorder& rec, const Tensor& dy, const Tensor& xraw, const Tensor& flow,
+                          const Tensor& p0, const Tensor& dflow, bool accumulate) {
+  launch_backward(rec, "warp_window_backward", dy, xraw, flow, &p0, Tensor(), dflow, false,
+                  accumulate, Tensor());
 }
 
 }  // namespace occ::ops

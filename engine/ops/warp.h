@@ -1,6 +1,7 @@
 #pragma once
-// Bilinear backward warp W(X, V)(p) = S(X, p + V(p)) (SPEC §1) and the boundary dilated warp
-// (SPEC §4), forward and backward. Shaders: warp_forward.comp, warp_backward.comp,
+// Bilinear backward warp W(X, V)(p) = S(X, p + V(p)) (SPEC §1) and the windowed warp that
+// samples a larger source at a per-sample origin (under loss/bdw.h's boundary dilated
+// warp, SPEC §4), forward and backward. Shaders: warp_forward.comp, warp_backward.comp,
 // warp_grad_absmax.comp, warp_grad_resolve.comp.
 //
 // Conventions: positions in pixel coordinates, zero padding, x0 = floor(q) and fraction
@@ -14,8 +15,8 @@
 // about max|dY| * H*W * 2^-62 per contribution, far finer than float32 rounding.
 #include <cstdint>
 
-#include "engine/recorder.h"
-#include "engine/tensor.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/tensor.h"
 
 namespace occ::ops {
 
@@ -35,16 +36,16 @@ void warp_backward(Recorder& rec, const Tensor& dy, const Tensor& x, const Tenso
                    const Tensor& dx, const Tensor& dflow, bool accumulate_dx, bool accumulate_dflow,
                    const Tensor& scratch = Tensor());
 
-// Boundary dilated warp: y(n, c, p) = S(xraw_n, p0_n + p + flow_n(p)). xraw: N x C x Hr x Wr
-// (the raw window), flow: N x 2 x H x W, p0: the crop offsets (x, y) per sample as 2N
-// contiguous floats (shape N x 2 x 1 x 1), y: N x C x H x W. mask (N x 1 x H x W, may be
+// Windowed warp: y(n, c, p) = S(xraw_n, p0_n + p + flow_n(p)). xraw: N x C x Hr x Wr
+// (a window larger than the output), flow: N x 2 x H x W, p0: the crop offsets (x, y) per sample as
+// 2N contiguous floats (shape N x 2 x 1 x 1), y: N x C x H x W. mask (N x 1 x H x W, may be
 // undefined) gets 1 where the sample position lies inside [0, Wr-1] x [0, Hr-1] (closed),
 // else 0. With p0 = 0 and xraw the crop it equals warp_forward.
-void bdw_forward(Recorder& rec, const Tensor& xraw, const Tensor& flow, const Tensor& p0,
-                 const Tensor& y, const Tensor& mask);
+void warp_window_forward(Recorder& rec, const Tensor& xraw, const Tensor& flow, const Tensor& p0,
+                         const Tensor& y, const Tensor& mask);
 
-// Gradient of the boundary dilated warp by the flow only (the raw frame is data).
-void bdw_backward(Recorder& rec, const Tensor& dy, const Tensor& xraw, const Tensor& flow,
-                  const Tensor& p0, const Tensor& dflow, bool accumulate);
+// Gradient of the windowed warp by the flow only (the window is data).
+void warp_window_backward(Recorder& rec, const Tensor& dy, const Tensor& xraw, const Tensor& flow,
+                          const Tensor& p0, const Tensor& dflow, bool accumulate);
 
 }  // namespace occ::ops

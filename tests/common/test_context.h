@@ -2,7 +2,7 @@
 // One lavapipe context per test process (device creation costs ~50 ms).
 #include <memory>
 
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 
 namespace occ::testing {
 

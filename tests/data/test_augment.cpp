@@ -16,6 +16,7 @@
 
 namespace {
 using namespace occ::data;
+using occ::Rng;
 
 Sample synth_sample(int w, int h, uint64_t i, bool backward = true, bool shapes = true) {
   synth::SynthConfig cfg;

@@ -9,8 +9,8 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "base/rng.h"
 #include "data/io_util.h"
-#include "data/rng.h"
 #include "tests/common/test_data.h"
 
 #define OCCFLOW_FUZZ_NO_MAIN
@@ -22,7 +22,7 @@
 
 namespace {
 namespace fs = std::filesystem;
-using occ::data::Rng;
+using occ::Rng;
 
 fs::path corpus_dir(const std::string& target) {
   const char* src = std::getenv("OCCFLOW_SOURCE_DIR");
@@ -93,7 +93,7 @@ void replay(const std::string& target, int (*entry)(const uint8_t*, size_t), int
   std::vector<std::vector<uint8_t>> seeds;
   for (const auto& f : files) seeds.push_back(occ::data::read_bytes(f));
   ASSERT_FALSE(seeds.empty());
-  Rng rng(occ::data::derive_seed(1234, target.size(), uint64_t(target[0])));
+  Rng rng(occ::derive_seed(1234, target.size(), uint64_t(target[0])));
   QuietStderr quiet;
   int runs = 0;
   for (const auto& s : seeds) {

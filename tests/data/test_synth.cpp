@@ -14,6 +14,7 @@
 
 namespace {
 using namespace occ::data;
+using occ::Rng;
 using namespace occ::data::synth;
 
 // Mean |frame 1 - warp(frame 2, flow)| (RGB, 0..1) over pixels with no occlusion.

@@ -1,14 +1,14 @@
 // safetensors and checkpoints: round trip, bit-identical resume, and clear errors for
 // truncated, corrupted and mismatched files.
-#include "engine/checkpoint.h"
+#include "engine/io/checkpoint.h"
 
 #include <gtest/gtest.h>
 
 #include <cstring>
 #include <fstream>
 
-#include "engine/nn.h"
-#include "engine/safetensors.h"
+#include "engine/io/safetensors.h"
+#include "engine/nn/nn.h"
 #include "tests/common/test_context.h"
 #include "tests/common/test_data.h"
 

@@ -5,10 +5,10 @@
 
 #include <vector>
 
-#include "engine/arena.h"
 #include "engine/ops/conv2d.h"
-#include "engine/recorder.h"
-#include "engine/transfer.h"
+#include "engine/runtime/arena.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/transfer.h"
 #include "tests/common/test_context.h"
 
 namespace occ {
@@ -44,7 +44,7 @@ TEST(Derived, ReusedUntilTheSourceIsWritten) {
 std::vector<float> conv_alone(Context& ctx, const Tensor& x, const Tensor& w, const Tensor& b,
                               const Tensor& y, const Tensor& scratch, const ops::Conv2dParams& p) {
   Recorder rec(ctx);
-  ops::conv2d_forward(rec, x, w, b, y, p, scratch);
+  ops::conv2d_forward(rec, x, w, b, y, p, ops::conv2d_tuning(ctx), scratch);
   rec.run();
   return download(ctx, y);
 }
@@ -58,7 +58,8 @@ TEST(Derived, AConvAfterAWeightWriteSeesTheNewWeights) {
   Tensor x = a.tensor(xs), w = a.tensor(cout, xs.c, 3, 3), b = a.tensor(1, 1, 1, cout);
   Tensor y1 = a.tensor(xs.n, cout, xs.h, xs.w), y2 = a.tensor(xs.n, cout, xs.h, xs.w),
          y3 = a.tensor(xs.n, cout, xs.h, xs.w);
-  Tensor scratch = a.tensor(1, 1, 1, int(ops::conv2d_forward_scratch_floats(xs, cout, p)));
+  Tensor scratch = a.tensor(
+      1, 1, 1, int(ops::conv2d_forward_scratch_floats(xs, cout, p, ops::conv2d_tuning(ctx))));
   std::vector<float> hx(x.numel()), hw(w.numel()), hb(cout);
   for (size_t i = 0; i < hx.size(); ++i) hx[i] = float(int(i * 37 % 23) - 11) / 8.0f;
   for (size_t i = 0; i < hw.size(); ++i) hw[i] = float(int(i * 53 % 19) - 9) / 16.0f;
@@ -71,9 +72,9 @@ TEST(Derived, AConvAfterAWeightWriteSeesTheNewWeights) {
   // second conv must pack the new weights, not reuse the first conv's packing.
   {
     Recorder rec(ctx);
-    ops::conv2d_forward(rec, x, w, b, y1, p, scratch);
+    ops::conv2d_forward(rec, x, w, b, y1, p, ops::conv2d_tuning(ctx), scratch);
     rec.fill(w, 0.25f);
-    ops::conv2d_forward(rec, x, w, b, y2, p, scratch);
+    ops::conv2d_forward(rec, x, w, b, y2, p, ops::conv2d_tuning(ctx), scratch);
     rec.run();
   }
   const std::vector<float> got1 = download(ctx, y1), got2 = download(ctx, y2);

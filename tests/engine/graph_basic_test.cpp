@@ -7,8 +7,8 @@
 #include <cstdlib>
 #include <limits>
 
-#include "engine/graph.h"
-#include "engine/nn.h"
+#include "engine/graph/graph.h"
+#include "engine/nn/nn.h"
 #include "tests/common/test_context.h"
 
 namespace occ {

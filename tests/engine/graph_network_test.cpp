@@ -7,7 +7,7 @@
 #include <cmath>
 #include <map>
 
-#include "engine/nn.h"
+#include "engine/nn/nn.h"
 #include "reference/conv2d_ref.h"
 #include "reference/correlation_ref.h"
 #include "reference/ref_tensor.h"

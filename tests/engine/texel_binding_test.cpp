@@ -7,10 +7,11 @@
 #include <string>
 #include <vector>
 
-#include "engine/arena.h"
-#include "engine/kernel.h"
-#include "engine/recorder.h"
-#include "engine/transfer.h"
+#include "engine/runtime/arena.h"
+#include "engine/runtime/kernel.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/shader_set.h"
+#include "engine/runtime/transfer.h"
 #include "tests/common/test_context.h"
 
 namespace occ {
@@ -60,7 +61,7 @@ TEST(TexelBinding, ReadsAViewAtAnUnalignedOffset) {
             uint32_t(w),
             0,
             1.0f / float(w)};
-  const Kernel& k = ctx.kernels().get("conv2d_pack_input", 3, {}, 0b011);
+  const Kernel& k = ctx.kernels().get(engine_shaders()["conv2d_pack_input"], 3, {}, 0b011);
   rec.dispatch(k, {in_texels(src), in_texels(src), out(dst)}, pc, 1, 1);
   rec.run();
   std::vector<float> got = download(ctx, dst);
@@ -74,12 +75,13 @@ TEST(TexelBinding, RefusesTheWrongKindOfBinding) {
   Arena a(ctx, MemoryKind::Device, "texel-test");
   Tensor t = a.tensor(1, 1, 1, 64), dst = a.tensor(1, 1, 1, 64);
   PackPC pc{};
-  const Kernel& texel = ctx.kernels().get("conv2d_pack_input", 3, {}, 0b011);
+  const Kernel& texel = ctx.kernels().get(engine_shaders()["conv2d_pack_input"], 3, {}, 0b011);
   Recorder rec(ctx);
   std::string e = what_of([&] { rec.dispatch(texel, {in(t), in_texels(t), out(dst)}, pc, 1); });
   EXPECT_NE(e.find("conv2d_pack_input"), std::string::npos) << e;
   EXPECT_NE(e.find("read as texels"), std::string::npos) << e;
-  const Kernel& plain = ctx.kernels().get("copy_window", 2);  // storage buffers only
+  const Kernel& plain =
+      ctx.kernels().get(engine_shaders()["copy_window"], 2);  // storage buffers only
   e = what_of([&] { rec.dispatch(plain, {in_texels(t), out(dst)}, pc, 1); });
   EXPECT_NE(e.find("a storage buffer"), std::string::npos) << e;
   // RGBA32F views need the tensor to start on a 4-float boundary of its binding.

@@ -12,7 +12,7 @@
 #include <sstream>
 #include <string>
 
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 #include "net/config.h"
 #include "net/model.h"
 #include "net/model_checkpoint.h"
@@ -60,7 +60,7 @@ inline net::ModelConfig tiny_config() {
 // The tiny checkpoint's seed: its random flows leave both occlusion classes on the 70 x 50
 // test pair (with corr_normalize most seeds' flows are large enough to mark every pixel
 // occluded, and the mask test would have nothing to check).
-inline constexpr uint64_t kTinySeed = 15;
+inline constexpr uint64_t kTinySeed = 2;
 
 // Writes a weights-only checkpoint of tiny_config(), random-initialised with `seed`.
 inline void write_tiny_checkpoint(const std::filesystem::path& path, uint64_t seed = kTinySeed) {

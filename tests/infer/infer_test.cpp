@@ -15,7 +15,7 @@
 #include "data/kitti_png.h"
 #include "data/metrics.h"
 #include "data/synth/generator.h"
-#include "engine/graph.h"
+#include "engine/graph/graph.h"
 #include "net/inference.h"
 #include "net/model.h"
 #include "net/model_checkpoint.h"

@@ -6,13 +6,13 @@
 
 #include <cmath>
 
-#include "engine/graph.h"
-#include "engine/nn.h"
+#include "engine/graph/graph.h"
+#include "engine/nn/nn.h"
 #include "loss/census.h"
 #include "loss/inpainting.h"
-#include "loss/occlusion.h"
 #include "loss/photometric.h"
 #include "loss/smoothness.h"
+#include "net/occlusion.h"
 #include "reference/loss_ref.h"
 #include "tests/common/test_context.h"
 
@@ -105,7 +105,7 @@ TEST(LossGraph, OcclusionMasksFeedThePhotometricWeight) {
   Graph g(testing::context());
   Value vflow = g.input("flow", fs), vfirst = g.input("first", is);
   Value vwarped = g.parameter("warped", is);
-  loss::OcclusionMasks m = loss::occlusion_masks(g, vflow);
+  net::OcclusionMasks m = net::occlusion_masks(g, vflow);
   g.keep(m.occ, "occ");
   g.keep(m.occ_in_frame, "occ_in_frame");
   Value lp = loss::photometric(g, vfirst, vwarped, m.occ_in_frame, Value{}, half, true);
@@ -173,7 +173,7 @@ TEST(LossGraph, RejectsBadShapes) {
   Value m = g.input("m", {4, 2, 8, 8}), f3 = g.input("f3", {3, 2, 8, 8});
   EXPECT_THROW(loss::photometric(g, a, b, Value{}, Value{}, 1), std::invalid_argument);
   EXPECT_THROW(loss::photometric(g, a, b, m, Value{}, 2), std::invalid_argument);
-  EXPECT_THROW(loss::occlusion_masks(g, f3), std::invalid_argument);
+  EXPECT_THROW(net::occlusion_masks(g, f3), std::invalid_argument);
   EXPECT_THROW(
       loss::census(g, g.slice_channels(a, 0, 2), g.slice_channels(b, 0, 2), Value{}, Value{}, 2),
       std::invalid_argument);

@@ -9,8 +9,9 @@
 #include "data/dataset.h"
 #include "data/flo_io.h"
 #include "data/image_io.h"
-#include "engine/context.h"
-#include "engine/nn.h"
+#include "engine/nn/nn.h"
+#include "engine/runtime/context.h"
+#include "loss/bdw.h"
 #include "loss/census.h"
 #include "loss/photometric.h"
 #include "tests/common/test_context.h"
@@ -48,7 +49,7 @@ Losses run(const std::vector<float>& i1, const std::vector<float>& i2_src, int s
   Value p0 = g.input("p0", {2, 2, 1, 1});
   Value warped, valid;
   if (bdw) {
-    auto r = nn::bdw(g, src, f, p0);
+    auto r = loss::bdw(g, src, f, p0);
     warped = r.warped;
     valid = r.valid;
   } else {

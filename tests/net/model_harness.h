@@ -10,8 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/context.h"
-#include "engine/nn.h"
+#include "engine/nn/nn.h"
+#include "engine/runtime/context.h"
 #include "net/layout.h"
 #include "net/model.h"
 #include "reference/model_ref.h"

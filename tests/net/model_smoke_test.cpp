@@ -5,8 +5,8 @@
 #include <cmath>
 #include <cstring>
 
-#include "engine/context.h"
-#include "engine/nn.h"
+#include "engine/nn/nn.h"
+#include "engine/runtime/context.h"
 #include "net/model.h"
 #include "reference/ref_tensor.h"
 #include "tests/common/test_context.h"

@@ -44,7 +44,7 @@ TEST(OcclusionScene, MovingSquareOccludedBandsFoundVisiblePixelsNot) {
 
   Graph g(ctx());
   Value f = g.input("flow", {2 * N, 2, H, W});
-  Value m = occlusion_mask(g, f, 0.05f, 0.5f);
+  Value m = occlusion_masks(g, f, 0.05f, 0.5f).occ;
   g.keep(m, "mask");
   g.compile();
   g.upload("flow", flow);
@@ -95,7 +95,7 @@ TEST(OcclusionScene, SubpixelMotionInteriorOfTheBand) {
   }
   Graph g(ctx());
   Value f = g.input("flow", {2, 2, H, W});
-  g.keep(occlusion_mask(g, f, 0.05f, 0.5f), "mask");
+  g.keep(occlusion_masks(g, f, 0.05f, 0.5f).occ, "mask");
   g.compile();
   g.upload("flow", flow);
   g.run();

@@ -7,7 +7,7 @@
 #include <memory>
 
 #include "conformance/harness.h"
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 #include "tests/common/test_context.h"
 
 namespace {

@@ -14,7 +14,8 @@
 #include <regex>
 #include <thread>
 
-#include "engine/safetensors.h"
+#include "base/rng.h"
+#include "engine/io/safetensors.h"
 #include "tests/common/test_data.h"
 #include "tests/infer/cli.h"
 #include "tests/reliability/fixtures.h"
@@ -130,12 +131,12 @@ TEST(Faults, KillAndTermLoseNothingAndResumeBitIdentical) {
   const fs::path cfg = write_config(out, "c.json", with_val(out / "run"));
   const fs::path ckdir = out / "run" / "checkpoints", last = ckdir / "last.safetensors";
   const fs::path log = out / "run" / "log.jsonl";
-  std::mt19937 rng(7);
+  occ::Rng rng(7);
 
   // SIGKILL a random moment after the first checkpoint.
   Proc a = spawn(fmt::format("train --config {} --quiet", q(cfg)), out / "a.log");
   ASSERT_GT(wait_for_checkpoints(log, 0, a.pid), 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(rng() % 700));
+  std::this_thread::sleep_for(std::chrono::milliseconds(rng.uniform_int(0, 699)));
   ::kill(a.pid, SIGKILL);
   Ended ea = wait_for(a);
   ASSERT_EQ(ea.signal, SIGKILL) << "finished before the kill:\n" << ea.out;
@@ -158,7 +159,7 @@ TEST(Faults, KillAndTermLoseNothingAndResumeBitIdentical) {
   const int before = checkpoints_logged(log);
   Proc c = spawn(fmt::format("train --config {} --resume", q(cfg)), out / "c.log");
   ASSERT_GT(wait_for_checkpoints(log, before, c.pid), before);
-  std::this_thread::sleep_for(std::chrono::milliseconds(rng() % 700));
+  std::this_thread::sleep_for(std::chrono::milliseconds(rng.uniform_int(0, 699)));
   ::kill(c.pid, SIGTERM);
   Ended ec = wait_for(c);
   if (ec.exit != 0) {  // 0: it finished first

@@ -8,7 +8,7 @@
 #include <functional>
 
 #include "data/image_io.h"
-#include "engine/safetensors.h"
+#include "engine/io/safetensors.h"
 #include "tests/common/test_data.h"
 #include "tests/infer/cli.h"
 

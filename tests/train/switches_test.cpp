@@ -8,7 +8,7 @@
 #include <cstring>
 #include <memory>
 
-#include "engine/context.h"
+#include "engine/runtime/context.h"
 #include "reference/ref_tensor.h"
 #include "train/step_graph.h"
 

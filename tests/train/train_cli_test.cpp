@@ -13,7 +13,7 @@
 #include <fstream>
 #include <thread>
 
-#include "engine/safetensors.h"
+#include "engine/io/safetensors.h"
 #include "tests/common/occflow_binary.h"
 #include "tests/common/test_data.h"
 

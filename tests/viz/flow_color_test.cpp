@@ -7,9 +7,9 @@
 #include <cmath>
 #include <limits>
 
-#include "engine/arena.h"
-#include "engine/recorder.h"
-#include "engine/transfer.h"
+#include "engine/runtime/arena.h"
+#include "engine/runtime/recorder.h"
+#include "engine/runtime/transfer.h"
 #include "reference/flow_color_ref.h"
 #include "tests/common/test_context.h"
 

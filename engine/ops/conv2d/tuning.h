@@ -1,0 +1,55 @@
+#pragma once
+// How conv2d runs on a device: the kernel family and the knobs of the packed kernels, in
+// one value chosen once per context (conv2d_tuning(ctx): Conv2dTuning::for_device, then
+// the overrides of $OCCFLOW_CONV_TUNING) and passed to every conv2d function. Tests pass
+// their own (to force a slicing, a grid, a variant); `occflow bench ops --conv-tuning`
+// times a variant against the default. docs/BENCH.md has the measurements behind the
+// defaults.
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+namespace occ {
+class Context;
+}
+
+namespace occ::ops {
+
+struct Conv2dTuning {
+  // The packed kernels (conv2d_conv.comp and friends: a subgroup of 8 with shuffles and
+  // 64-bit integers), else the plain ones (conv2d_naive_*.comp). `naive=1` forces plain.
+  bool packed = true;
+  // A dense block's convs read one packed mirror of their input (nn::DenseInput).
+  bool mirrors = true;
+  // One packing of a weight serves every conv of a recording until it is written.
+  bool share_packed_weights = true;
+  // Input packing: 4 pixels a texel fetch where aligned; small planes in one flat range.
+  bool pack_vec4 = true, pack_flat = true;
+  // The conv kernel stores a lane's 4 consecutive outputs as one vec4 where aligned.
+  bool conv_vec4_store = true;
+  // Grad-weight: a 3x3 stride-1 conv's workgroups take all 3 kernel rows; lanes take
+  // stacks of rows; slots a lane an iteration (1-4; 1 keeps the row-by-row loop where rows
+  // fill the lanes); pixels a lane (P).
+  bool gw_all_rows = true, gw_stacked = true;
+  int gw_pieces = 2, gw_p = 2;
+  // The conv kernel's tile: P pixels x R rows x 8 M channels a lane; 0 = by shape.
+  int tile_p = 0, tile_r = 0, tile_m = 0;
+  // The packed operands of one dispatch stay under this many bytes (bigger batches run
+  // in slices of samples, a big sample in chunks of channel blocks).
+  uint64_t max_packed_bytes = 64ull << 20;
+  // Workgroups a grid row holds before the grid adds rows (maxComputeWorkGroupCount[0]).
+  uint32_t max_grid_x = 65535;
+
+  // The device's choice (packed where it supports the kernels), then $OCCFLOW_CONV_TUNING.
+  static Conv2dTuning for_device(Context& ctx);
+  // Applies "key=value,key=value" (the field names above, naive=1 for packed=0); throws
+  // std::invalid_argument naming an unknown key or a bad value.
+  void apply(std::string_view overrides);
+  // The fields as "key=value,..." (bench output).
+  std::string str() const;
+};
+
+// The context's tuning (made once, on first use).
+const Conv2dTuning& conv2d_tuning(Context& ctx);
+
+}  // namespace occ::ops
