@@ -12,9 +12,9 @@ endif()
 option(OCCFLOW_WERROR "Treat warnings as errors" OFF)
 option(OCCFLOW_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(OCCFLOW_TESTS "Build the test suite" ON)
-# Unity builds of the CLI and the tests (their files share heavy headers: gtest, CLI11,
-# json): a fresh build about a minute shorter on 2 cores. Off for quicker incremental builds.
-option(OCCFLOW_UNITY "Unity-build the CLI and the test executables" ON)
+# Unity builds of the test executables (their files share heavy headers: gtest, json): a
+# fresh build shorter on 2 cores. Off for quicker incremental builds.
+option(OCCFLOW_UNITY "Unity-build the test executables" ON)
 
 add_compile_options(-Wall -Wextra)
 if(OCCFLOW_WERROR)
@@ -80,14 +80,9 @@ add_executable(occflow ${tool_srcs})
 target_link_libraries(occflow PRIVATE ${OCCFLOW_ALL_LAYERS} CLI11::CLI11 nlohmann_json::nlohmann_json)
 # The CLI's files only parse flags and call the libraries (where the work is, at -O3):
 # -O1 halves their build, the longest of the project (CLI11 is header-only).
-# (A target option, after the build type's -O3: per-file options would keep them out of the
-# unity build.)
-target_compile_options(occflow PRIVATE -O1)
+target_compile_options(occflow PRIVATE -O1)  # after the build type's -O3, so it wins
 # Every tools/cmd_*.cpp includes the header-only CLI11, fmt and nlohmann-json: parsed once
 # into a precompiled header instead of in each file (most of the CLI's build time).
-if(OCCFLOW_UNITY)
-  set_target_properties(occflow PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 7)
-endif()
 target_precompile_headers(occflow PRIVATE <CLI/CLI.hpp> <fmt/format.h> <nlohmann/json.hpp>
                           <filesystem> <string> <vector>)
 

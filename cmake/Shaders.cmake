@@ -14,6 +14,18 @@ function(occflow_add_shaders target dir set_fn)
   set(headers "")
   set(includes "")
   set(entries "")
+  # Entries first, then the storage variants (at known indices, so an entry can point to
+  # its variant): a shader that declares TEXELS inputs is compiled a second time with
+  # OCC_TEXELS_AS_STORAGE (shaders/engine/common.glsl) as <name>__storage.
+  set(variants "")
+  foreach(comp ${comps})
+    file(READ ${comp} text)
+    if(text MATCHES "TEXELS\\(")
+      list(APPEND variants ${comp})
+    endif()
+  endforeach()
+  list(LENGTH comps n_comps)
+  set(vi ${n_comps})
   foreach(comp ${comps})
     get_filename_component(name ${comp} NAME_WE)
     set(spv ${outdir}/${name}.spv)
@@ -28,7 +40,31 @@ function(occflow_add_shaders target dir set_fn)
       VERBATIM)
     list(APPEND headers ${hdr})
     string(APPEND includes "#include \"${name}.spv.h\"\n")
-    string(APPEND entries "    {\"${name}\", occ_spv_${name}, sizeof(occ_spv_${name}) / 4},\n")
+    list(FIND variants ${comp} has_variant)
+    if(has_variant GREATER -1)
+      string(APPEND entries
+             "    {\"${name}\", occ_spv_${name}, sizeof(occ_spv_${name}) / 4, &kBlobs[${vi}]},\n")
+      math(EXPR vi "${vi} + 1")
+    else()
+      string(APPEND entries "    {\"${name}\", occ_spv_${name}, sizeof(occ_spv_${name}) / 4, nullptr},\n")
+    endif()
+  endforeach()
+  foreach(comp ${variants})
+    get_filename_component(name ${comp} NAME_WE)
+    set(vname ${name}__storage)
+    set(spv ${outdir}/${vname}.spv)
+    set(hdr ${outdir}/${vname}.spv.h)
+    add_custom_command(
+      OUTPUT ${hdr}
+      COMMAND ${glslang} -DOCC_TEXELS_AS_STORAGE=1 -o ${spv} ${comp}
+      COMMAND ${SPIRV_VAL} --target-env vulkan1.2 ${spv}
+      COMMAND ${glslang} -DOCC_TEXELS_AS_STORAGE=1 --vn occ_spv_${vname} -o ${hdr} ${comp}
+      DEPENDS ${comp} ${incs}
+      COMMENT "glslang ${owner}/${name}.comp (storage reads)"
+      VERBATIM)
+    list(APPEND headers ${hdr})
+    string(APPEND includes "#include \"${vname}.spv.h\"\n")
+    string(APPEND entries "    {\"${vname}\", occ_spv_${vname}, sizeof(occ_spv_${vname}) / 4, nullptr},\n")
   endforeach()
   set(reg ${outdir}/${set_fn}.cpp)
   file(WRITE ${reg}.in

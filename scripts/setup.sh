@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs any missing Debian 12 package the project needs (as root) and builds it.
+# Installs any missing Debian 12 package the project needs (as root), fetches SwiftShader
+# (scripts/swiftshader.sh) and builds the project.
 # Usage: scripts/setup.sh   (idempotent; used by scripts/demo.sh and scripts/test.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,6 +27,9 @@ if [ ${#missing[@]} -gt 0 ]; then
   apt-get update -qq
   apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
+
+# SwiftShader, a second Vulkan driver for the test suite (not fatal: its tests then skip).
+scripts/swiftshader.sh >/dev/null || true
 
 if [ ! -f build/build.ninja ]; then
   cmake --preset release -DOCCFLOW_WERROR=ON >/dev/null

@@ -7,8 +7,12 @@ target_include_directories(occflow_testing PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(occflow_testing PUBLIC GTest::gtest)
 
 set(OCCFLOW_LVP_ICD /usr/share/vulkan/icd.d/lvp_icd.x86_64.json)
+# LP_NUM_THREADS=1: ctest -j$(nproc) runs a test a core, and two lavapipe thread pools on
+# the same cores slow each other about 2x (net and train side by side: 222 s with lavapipe's
+# default threads, 109 s with one each).
 set(OCCFLOW_TEST_ENV
     "VK_ICD_FILENAMES=${OCCFLOW_LVP_ICD}"
+    "LP_NUM_THREADS=1"
     "OCCFLOW_TEST_DATA=${CMAKE_SOURCE_DIR}/../shared/data"
     "OCCFLOW_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
     "OCCFLOW_BINARY=$<TARGET_FILE:occflow>")
@@ -29,6 +33,8 @@ foreach(area_dir ${areas})
   if(OCCFLOW_UNITY)
     set_target_properties(test_${area} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 6)
   endif()
+  # The tests drive the libraries (built at -O3) and compare; -O1 shortens their build.
+  target_compile_options(test_${area} PRIVATE -O1)
   # gtest, fmt and nlohmann-json parsed once for all test executables (one precompiled
   # header, shared: the targets' flags are the same).
   if(NOT occflow_test_pch)
@@ -52,10 +58,55 @@ add_test(NAME reliability_faults COMMAND test_reliability --gtest_filter=Faults.
 set_tests_properties(reliability reliability_faults PROPERTIES
   ENVIRONMENT "${OCCFLOW_TEST_ENV}" TIMEOUT 900)
 
+# The suites that run on SwiftShader too (docs/BENCH.md has each one's time there).
+set(OCCFLOW_SWIFTSHADER_AREAS ops loss net train engine)
+# Model.SwappingFramesSwapsTheFlows takes 48 s there (its convs on the plain kernels:
+# SwiftShader's subgroups of 4 cannot run the packed ones), 12 s on lavapipe.
+set(OCCFLOW_SWIFTSHADER_ARGS_net --gtest_filter=-Model.SwappingFramesSwapsTheFlows)
+
+
+# The conformance suite once more under the Khronos validation layer: any message fails.
+if(TARGET test_ops)
+  add_test(NAME ops_validated COMMAND test_ops)
+  set_tests_properties(ops_validated PROPERTIES
+    ENVIRONMENT "${OCCFLOW_TEST_ENV};OCCFLOW_VALIDATE=1;OCCFLOW_CONFORMANCE_QUICK=1" TIMEOUT 900)
+  # And as on a minimal device (engine/runtime/context.h): the Vulkan minimum limits (texel
+  # bindings past 65,536 texels take the storage-buffer variants, 256-byte alignments) and
+  # a discrete GPU's memory (staging copies for every upload, download and fill).
+  add_test(NAME ops_min_limits COMMAND test_ops)
+  set_tests_properties(ops_min_limits PROPERTIES
+    ENVIRONMENT
+    "${OCCFLOW_TEST_ENV};OCCFLOW_MIN_LIMITS=1;OCCFLOW_FORCE_STAGING=1;OCCFLOW_CONFORMANCE_QUICK=1"
+    TIMEOUT 900)
+endif()
+if(TARGET test_engine)
+  add_test(NAME engine_staging COMMAND test_engine)
+  set_tests_properties(engine_staging PROPERTIES
+    ENVIRONMENT "${OCCFLOW_TEST_ENV};OCCFLOW_FORCE_STAGING=1;OCCFLOW_MIN_LIMITS=1" TIMEOUT 900)
+endif()
+
+# A second Vulkan implementation, SwiftShader (scripts/swiftshader.sh fetches it): the
+# conformance suite and the loss, net and train tests on it. Skipped, saying why, where the
+# driver is not there.
+set(OCCFLOW_SWIFTSHADER_ICD "$ENV{HOME}/.cache/occflow/swiftshader/usr/lib/chromium/vk_swiftshader_icd.json"
+    CACHE FILEPATH "SwiftShader's Vulkan ICD manifest (scripts/swiftshader.sh)")
+string(REPLACE "VK_ICD_FILENAMES=${OCCFLOW_LVP_ICD}" "VK_ICD_FILENAMES=${OCCFLOW_SWIFTSHADER_ICD}"
+       OCCFLOW_SWIFTSHADER_ENV "${OCCFLOW_TEST_ENV}")
+foreach(area ${OCCFLOW_SWIFTSHADER_AREAS})
+  if(TARGET test_${area})
+    add_test(NAME swiftshader_${area}
+             COMMAND ${CMAKE_SOURCE_DIR}/tests/on_driver.sh ${OCCFLOW_SWIFTSHADER_ICD}
+                     $<TARGET_FILE:test_${area}> ${OCCFLOW_SWIFTSHADER_ARGS_${area}})
+    set_tests_properties(swiftshader_${area} PROPERTIES ENVIRONMENT "${OCCFLOW_SWIFTSHADER_ENV}"
+                         SKIP_RETURN_CODE 77 TIMEOUT 900)
+  endif()
+endforeach()
+
 # ctest -j starts the longest first (seconds on this 2-core machine), so that a fresh clone,
 # with no timings of its own yet, does not end on one long test running alone.
 foreach(t_cost reliability_faults:170 reliability:100 infer:95 net:90 learning:85 ops:80
-        train:65 ops_validated:55)
+        train:65 ops_min_limits:60 ops_validated:55 swiftshader_net:55 swiftshader_train:35
+        engine_staging:30 swiftshader_ops:30 swiftshader_engine:22)
   string(REPLACE ":" ";" pair ${t_cost})
   list(GET pair 0 t)
   list(GET pair 1 c)
@@ -63,10 +114,3 @@ foreach(t_cost reliability_faults:170 reliability:100 infer:95 net:90 learning:8
     set_tests_properties(${t} PROPERTIES COST ${c})
   endif()
 endforeach()
-
-# The conformance suite once more under the Khronos validation layer: any message fails.
-if(TARGET test_ops)
-  add_test(NAME ops_validated COMMAND test_ops)
-  set_tests_properties(ops_validated PROPERTIES
-    ENVIRONMENT "${OCCFLOW_TEST_ENV};OCCFLOW_VALIDATE=1;OCCFLOW_CONFORMANCE_QUICK=1" TIMEOUT 900)
-endif()

@@ -1,4 +1,5 @@
-// occflow devices: lists the Vulkan devices and which one would be chosen.
+// occflow devices: lists the Vulkan devices in the default order (and why) and which one
+// is chosen.
 #include <fmt/format.h>
 
 #include "engine/runtime/context.h"
@@ -8,10 +9,14 @@ namespace {
 
 int run_devices() {
   auto devs = occ::Context::list_devices();
-  fmt::print("{:>5}  {:<40} {:<10} {:>10}  {}\n", "index", "name", "type", "memory", "driver");
-  for (const auto& d : devs)
-    fmt::print("{:>5}  {:<40} {:<10} {:>7.1f} GB  {}\n", d.index, d.name, d.type,
-               d.device_local_bytes / 1e9, d.driver);
+  fmt::print("{:>5}  {:>5}  {:<40} {:<10} {:>10}  {:<24} {}\n", "order", "index", "name", "type",
+             "memory", "driver", "why");
+  int order = 0;
+  for (const auto& r : occ::Context::device_order(devs)) {
+    const auto& d = devs[r.index];
+    fmt::print("{:>5}  {:>5}  {:<40} {:<10} {:>7.1f} GB  {:<24} {}\n", ++order, d.index, d.name,
+               d.type, d.device_local_bytes / 1e9, d.driver, r.why);
+  }
   occ::ContextOptions o;
   o.quiet = true;
   occ::Context ctx(o);

@@ -129,12 +129,18 @@ DeviceInfo describe(VkPhysicalDevice pd, uint32_t index) {
   return d;
 }
 
-int rank(const std::string& type) {
+int type_rank(const std::string& type) {
   if (type == "discrete") return 0;
   if (type == "integrated") return 1;
   if (type == "virtual") return 2;
   if (type == "cpu") return 3;
   return 4;
+}
+
+// Among CPU drivers, lavapipe trains faster than SwiftShader on this project's kernels
+// (docs/BENCH.md, "lavapipe and SwiftShader").
+int cpu_rank(const DeviceInfo& d) {
+  return d.type == "cpu" && lower(d.name).find("llvmpipe") == std::string::npos ? 1 : 0;
 }
 
 uint32_t choose_device(const std::vector<DeviceInfo>& infos, const std::string& selector) {
@@ -158,10 +164,7 @@ uint32_t choose_device(const std::vector<DeviceInfo>& infos, const std::string& 
     throw std::runtime_error(
         fmt::format("no Vulkan device matches '{}'; available:{}", selector, names));
   }
-  uint32_t best = 0;
-  for (const auto& d : infos)
-    if (rank(d.type) < rank(infos[best].type)) best = d.index;
-  return best;
+  return Context::device_order(infos).front().index;
 }
 
 std::string default_cache_path(const VkPhysicalDeviceProperties& p) {
@@ -195,6 +198,35 @@ std::vector<DeviceInfo> Context::list_devices() {
     throw;
   }
   vkDestroyInstance(inst, nullptr);
+  return out;
+}
+
+void Context::clamp_to_minimum_limits(VkPhysicalDeviceLimits& l) {
+  l.maxTexelBufferElements = std::min<uint32_t>(l.maxTexelBufferElements, 65536);
+  l.maxStorageBufferRange = std::min<uint32_t>(l.maxStorageBufferRange, 1u << 27);
+  for (uint32_t& c : l.maxComputeWorkGroupCount) c = std::min<uint32_t>(c, 65535);
+  l.maxComputeSharedMemorySize = std::min<uint32_t>(l.maxComputeSharedMemorySize, 16384);
+  l.maxPushConstantsSize = std::min<uint32_t>(l.maxPushConstantsSize, 128);
+  l.minStorageBufferOffsetAlignment =
+      std::max<VkDeviceSize>(l.minStorageBufferOffsetAlignment, 256);
+  l.minTexelBufferOffsetAlignment = std::max<VkDeviceSize>(l.minTexelBufferOffsetAlignment, 256);
+}
+
+std::vector<RankedDevice> Context::device_order(const std::vector<DeviceInfo>& infos) {
+  std::vector<RankedDevice> out;
+  for (const auto& d : infos) {
+    std::string why = d.type == "discrete"     ? "a discrete GPU"
+                      : d.type == "integrated" ? "an integrated GPU"
+                      : d.type == "virtual"    ? "a virtual GPU"
+                      : d.type == "cpu"
+                          ? (cpu_rank(d) == 0 ? "a CPU driver, lavapipe (the faster one here)"
+                                              : "a CPU driver, slower than lavapipe here")
+                          : "another kind of device";
+    out.push_back({d.index, why, type_rank(d.type) * 2 + cpu_rank(d)});
+  }
+  // Stable: among equals, the driver's enumeration order.
+  std::stable_sort(out.begin(), out.end(),
+                   [](const RankedDevice& a, const RankedDevice& b) { return a.rank < b.rank; });
   return out;
 }
 
@@ -236,6 +268,12 @@ Context::Context(const ContextOptions& opts) {
   VkPhysicalDeviceProperties props{};
   vkGetPhysicalDeviceProperties(physical_, &props);
   limits_ = props.limits;
+  min_limits_ = opts.min_limits == 1;
+  if (opts.min_limits < 0) {
+    const char* e = std::getenv("OCCFLOW_MIN_LIMITS");
+    min_limits_ = e && *e && std::string(e) != "0";
+  }
+  if (min_limits_) clamp_to_minimum_limits(limits_);
   timestamp_period_ns_ = props.limits.timestampPeriod;
   vkGetPhysicalDeviceMemoryProperties(physical_, &mem_props_);
   for (uint32_t i = 0; i < mem_props_.memoryTypeCount; ++i) {
@@ -244,6 +282,12 @@ Context::Context(const ContextOptions& opts) {
                       VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
     if ((f & want) == want && (is_cpu() || info_.type == "integrated")) unified_memory_ = true;
   }
+  bool staging = opts.force_staging == 1;
+  if (opts.force_staging < 0) {
+    const char* e = std::getenv("OCCFLOW_FORCE_STAGING");
+    staging = e && *e && std::string(e) != "0";
+  }
+  if (staging) unified_memory_ = false;
 
   uint32_t nq = 0;
   vkGetPhysicalDeviceQueueFamilyProperties(physical_, &nq, nullptr);
@@ -312,8 +356,8 @@ Context::Context(const ContextOptions& opts) {
   }
   kernels_ = std::make_unique<KernelCache>(device_, pipeline_cache_);
   if (!opts.quiet && std::getenv("OCCFLOW_QUIET") == nullptr)
-    fmt::print(stderr, "occflow: device {} ({}){}\n", info_.name, info_.type,
-               validation_ ? ", validation on" : "");
+    fmt::print(stderr, "occflow: device {} ({}){}{}\n", info_.name, info_.type,
+               validation_ ? ", validation on" : "", min_limits_ ? ", minimum limits" : "");
 }
 
 Context::~Context() {

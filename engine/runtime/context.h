@@ -1,7 +1,8 @@
 #pragma once
 // The Vulkan context: one headless instance, one device, one compute queue per process.
 // Device choice: ContextOptions::device, else $OCCFLOW_DEVICE (an index or a substring of
-// the name), else the first discrete GPU, then integrated, then anything (lavapipe).
+// the name), else Context::device_order's first: a discrete GPU, then integrated, then
+// virtual, then a CPU driver (lavapipe before SwiftShader: faster here), then the rest.
 #include <vulkan/vulkan.h>
 
 #include <atomic>
@@ -27,11 +28,26 @@ struct DeviceInfo {
   uint64_t device_local_bytes = 0;
 };
 
+// A device's place in the default order, and why.
+struct RankedDevice {
+  uint32_t index = 0;
+  std::string why;
+  int rank = 0;  // lower first
+};
+
 struct ContextOptions {
   std::string device;          // empty: $OCCFLOW_DEVICE, then the default rule
   int validate = -1;           // -1: $OCCFLOW_VALIDATE; 0 off; 1 on
   bool quiet = false;          // no "using device" line
   std::string pipeline_cache;  // file; empty: default location, "-": none
+  // -1: $OCCFLOW_MIN_LIMITS; 1: see the device's limits clamped to the Vulkan minimums
+  // (Context::clamp_to_minimum_limits), so a run on lavapipe takes the paths a minimal
+  // device takes; 0: the device's own.
+  int min_limits = -1;
+  // -1: $OCCFLOW_FORCE_STAGING; 1: treat device memory as a discrete GPU's (not mapped:
+  // uploads, downloads and fills go through staging buffers and copies), the path a
+  // discrete GPU takes, on any device; 0: unified memory where the device has it.
+  int force_staging = -1;
 };
 
 class Context {
@@ -42,6 +58,8 @@ class Context {
   Context& operator=(const Context&) = delete;
 
   static std::vector<DeviceInfo> list_devices();
+  // The default order of `infos` (the first is chosen when nothing names a device).
+  static std::vector<RankedDevice> device_order(const std::vector<DeviceInfo>& infos);
 
   VkInstance instance() const { return instance_; }
   VkPhysicalDevice physical() const { return physical_; }
@@ -49,7 +67,15 @@ class Context {
   VkQueue queue() const { return queue_; }
   uint32_t queue_family() const { return queue_family_; }
   const DeviceInfo& info() const { return info_; }
+  // The device's limits (clamped to the Vulkan minimums when min_limits is on).
   const VkPhysicalDeviceLimits& limits() const { return limits_; }
+  bool min_limits() const { return min_limits_; }
+  // The limits the engine relies on, at most their Vulkan 1.2 minimum (alignments at least
+  // the largest value the spec allows): maxTexelBufferElements 65,536,
+  // maxStorageBufferRange 2^27, maxComputeWorkGroupCount 65,535 a dimension,
+  // maxComputeSharedMemorySize 16,384, maxPushConstantsSize 128, storage and texel offset
+  // alignments 256.
+  static void clamp_to_minimum_limits(VkPhysicalDeviceLimits& l);
   bool is_cpu() const { return info_.type == "cpu"; }
   // Device-local memory is also host-visible (lavapipe, integrated GPUs, ReBAR): no staging.
   bool unified_memory() const { return unified_memory_; }
@@ -111,6 +137,7 @@ class Context {
   bool unified_memory_ = false;
   bool timestamps_ = false;
   bool shader_int64_ = false;
+  bool min_limits_ = false;
   double timestamp_period_ns_ = 1.0;
   bool validation_ = false;
   std::atomic<uint64_t> validation_count_{0};

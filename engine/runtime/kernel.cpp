@@ -43,6 +43,8 @@ const Kernel& KernelCache::get(const ShaderBlob& shader, uint32_t bindings,
 
   auto k = std::make_unique<Kernel>();
   k->name = shader.name;
+  k->shader = &shader;
+  k->spec = spec;
   k->bindings = bindings;
   k->texel_mask = texel_mask;
   std::vector<VkDescriptorSetLayoutBinding> binds(bindings);

@@ -23,6 +23,8 @@ constexpr uint32_t kMaxPushConstantBytes = 128;
 
 struct Kernel {
   std::string name;
+  const ShaderBlob* shader = nullptr;
+  std::vector<int32_t> spec;
   uint32_t bindings = 0;
   uint32_t texel_mask = 0;  // bit i: binding i is a uniform texel buffer
   VkDescriptorSetLayout set_layout = VK_NULL_HANDLE;

@@ -10,6 +10,7 @@
 #include "engine/runtime/buffer.h"
 #include "engine/runtime/context.h"
 #include "engine/runtime/error.h"
+#include "engine/runtime/shader_set.h"
 
 namespace occ {
 namespace {
@@ -169,8 +170,27 @@ VkBufferView Recorder::texel_view(VkBuffer buf, uint64_t offset, uint64_t range,
   return v;
 }
 
-void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings, const void* pc,
-                        uint32_t pc_size, uint32_t gx, uint32_t gy, uint32_t gz) {
+bool Recorder::needs_storage_texels(const Kernel& k, std::initializer_list<Access> bindings) const {
+  if (!k.texel_mask || !k.shader || !k.shader->storage_variant) return false;
+  const uint64_t a = alignment(ctx_);
+  for (const Access& acc : bindings) {
+    if (!acc.texel_floats || !acc.tensor.defined()) continue;
+    const Tensor& t = acc.tensor;
+    const uint64_t lo = t.offset() / a * a, hi = t.offset() + t.byte_extent();
+    const uint64_t tb = 4ull * acc.texel_floats;
+    if ((hi - lo + tb - 1) / tb > ctx_.limits().maxTexelBufferElements) return true;
+  }
+  return false;
+}
+
+void Recorder::dispatch(const Kernel& requested, std::initializer_list<Access> bindings,
+                        const void* pc, uint32_t pc_size, uint32_t gx, uint32_t gy, uint32_t gz) {
+  // A texel binding past maxTexelBufferElements: the shader's variant that reads the same
+  // bytes from storage buffers (shader_set.h), bound as storage.
+  const bool storage_texels = needs_storage_texels(requested, bindings);
+  const Kernel& k = storage_texels ? ctx_.kernels().get(*requested.shader->storage_variant,
+                                                        requested.bindings, requested.spec, 0)
+                                   : requested;
   if (bindings.size() != k.bindings)
     throw std::invalid_argument(
         fmt::format("kernel '{}' takes {} bindings, got {}", k.name, k.bindings, bindings.size()));
@@ -196,29 +216,38 @@ void Recorder::dispatch(const Kernel& k, std::initializer_list<Access> bindings,
     const Tensor& t = acc.tensor;
     if (!t.defined())
       throw std::invalid_argument(fmt::format("kernel '{}': an undefined tensor bound", k.name));
-    const bool texel = (k.texel_mask >> i) & 1u;
-    if (texel != (acc.texel_floats != 0) || (texel && acc.write))
-      throw std::invalid_argument(fmt::format(
-          "kernel '{}': binding {} must be {}", k.name, i,
-          texel ? "read as texels (in_texels / in_texels4)" : "a storage buffer (in / out)"));
+    const bool declared_texel = (requested.texel_mask >> i) & 1u;
+    const bool texel = declared_texel && !storage_texels;
+    if (declared_texel != (acc.texel_floats != 0) || (declared_texel && acc.write))
+      throw std::invalid_argument(fmt::format("kernel '{}': binding {} must be {}", k.name, i,
+                                              declared_texel
+                                                  ? "read as texels (in_texels / in_texels4)"
+                                                  : "a storage buffer (in / out)"));
     uint64_t lo = t.offset() / a * a;
     uint64_t hi = t.offset() + t.byte_extent();
     if (hi > t.buffer()->size())
       throw std::out_of_range(fmt::format("kernel '{}': tensor {} runs past buffer '{}'", k.name,
                                           t.shape().str(), t.buffer()->label()));
     uint64_t range;
-    if (texel) {
+    if (declared_texel) {
       const uint64_t tb = 4ull * acc.texel_floats;
       range = std::max<uint64_t>((hi - lo + tb - 1) / tb * tb, tb);
       if ((t.offset() - lo) % tb != 0 || lo + range > t.buffer()->size())
         throw std::invalid_argument(
             fmt::format("kernel '{}': tensor {} is not whole {}-float texels", k.name,
                         t.shape().str(), acc.texel_floats));
-      if (range / tb > lim.maxTexelBufferElements)
+      if (texel && range / tb > lim.maxTexelBufferElements)
         throw std::runtime_error(fmt::format(
             "kernel '{}': a texel binding of {} texels exceeds maxTexelBufferElements ({})", k.name,
             range / tb, lim.maxTexelBufferElements));
-      views[i] = texel_view(t.buffer()->handle(), lo, range, acc.texel_floats);
+      if (texel)
+        views[i] = texel_view(t.buffer()->handle(), lo, range, acc.texel_floats);
+      else if (range > lim.maxStorageBufferRange)
+        throw std::runtime_error(fmt::format(
+            "kernel '{}': a binding of {:.1f} MiB exceeds maxStorageBufferRange ({:.1f} MiB) and "
+            "{} texels maxTexelBufferElements ({})",
+            k.name, range / 1048576.0, lim.maxStorageBufferRange / 1048576.0, range / tb,
+            lim.maxTexelBufferElements));
     } else {
       range = std::max<uint64_t>((hi - lo + 3) / 4 * 4, 4);
       if (range > lim.maxStorageBufferRange)

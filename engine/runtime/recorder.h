@@ -145,6 +145,8 @@ class Recorder {
   void hazard_check(const std::vector<Range>& reads, const std::vector<Range>& writes);
   void barrier();
   VkDescriptorSet allocate_set(VkDescriptorSetLayout layout);
+  // Whether a texel binding passes maxTexelBufferElements (then the storage variant runs).
+  bool needs_storage_texels(const Kernel& k, std::initializer_list<Access> bindings) const;
   VkBufferView texel_view(VkBuffer buf, uint64_t offset, uint64_t range, uint32_t texel_floats);
 
   Context& ctx_;

@@ -13,6 +13,9 @@ struct ShaderBlob {
   const char* name;  // file name without .comp
   const uint32_t* words;
   std::size_t word_count;
+  // The same shader reading its TEXELS inputs from storage buffers (shaders/engine/
+  // common.glsl), for bindings past maxTexelBufferElements; nullptr when it has none.
+  const ShaderBlob* storage_variant;
 };
 
 struct ShaderSet {

@@ -12,8 +12,8 @@ layout(constant_id = 0) const bool ACCUM = false;
 layout(constant_id = 1) const bool FLAT = false;
 // a and b as R32F uniform texel buffers: a vector gather on lavapipe, where a storage-buffer
 // load is a per-lane loop.
-layout(set = 0, binding = 0) uniform samplerBuffer A;
-layout(set = 0, binding = 1) uniform samplerBuffer B;
+TEXELS(0, A)
+TEXELS(1, B)
 TENSOR_BUFFER(2, Y)
 layout(push_constant) uniform PC {
   uint a_off, b_off, y_off;
@@ -41,8 +41,8 @@ void main() {
     c = gl_WorkGroupID.y - n * pc.c;
   }
   const uint bc = pc.b_channels == 1u ? 0u : c;
-  const float a = texelFetch(A, int(pc.a_off + n * pc.a_ns + c * pc.a_cs + p)).x;
-  const float b = texelFetch(B, int(pc.b_off + n * pc.b_ns + bc * pc.b_cs + p)).x;
+  const float a = FETCH1(A, pc.a_off + n * pc.a_ns + c * pc.a_cs + p);
+  const float b = FETCH1(B, pc.b_off + n * pc.b_ns + bc * pc.b_cs + p);
   const float v =
       pc.mode == 1u ? pc.alpha * a * b : pc.alpha * a + (pc.beta != 0.0 ? pc.beta * b : 0.0);
   const uint yi = pc.y_off + n * pc.y_ns + c * pc.y_cs + p;

@@ -24,4 +24,23 @@ uint div_small(uint a, uint b, float inv_b) {
 #define TENSOR_BUFFER_WO(binding_, name_) \
   layout(std430, set = 0, binding = binding_) writeonly buffer name_##_buf { float name_[]; };
 
+// Read-only inputs bound as uniform texel buffers (the kernel's texel mask; the host binds
+// in_texels / in_texels4), read with FETCH1 (R32F views: a float) or FETCH4 (RGBA32F
+// views: a vec4). Each such shader is also compiled with OCC_TEXELS_AS_STORAGE, which
+// reads the same bytes from a read-only storage buffer (the same range and indices): the
+// recorder takes that variant where a binding has more texels than the device's
+// maxTexelBufferElements (65,536 at the Vulkan minimum).
+#ifdef OCC_TEXELS_AS_STORAGE
+#define TEXELS(binding_, name_) \
+  layout(std430, set = 0, binding = binding_) readonly buffer name_##_tb { float name_##_d[]; };
+#define FETCH1(name_, i_) (name_##_d[(i_)])
+#define FETCH4(name_, i_)                                                       \
+  vec4(name_##_d[4u * uint(i_)], name_##_d[4u * uint(i_) + 1u], name_##_d[4u * uint(i_) + 2u], \
+       name_##_d[4u * uint(i_) + 3u])
+#else
+#define TEXELS(binding_, name_) layout(set = 0, binding = binding_) uniform samplerBuffer name_;
+#define FETCH1(name_, i_) (texelFetch(name_, int(i_)).x)
+#define FETCH4(name_, i_) (texelFetch(name_, int(i_)))
+#endif
+
 #endif

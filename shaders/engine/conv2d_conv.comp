@@ -44,8 +44,8 @@ layout(constant_id = 7) const int NCH = 8 * MAXM;
 layout(constant_id = 8) const int CU = 8;
 // Both packed operands are uniform texel buffers (RGBA32F) read 8 floats at a time: on
 // lavapipe a texel fetch is a vector gather, while a storage-buffer load is a per-lane loop.
-layout(set = 0, binding = 0) uniform samplerBuffer XP;
-layout(set = 0, binding = 1) uniform samplerBuffer WP;
+TEXELS(0, XP)
+TEXELS(1, WP)
 TENSOR_BUFFER_RO(2, Bs)
 TENSOR_BUFFER(3, Y)
 // VEC4_STORE (P = 4 consecutive pixels a lane, every Y offset and stride a multiple of 4):
@@ -65,11 +65,15 @@ layout(push_constant) uniform PC {
 
 
 // The 8 floats of block i (texels 2i, 2i + 1).
-void load8(samplerBuffer t, uint i, out float f[8]) {
-  vec4 a = texelFetch(t, int(2u * i)), b = texelFetch(t, int(2u * i + 1u));
-  f[0] = a.x; f[1] = a.y; f[2] = a.z; f[3] = a.w;
-  f[4] = b.x; f[5] = b.y; f[6] = b.z; f[7] = b.w;
-}
+#define DEFINE_LOAD8(T)                                             \
+  void load8_##T(uint i, out float f[8]) {                          \
+    vec4 a = FETCH4(T, 2u * i), b = FETCH4(T, 2u * i + 1u);          \
+    f[0] = a.x; f[1] = a.y; f[2] = a.z; f[3] = a.w;                 \
+    f[4] = b.x; f[5] = b.y; f[6] = b.z; f[7] = b.w;                 \
+  }
+DEFINE_LOAD8(WP)
+DEFINE_LOAD8(XP)
+
 
 void main() {
   const uint lane = gl_SubgroupInvocationID;
@@ -105,13 +109,13 @@ void main() {
       float xin[MAXR + MAXK - 1][MAXP + MAXK - 1][8];
       [[unroll]] for (int t = 0; t < R + K - 1; ++t)
         [[unroll]] for (int m = 0; m < P + K - 1; ++m)
-          load8(XP, cbase + uint(t * DIL) * pc.wp + uint(m * DIL), xin[t][m]);
+          load8_XP(cbase + uint(t * DIL) * pc.wp + uint(m * DIL), xin[t][m]);
       // Every weight of this channel block: (tap, mm) -> the 8 input channels of output
       // channel 8 mm + lane.
       float wv[MAXK * MAXK][MAXM][8];
       [[unroll]] for (int t = 0; t < K * K; ++t)
         [[unroll]] for (int mm = 0; mm < M; ++mm)
-          load8(WP, wbase + ((cb * uint(K * K) + uint(t)) * uint(M) + uint(mm)) * 8u, wv[t][mm]);
+          load8_WP(wbase + ((cb * uint(K * K) + uint(t)) * uint(M) + uint(mm)) * 8u, wv[t][mm]);
       // One output channel at a time: its R x P accumulators can stay in registers while
       // all 8 x K x K products of the block go in (x and w are re-read from the stack).
       [[unroll]] for (int mm = 0; mm < M; ++mm) {
@@ -133,11 +137,11 @@ void main() {
       [[unroll]] for (int kx = 0; kx < K; ++kx) {
         const uint wt = wbase + ((cb * uint(K * K) + uint(ky * K + kx)) * uint(M)) * 8u;
         float wv[MAXM][8];
-        [[unroll]] for (int mm = 0; mm < M; ++mm) load8(WP, wt + uint(mm) * 8u, wv[mm]);
+        [[unroll]] for (int mm = 0; mm < M; ++mm) load8_WP(wt + uint(mm) * 8u, wv[mm]);
         [[unroll]] for (int r = 0; r < R; ++r) {
           float xv[MAXP][8];
           [[unroll]] for (int j = 0; j < P; ++j)
-            load8(XP, cbase + uint(STRIDE * r + ky * DIL) * pc.wp + uint(STRIDE * j + kx * DIL), xv[j]);
+            load8_XP(cbase + uint(STRIDE * r + ky * DIL) * pc.wp + uint(STRIDE * j + kx * DIL), xv[j]);
           [[unroll]] for (int mm = 0; mm < M; ++mm) {
             [[unroll]] for (int c = 0; c < CU; ++c) {
 #define LANE(L)                                                                  \

@@ -42,8 +42,8 @@ layout(constant_id = 9) const bool ALL_ROWS = false;
 // kernel rows read x rows oy .. oy + Q + 1: Q + 2 x rows fetched instead of 3 Q.
 layout(constant_id = 10) const bool STACKED = false;
 // Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
-layout(set = 0, binding = 0) uniform samplerBuffer XP;
-layout(set = 0, binding = 1) uniform samplerBuffer GP;
+TEXELS(0, XP)
+TEXELS(1, GP)
 TENSOR_BUFFER(2, Part)  // per-chunk partial sums, or dW when DIRECT
 TENSOR_BUFFER(3, DB)    // DIRECT only
 layout(push_constant) uniform PC {
@@ -63,11 +63,15 @@ layout(push_constant) uniform PC {
 #define MAXKR 3  // kernel rows a workgroup takes (ALL_ROWS: K = 3)
 
 // The 8 floats of block i (texels 2i, 2i + 1).
-void load8(samplerBuffer t, uint i, out float f[8]) {
-  vec4 a = texelFetch(t, int(2u * i)), b = texelFetch(t, int(2u * i + 1u));
-  f[0] = a.x; f[1] = a.y; f[2] = a.z; f[3] = a.w;
-  f[4] = b.x; f[5] = b.y; f[6] = b.z; f[7] = b.w;
-}
+#define DEFINE_LOAD8(T)                                             \
+  void load8_##T(uint i, out float f[8]) {                          \
+    vec4 a = FETCH4(T, 2u * i), b = FETCH4(T, 2u * i + 1u);          \
+    f[0] = a.x; f[1] = a.y; f[2] = a.z; f[3] = a.w;                 \
+    f[4] = b.x; f[5] = b.y; f[6] = b.z; f[7] = b.w;                 \
+  }
+DEFINE_LOAD8(GP)
+DEFINE_LOAD8(XP)
+
 
 // One lane's Q pieces of P pixels (piece q: x0 from its column block inv[q]; xrow[q],
 // grow[q]: its row of x and g; live[q] = false zeroes g, a padding lane): products into
@@ -84,22 +88,22 @@ void load8(samplerBuffer t, uint i, out float f[8]) {
       const uint x0 = STRIDE == 1 ? (inv[q] / uint(DIL)) * uint(P * DIL) + inv[q] % uint(DIL) \
                                   : inv[q] * uint(P);                                        \
       [[unroll]] for (int j = 0; j < P; ++j) {                                               \
-        load8(GP, grow[q] + x0 + uint(j) * PSTEP, g[q][j]);                                  \
+        load8_GP(grow[q] + x0 + uint(j) * PSTEP, g[q][j]);                                  \
         [[unroll]] for (int o = 0; o < 8; ++o) g[q][j][o] = live[q] ? g[q][j][o] : 0.0;      \
       }                                                                                      \
       if (stacked) {                                                                         \
         if (q == 0)                                                                          \
           [[unroll]] for (int t = 0; t < KR + Q - 1; ++t)                                    \
             [[unroll]] for (int m = 0; m < P + K - 1; ++m)                                   \
-              load8(XP, xrow[0] + uint(t) * pc.wp + x0 + uint(m), xp[t][m]);                 \
+              load8_XP(xrow[0] + uint(t) * pc.wp + x0 + uint(m), xp[t][m]);                 \
       } else if (STRIDE == 1) {                                                              \
         [[unroll]] for (int r = 0; r < KR; ++r)                                              \
           [[unroll]] for (int m = 0; m < P + K - 1; ++m)                                     \
-            load8(XP, xrow[q] + uint(r * DIL) * pc.wp + x0 + uint(m * DIL), xin[r][q][m]);   \
+            load8_XP(xrow[q] + uint(r * DIL) * pc.wp + x0 + uint(m * DIL), xin[r][q][m]);   \
       } else {                                                                               \
         [[unroll]] for (int kx = 0; kx < K; ++kx)                                            \
           [[unroll]] for (int j = 0; j < P; ++j)                                             \
-            load8(XP, xrow[q] + uint(STRIDE) * (x0 + uint(j)) + uint(kx * DIL), xs[q][kx][j]); \
+            load8_XP(xrow[q] + uint(STRIDE) * (x0 + uint(j)) + uint(kx * DIL), xs[q][kx][j]); \
       }                                                                                      \
     }                                                                                        \
     if (do_bias) {                                                                           \

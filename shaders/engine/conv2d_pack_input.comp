@@ -30,8 +30,8 @@ layout(constant_id = 2) const bool VEC4 = false;
 // lanes idle, and small levels pack thousands of such planes a step).
 layout(constant_id = 3) const bool FLAT = false;
 // Sources read as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
-layout(set = 0, binding = 0) uniform samplerBuffer S;
-layout(set = 0, binding = 1) uniform samplerBuffer Yf;
+TEXELS(0, S)
+TEXELS(1, Yf)
 // One 32-byte store a pixel: lavapipe's storage-buffer store is a per-lane loop, so the
 // widest store (u64vec4) halves its cost per float.
 layout(std430, set = 0, binding = 2) writeonly buffer P_buf { u64vec4 Pk[]; };
@@ -63,10 +63,10 @@ void pack_units(uint n, uint cb, uint r) {
       const uint ch = cb * 8u + uint(c);
       const bool ok = rows && ch < pc.c;
       const uint chk = ok ? ch : 0u;
-      vec4 x = texelFetch(S, int(ok ? (pc.s_off + n * pc.s_ns + chk * pc.s_cs) / 4u + px4 : 0u));
+      vec4 x = FETCH4(S, ok ? (pc.s_off + n * pc.s_ns + chk * pc.s_cs) / 4u + px4 : 0u);
       if (LRELU_GRAD) {
         const vec4 y =
-            texelFetch(Yf, int(ok ? (pc.y_off + n * pc.y_ns + chk * pc.y_cs) / 4u + px4 : 0u));
+            FETCH4(Yf, ok ? (pc.y_off + n * pc.y_ns + chk * pc.y_cs) / 4u + px4 : 0u);
         [[unroll]] for (int j = 0; j < 4; ++j) x[j] *= lrelu_grad_from_output(y[j]);
       }
       val[c] = ok ? x : vec4(0.0);
@@ -116,10 +116,10 @@ void main() {
     const uint ch = cb * 8u + uint(c);
     const bool ok = inside && ch < pc.c;
     const uint chk = ok ? ch : 0u;
-    float x = texelFetch(S, int(ok ? pc.s_off + n * pc.s_ns + chk * pc.s_cs + px : 0u)).x;
+    float x = FETCH1(S, ok ? pc.s_off + n * pc.s_ns + chk * pc.s_cs + px : 0u);
     if (LRELU_GRAD)
       x *= lrelu_grad_from_output(
-          texelFetch(Yf, int(ok ? pc.y_off + n * pc.y_ns + chk * pc.y_cs + px : 0u)).x);
+          FETCH1(Yf, ok ? pc.y_off + n * pc.y_ns + chk * pc.y_cs + px : 0u));
     val[c] = ok ? x : 0.0;
   }
   u64vec4 q;

@@ -18,7 +18,7 @@
 // per-lane loop, so one wide store costs what one float did.
 layout(local_size_x = 64) in;
 // The weights as an R32F uniform texel buffer (a vector gather, not a per-lane loop).
-layout(set = 0, binding = 0) uniform samplerBuffer Wt;
+TEXELS(0, Wt)
 layout(std430, set = 0, binding = 1) writeonly buffer P_buf { u64vec4 Pk[]; };
 layout(push_constant) uniform PC {
   uint w_off, p_off8, cout, cin, kk, m, ncb, transpose, src_kk, centre;
@@ -37,7 +37,7 @@ void main() {
     const bool ok = o < pc.cout && ci < pc.cin;
     const uint idx = pc.transpose == 0u ? (o * pc.cin + ci) * pc.src_kk + st
                                         : (ci * pc.cout + o) * pc.src_kk + st;
-    const float w = texelFetch(Wt, int(ok ? pc.w_off + idx : 0u)).x;
+    const float w = FETCH1(Wt, ok ? pc.w_off + idx : 0u);
     v[c] = ok ? w : 0.0;
   }
   u64vec4 q;

@@ -19,10 +19,10 @@ const int D = 2 * R + 1;
 const int SPAN = PX + 2 * R;
 // Inputs as R32F uniform texel buffers: on lavapipe a texel fetch is a vector gather, a
 // storage-buffer load a per-lane loop with bounds checks.
-layout(set = 0, binding = 0) uniform samplerBuffer G;   // dY
-layout(set = 0, binding = 1) uniform samplerBuffer Y;   // forward output (LReLU'), any if !lrelu
-layout(set = 0, binding = 2) uniform samplerBuffer FA;
-layout(set = 0, binding = 3) uniform samplerBuffer FB;
+TEXELS(0, G)   // dY
+TEXELS(1, Y)   // forward output (LReLU'), any if !lrelu
+TEXELS(2, FA)
+TEXELS(3, FB)
 TENSOR_BUFFER(4, DA)
 TENSOR_BUFFER(5, DB)
 layout(push_constant) uniform PC {
@@ -79,8 +79,8 @@ void main() {
       for (int i = 0; i < PX; ++i) {
         const int sp = is_a ? i + k : i - k + 2 * R;
         const uint col = is_a ? uint(xs[R + i]) : uint(xs[sp]);
-        float gv = texelFetch(G, int(gj + col)).x;
-        if (pc.lrelu != 0u) gv *= lrelu_grad_from_output(texelFetch(Y, int(yj + col)).x);
+        float gv = FETCH1(G, gj + col);
+        if (pc.lrelu != 0u) gv *= lrelu_grad_from_output(FETCH1(Y, yj + col));
         g[i][k] = oks[sp] && oks[R + i] ? gv : 0.0;
       }
     }
@@ -93,7 +93,7 @@ void main() {
       float f[SPAN];
       for (int s = 0; s < SPAN; ++s) {
         const int fx = int(fi + uint(xs[s]));
-        f[s] = oks[s] ? (is_a ? texelFetch(FB, fx).x : texelFetch(FA, fx).x) : 0.0;
+        f[s] = oks[s] ? (is_a ? FETCH1(FB, fx) : FETCH1(FA, fx)) : 0.0;
       }
       // target a: column px0 + i + k - R = span index i + k; target b: i - k + 2R.
       for (int i = 0; i < PX; ++i)

@@ -13,8 +13,8 @@ layout(constant_id = 1) const int PX = 4;
 const int D = 2 * R + 1;
 const int SPAN = PX + 2 * R;
 // Features as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
-layout(set = 0, binding = 0) uniform samplerBuffer A;
-layout(set = 0, binding = 1) uniform samplerBuffer B;
+TEXELS(0, A)
+TEXELS(1, B)
 TENSOR_BUFFER_WO(2, Y)
 layout(push_constant) uniform PC {
   uint a_off, a_cs, a_ns, b_off, b_cs, b_ns, y_off, y_cs, y_ns;
@@ -51,9 +51,9 @@ void main() {
     uint bi = pc.b_off + n * pc.b_ns + uint(qy) * pc.w;
     for (uint c = 0; c < pc.c; ++c) {
       float a[PX];
-      for (int i = 0; i < PX; ++i) a[i] = texelFetch(A, int(ai + uint(xa[i]))).x;
+      for (int i = 0; i < PX; ++i) a[i] = FETCH1(A, ai + uint(xa[i]));
       float b[SPAN];
-      for (int s = 0; s < SPAN; ++s) b[s] = okb[s] ? texelFetch(B, int(bi + uint(xb[s]))).x : 0.0;
+      for (int s = 0; s < SPAN; ++s) b[s] = okb[s] ? FETCH1(B, bi + uint(xb[s])) : 0.0;
       for (int i = 0; i < PX; ++i)
         for (int k = 0; k < D; ++k) acc[i][k] = fma(a[i], b[i + k], acc[i][k]);
       ai += pc.a_cs;

@@ -17,10 +17,10 @@ layout(constant_id = 0) const int HAS_P0 = 0;
 layout(constant_id = 1) const int WANT_DV = 1;
 layout(constant_id = 2) const int WANT_DX = 1;
 // Inputs as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
-layout(set = 0, binding = 0) uniform samplerBuffer G;
-layout(set = 0, binding = 1) uniform samplerBuffer X;
-layout(set = 0, binding = 2) uniform samplerBuffer V;
-layout(set = 0, binding = 3) uniform samplerBuffer P0;
+TEXELS(0, G)
+TEXELS(1, X)
+TEXELS(2, V)
+TEXELS(3, P0)
 TENSOR_BUFFER(4, DV)
 layout(std430, set = 0, binding = 5) buffer acc_buf { uint ACC[]; };
 layout(push_constant) uniform PC {
@@ -37,11 +37,11 @@ void main() {
   if (p >= pc.h * pc.w) return;
   const int py = int(p / pc.w), px = int(p - uint(py) * pc.w);
   const uint vi = pc.v_off + n * pc.v_ns + p;
-  const float u = texelFetch(V, int(vi)).x, v = texelFetch(V, int(vi + pc.v_cs)).x;
+  const float u = FETCH1(V, vi), v = FETCH1(V, vi + pc.v_cs);
   float ox = 0.0, oy = 0.0;
   if (HAS_P0 != 0) {
-    ox = texelFetch(P0, int(pc.p_off + 2u * n)).x;
-    oy = texelFetch(P0, int(pc.p_off + 2u * n + 1u)).x;
+    ox = FETCH1(P0, pc.p_off + 2u * n);
+    oy = FETCH1(P0, pc.p_off + 2u * n + 1u);
   }
   int x0, y0;
   float fx, fy;
@@ -69,12 +69,12 @@ void main() {
   uint xb = pc.x_off + n * pc.x_ns;
   float du = 0.0, dv = 0.0;
   for (uint c = 0; c < pc.c; ++c) {
-    const float g = texelFetch(G, int(gb)).x;
+    const float g = FETCH1(G, gb);
     if (WANT_DV != 0) {
-      const float a = ok00 ? texelFetch(X, int(xb + i00)).x : 0.0;
-      const float b = ok10 ? texelFetch(X, int(xb + i10)).x : 0.0;
-      const float cc = ok01 ? texelFetch(X, int(xb + i01)).x : 0.0;
-      const float d = ok11 ? texelFetch(X, int(xb + i11)).x : 0.0;
+      const float a = ok00 ? FETCH1(X, xb + i00) : 0.0;
+      const float b = ok10 ? FETCH1(X, xb + i10) : 0.0;
+      const float cc = ok01 ? FETCH1(X, xb + i01) : 0.0;
+      const float d = ok11 ? FETCH1(X, xb + i11) : 0.0;
       du = fma(g, (1.0 - fy) * (b - a) + fy * (d - cc), du);
       dv = fma(g, (1.0 - fx) * (cc - a) + fx * (d - b), dv);
     }

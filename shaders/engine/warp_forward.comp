@@ -14,9 +14,9 @@ layout(constant_id = 0) const int HAS_P0 = 0;
 layout(constant_id = 1) const int HAS_MASK = 0;
 layout(constant_id = 2) const int CB = 8;
 // Inputs as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
-layout(set = 0, binding = 0) uniform samplerBuffer X;
-layout(set = 0, binding = 1) uniform samplerBuffer V;
-layout(set = 0, binding = 2) uniform samplerBuffer P0;  // N x 2 floats (x, y) when HAS_P0
+TEXELS(0, X)
+TEXELS(1, V)
+TEXELS(2, P0)  // N x 2 floats (x, y) when HAS_P0
 TENSOR_BUFFER_WO(3, Y)
 TENSOR_BUFFER_WO(4, M)
 layout(push_constant) uniform PC {
@@ -32,11 +32,11 @@ void main() {
   if (p >= pc.h * pc.w) return;
   const int py = int(p / pc.w), px = int(p - uint(py) * pc.w);
   const uint vi = pc.v_off + n * pc.v_ns + p;
-  const float u = texelFetch(V, int(vi)).x, v = texelFetch(V, int(vi + pc.v_cs)).x;
+  const float u = FETCH1(V, vi), v = FETCH1(V, vi + pc.v_cs);
   float ox = 0.0, oy = 0.0;
   if (HAS_P0 != 0) {
-    ox = texelFetch(P0, int(pc.p_off + 2u * n)).x;
-    oy = texelFetch(P0, int(pc.p_off + 2u * n + 1u)).x;
+    ox = FETCH1(P0, pc.p_off + 2u * n);
+    oy = FETCH1(P0, pc.p_off + 2u * n + 1u);
   }
   int x0, y0;
   float fx, fy;
@@ -58,10 +58,10 @@ void main() {
   uint yb = pc.y_off + n * pc.y_ns + c0 * pc.y_cs + p;
   for (int k = 0; k < CB; ++k) {
     if (c0 + uint(k) >= pc.c) break;
-    const float a = ok00 ? texelFetch(X, int(xb + i00)).x : 0.0;
-    const float b = ok10 ? texelFetch(X, int(xb + i10)).x : 0.0;
-    const float c = ok01 ? texelFetch(X, int(xb + i01)).x : 0.0;
-    const float d = ok11 ? texelFetch(X, int(xb + i11)).x : 0.0;
+    const float a = ok00 ? FETCH1(X, xb + i00) : 0.0;
+    const float b = ok10 ? FETCH1(X, xb + i10) : 0.0;
+    const float c = ok01 ? FETCH1(X, xb + i01) : 0.0;
+    const float d = ok11 ? FETCH1(X, xb + i11) : 0.0;
     Y[yb] = w00 * a + w10 * b + w01 * c + w11 * d;
     xb += pc.x_cs;
     yb += pc.y_cs;

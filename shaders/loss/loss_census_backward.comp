@@ -18,9 +18,9 @@
 layout(local_size_x = 64) in;
 // The 49-tap reads as R32F uniform texel buffers (a vector gather on lavapipe, not a
 // per-lane loop with bounds checks).
-layout(set = 0, binding = 0) uniform samplerBuffer A;
-layout(set = 0, binding = 1) uniform samplerBuffer B;
-layout(set = 0, binding = 2) uniform samplerBuffer S;
+TEXELS(0, A)
+TEXELS(1, B)
+TEXELS(2, S)
 TENSOR_BUFFER_RO(3, NORM)
 TENSOR_BUFFER_RO(4, GLOSS)
 TENSOR_BUFFER(5, GA)
@@ -34,12 +34,12 @@ layout(push_constant) uniform PC {
 
 const vec3 kGrey = vec3(255.0 * 0.2989, 255.0 * 0.5870, 255.0 * 0.1140);
 vec3 rgb_a_at(uint o) {
-  return vec3(texelFetch(A, int(o)).x, texelFetch(A, int(o + pc.a_cs)).x,
-              texelFetch(A, int(o + 2u * pc.a_cs)).x);
+  return vec3(FETCH1(A, o), FETCH1(A, o + pc.a_cs),
+              FETCH1(A, o + 2u * pc.a_cs));
 }
 vec3 rgb_b_at(uint o) {
-  return vec3(texelFetch(B, int(o)).x, texelFetch(B, int(o + pc.b_cs)).x,
-              texelFetch(B, int(o + 2u * pc.b_cs)).x);
+  return vec3(FETCH1(B, o), FETCH1(B, o + pc.b_cs),
+              FETCH1(B, o + 2u * pc.b_cs));
 }
 float fprime(float u) {
   float q = 0.1 + u * u;
@@ -53,7 +53,7 @@ void main() {
   uint n = i / hw, p = i - n * hw;
   int x = int(p % pc.w), y = int(p / pc.w);
   uint dir = n / pc.half_n;
-  float cq = texelFetch(S, int(pc.s_off + n * pc.s_ns + p)).x;
+  float cq = FETCH1(S, pc.s_off + n * pc.s_ns + p);
   vec3 aq = rgb_a_at(pc.a_off + n * pc.a_ns + p), bq = rgb_b_at(pc.b_off + n * pc.b_ns + p);
   float acc_a = 0.0, acc_b = 0.0;
   // One branch-free loop: a tap outside the image reads the centre (a safe address) and
@@ -64,7 +64,7 @@ void main() {
     for (int ox = -3; ox <= 3; ++ox) {
       bool inside = uint(x - ox) < pc.w && uint(y - oy) < pc.h;
       int d = inside ? oy * int(pc.w) + ox : 0;
-      float cp = texelFetch(S, int(is) - d).x;
+      float cp = FETCH1(S, int(is) - d);
       vec3 pa = rgb_a_at(uint(int(ia) - d)), pb = rgb_b_at(uint(int(ib) - d));
       float k = cq + (inside ? cp : 0.0);
       float da = dot(kGrey, aq - (inside ? pa : vec3(0.0)));

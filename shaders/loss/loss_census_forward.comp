@@ -15,10 +15,10 @@
 #include "loss_common.glsl"
 layout(local_size_x = 64) in;
 // Inputs as R32F uniform texel buffers (a vector gather on lavapipe, not a per-lane loop).
-layout(set = 0, binding = 0) uniform samplerBuffer A;
-layout(set = 0, binding = 1) uniform samplerBuffer B;
-layout(set = 0, binding = 2) uniform samplerBuffer WA;
-layout(set = 0, binding = 3) uniform samplerBuffer WB;
+TEXELS(0, A)
+TEXELS(1, B)
+TEXELS(2, WA)
+TEXELS(3, WB)
 TENSOR_BUFFER_WO(4, P)
 TENSOR_BUFFER_WO(5, S)
 layout(push_constant) uniform PC {
@@ -34,12 +34,12 @@ const vec3 kGrey = vec3(255.0 * 0.2989, 255.0 * 0.5870, 255.0 * 0.1140);
 // (the border mask), so the 7x7 taps need no bounds check: zero padding never applies to
 // a weighted pixel.
 vec3 rgb_a(uint o) {
-  return vec3(texelFetch(A, int(o)).x, texelFetch(A, int(o + pc.a_cs)).x,
-              texelFetch(A, int(o + 2u * pc.a_cs)).x);
+  return vec3(FETCH1(A, o), FETCH1(A, o + pc.a_cs),
+              FETCH1(A, o + 2u * pc.a_cs));
 }
 vec3 rgb_b(uint o) {
-  return vec3(texelFetch(B, int(o)).x, texelFetch(B, int(o + pc.b_cs)).x,
-              texelFetch(B, int(o + 2u * pc.b_cs)).x);
+  return vec3(FETCH1(B, o), FETCH1(B, o + pc.b_cs),
+              FETCH1(B, o + 2u * pc.b_cs));
 }
 
 void main() {
@@ -54,10 +54,10 @@ void main() {
     int x = int(p % pc.w), y = int(p / pc.w);
     float w = (x >= 3 && y >= 3 && x + 3 < int(pc.w) && y + 3 < int(pc.h)) ? 1.0 : 0.0;
     if ((pc.flags & LOSS_HAS_WA) != 0u) {
-      float m = texelFetch(WA, int(pc.wa_off + n * pc.wa_ns + p)).x;
+      float m = FETCH1(WA, pc.wa_off + n * pc.wa_ns + p);
       w *= (pc.flags & LOSS_COMPLEMENT_WA) != 0u ? 1.0 - m : m;
     }
-    if ((pc.flags & LOSS_HAS_WB) != 0u) w *= texelFetch(WB, int(pc.wb_off + n * pc.wb_ns + p)).x;
+    if ((pc.flags & LOSS_HAS_WB) != 0u) w *= FETCH1(WB, pc.wb_off + n * pc.wb_ns + p);
     float coeff = 0.0;
     if (w != 0.0) {
       uint ia = pc.a_off + n * pc.a_ns + p, ib = pc.b_off + n * pc.b_ns + p;

@@ -37,6 +37,7 @@ std::string what_of(const std::function<void()>& f) {
 
 TEST(TexelBinding, ReadsAViewAtAnUnalignedOffset) {
   Context& ctx = testing::context();
+  if (!ctx.shader_int64()) GTEST_SKIP() << "conv2d_pack_input needs shaderInt64";
   Arena a(ctx, MemoryKind::Device, "texel-test");
   const int c = 3, h = 5, w = 7;
   Tensor big = a.tensor(1, 1, 1, 1000), dst = a.tensor(1, 1, 1, 8 * h * w);
@@ -68,6 +69,62 @@ TEST(TexelBinding, ReadsAViewAtAnUnalignedOffset) {
   for (int px = 0; px < h * w; ++px)
     for (int ch = 0; ch < 8; ++ch)
       ASSERT_EQ(got[8 * px + ch], ch < c ? host[ch * h * w + px] : 0.0f) << px << " " << ch;
+}
+
+// Packs `host` (c x h x w) with conv2d_pack_input on ctx and returns the packed pixels.
+std::vector<float> pack_probe(Context& ctx, const std::vector<float>& host, int c, int h, int w) {
+  Arena a(ctx, MemoryKind::Device, "texel-test");
+  Tensor src = a.tensor(1, c, h, w), dst = a.tensor(1, 1, 1, 8 * h * w);
+  upload(ctx, src, host);
+  fill(ctx, dst, -99.0f);
+  Recorder rec(ctx);
+  PackPC pc{bind_offset(ctx, src),
+            uint32_t(h * w),
+            uint32_t(c * h * w),
+            bind_offset(ctx, src),
+            uint32_t(h * w),
+            uint32_t(c * h * w),
+            bind_offset(ctx, dst) / 8,
+            uint32_t(c),
+            uint32_t(h),
+            uint32_t(w),
+            1,
+            uint32_t(h),
+            uint32_t(w),
+            0,
+            1.0f / float(w)};
+  const Kernel& k = ctx.kernels().get(engine_shaders()["conv2d_pack_input"], 3, {}, 0b011);
+  rec.dispatch(k, {in_texels(src), in_texels(src), out(dst)}, pc, uint32_t((h * w + 63) / 64), 1);
+  rec.run();
+  return download(ctx, dst);
+}
+
+TEST(TexelBinding, PastTheTexelLimitTheStorageVariantReadsTheSameValues) {
+  // 3 x 150 x 150 = 67,500 texels: past the Vulkan minimum of 65,536, so a context with the
+  // minimum limits binds the source as a storage buffer (conv2d_pack_input__storage).
+  const int c = 3, h = 150, w = 150;
+  std::vector<float> host(size_t(c) * h * w);
+  for (size_t i = 0; i < host.size(); ++i) host[i] = float(int(i % 977) - 488) / 64.0f;
+  ContextOptions o;
+  o.min_limits = 1;
+  o.quiet = true;
+  Context minimal(o);
+  o.min_limits = 0;
+  Context full(o);
+  if (!full.shader_int64()) GTEST_SKIP() << "conv2d_pack_input needs shaderInt64";
+  if (full.limits().maxTexelBufferElements <= uint32_t(host.size()))
+    GTEST_SKIP() << "the device's own texel limit (" << full.limits().maxTexelBufferElements
+                 << ") does not hold the probe as texels";
+  ASSERT_EQ(minimal.limits().maxTexelBufferElements, 65536u);
+  const std::vector<float> texels = pack_probe(full, host, c, h, w);
+  const std::vector<float> storage = pack_probe(minimal, host, c, h, w);
+  ASSERT_EQ(texels.size(), storage.size());
+  for (int px = 0; px < h * w; ++px)
+    for (int ch = 0; ch < 8; ++ch) {
+      const float want = ch < c ? host[size_t(ch) * h * w + px] : 0.0f;
+      ASSERT_EQ(texels[8 * px + ch], want) << px << " " << ch;
+      ASSERT_EQ(storage[8 * px + ch], want) << px << " " << ch;
+    }
 }
 
 TEST(TexelBinding, RefusesTheWrongKindOfBinding) {
