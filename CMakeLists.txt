@@ -12,9 +12,13 @@ endif()
 option(OCCFLOW_WERROR "Treat warnings as errors" OFF)
 option(OCCFLOW_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(OCCFLOW_TESTS "Build the test suite" ON)
-# Unity builds of the test executables (their files share heavy headers: gtest, json): a
-# fresh build shorter on 2 cores. Off for quicker incremental builds.
-option(OCCFLOW_UNITY "Unity-build the test executables" ON)
+# Unity builds of the libraries and the test executables (their files share heavy headers:
+# OpenCV, json, gtest): a fresh build shorter on 2 cores. Off for quicker incremental
+# builds. Not the CLI's or the conformance suites' files (each holds file-local names that
+# its neighbours share).
+option(OCCFLOW_UNITY "Unity-build the libraries and the test executables" ON)
+set(OCCFLOW_UNITY_LAYERS occflow_engine occflow_reference occflow_data occflow_net occflow_loss
+    occflow_viz occflow_train)
 
 add_compile_options(-Wall -Wextra)
 if(OCCFLOW_WERROR)
@@ -45,6 +49,9 @@ function(occflow_layer name dir)
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/${dir}/*.cpp)
   if(srcs)
     add_library(${name} STATIC ${srcs})
+    if(OCCFLOW_UNITY AND name IN_LIST OCCFLOW_UNITY_LAYERS)
+      set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+    endif()
     target_include_directories(${name} PUBLIC ${CMAKE_SOURCE_DIR})
     target_link_libraries(${name} PUBLIC ${ARGN})
   else()
@@ -54,6 +61,10 @@ function(occflow_layer name dir)
   endif()
 endfunction()
 
+# These ops' files name their push-constant blocks and constants alike (file-local).
+set_source_files_properties(
+  engine/ops/reduce.cpp engine/ops/moments_norm.cpp engine/ops/pool.cpp engine/ops/resize.cpp
+  engine/ops/warp.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 occflow_layer(occflow_engine engine occflow_engine_shaders Vulkan::Vulkan fmt::fmt Threads::Threads)
 occflow_layer(occflow_reference reference occflow_engine)
 occflow_layer(occflow_conformance conformance occflow_engine occflow_reference

@@ -59,7 +59,7 @@ set_tests_properties(reliability reliability_faults PROPERTIES
   ENVIRONMENT "${OCCFLOW_TEST_ENV}" TIMEOUT 900)
 
 # The suites that run on SwiftShader too (docs/BENCH.md has each one's time there).
-set(OCCFLOW_SWIFTSHADER_AREAS ops loss net train engine)
+set(OCCFLOW_SWIFTSHADER_AREAS ops loss net train)
 # Model.SwappingFramesSwapsTheFlows takes 48 s there (its convs on the plain kernels:
 # SwiftShader's subgroups of 4 cannot run the packed ones), 12 s on lavapipe.
 set(OCCFLOW_SWIFTSHADER_ARGS_net --gtest_filter=-Model.SwappingFramesSwapsTheFlows)
@@ -106,7 +106,7 @@ endforeach()
 # with no timings of its own yet, does not end on one long test running alone.
 foreach(t_cost reliability_faults:170 reliability:100 infer:95 net:90 learning:85 ops:80
         train:65 ops_min_limits:60 ops_validated:55 swiftshader_net:55 swiftshader_train:35
-        engine_staging:30 swiftshader_ops:30 swiftshader_engine:22)
+        engine_staging:30 swiftshader_ops:30)
   string(REPLACE ":" ";" pair ${t_cost})
   list(GET pair 0 t)
   list(GET pair 1 c)

@@ -9,11 +9,10 @@ namespace occ::ops {
 
 struct FmaPeak {
   static constexpr int kUnroll = 256, kMaxChains = 32;
-  // Independent recurrences an invocation (1..kMaxChains). On lavapipe 8 is fastest (an
-  // AVX-512 Xeon, 2 cores: 4 chains 70, 8 chains 113, 16 chains 22 GFLOP/s): fewer leave the
-  // multiply + add latency exposed; with more, the multiplies scheduled ahead of their adds
-  // need more registers than there are. 256 steps an iteration: at 32 the loop's own cost
-  // took 14 % (97 GFLOP/s).
+  // Independent recurrences an invocation (1..kMaxChains). On lavapipe 8 is fastest: fewer
+  // leave the multiply + add latency exposed; with more, the multiplies scheduled ahead of
+  // their adds need more registers than there are. 256 steps an iteration, so the loop's
+  // own cost is small (the measurements: docs/BENCH.md, "conv2d tiles").
   int chains = 8;
   int iterations = 1;  // loop iterations an invocation (kUnroll steps each)
   float a = 0.97f, b = 0.03f, seed_step = 1e-4f;

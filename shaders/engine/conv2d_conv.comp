@@ -16,7 +16,7 @@
 // with a constant lane (a register permute on lavapipe, far cheaper than a memory load)
 // hands it to every lane. Stride 1: a lane's pixels are x0 + j * DIL, so the K taps of a
 // row reuse P + K - 1 loaded pixels, and the products go in one output channel at a time
-// (its R x P accumulators stay in registers; ~10% faster than tap by tap on lavapipe).
+// (its R x P accumulators stay in registers; faster than tap by tap on lavapipe).
 // The inner loops have constant trip counts (spec constants) and are unrolled; the only
 // runtime loop is over input channel groups (cin / 8 iterations per invocation, far below
 // the 65,535 loop limit).
