@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/ops/elementwise.h"
 #include "engine/runtime/arena.h"
 #include "engine/runtime/kernel.h"
 #include "engine/runtime/recorder.h"
@@ -17,9 +18,7 @@
 namespace occ {
 namespace {
 
-// conv2d_pack_input reads its source and LReLU operand as R32F texels: with pad 0, up 1
-// and no LReLU it copies channels into 8-channel pixels (one workgroup: 35 pixels, one
-// image, one channel block), which makes it a texel-read probe.
+// conv2d_pack_input's push constants (a kernel with texel bindings, for the refusals).
 struct PackPC {
   uint32_t s_off, s_cs, s_ns, y_off, y_cs, y_ns, p_off8;
   uint32_t c, h, w, ncb, hp, wp, pad;
@@ -35,96 +34,52 @@ std::string what_of(const std::function<void()>& f) {
   return "";
 }
 
-TEST(TexelBinding, ReadsAViewAtAnUnalignedOffset) {
-  Context& ctx = testing::context();
-  if (!ctx.shader_int64()) GTEST_SKIP() << "conv2d_pack_input needs shaderInt64";
+// axpby reads both operands as R32F texels: 2 x (a view of `host` starting `offset` floats
+// into a larger tensor), computed on ctx, as a texel-read probe that any device runs.
+std::vector<float> doubled_through_texels(Context& ctx, const std::vector<float>& host,
+                                          int offset) {
   Arena a(ctx, MemoryKind::Device, "texel-test");
-  const int c = 3, h = 5, w = 7;
-  Tensor big = a.tensor(1, 1, 1, 1000), dst = a.tensor(1, 1, 1, 8 * h * w);
-  Tensor src(big.buffer(), big.offset() + 4 * 13, Shape{1, c, h, w});  // 13 floats in
-  std::vector<float> host(c * h * w);
-  for (size_t i = 0; i < host.size(); ++i) host[i] = 0.25f * float(i) - 3.0f;
+  const int n = int(host.size());
+  Tensor big = a.tensor(1, 1, 1, offset + n + 64), dst = a.tensor(1, 1, 1, n);
+  Tensor src(big.buffer(), big.offset() + 4 * uint64_t(offset), Shape{1, 1, 1, n});
   upload(ctx, src, host);
   fill(ctx, dst, -99.0f);
   Recorder rec(ctx);
-  PackPC pc{bind_offset(ctx, src),
-            uint32_t(h * w),
-            uint32_t(c * h * w),
-            bind_offset(ctx, src),
-            uint32_t(h * w),
-            uint32_t(c * h * w),
-            bind_offset(ctx, dst) / 8,
-            uint32_t(c),
-            uint32_t(h),
-            uint32_t(w),
-            1,
-            uint32_t(h),
-            uint32_t(w),
-            0,
-            1.0f / float(w)};
-  const Kernel& k = ctx.kernels().get(engine_shaders()["conv2d_pack_input"], 3, {}, 0b011);
-  rec.dispatch(k, {in_texels(src), in_texels(src), out(dst)}, pc, 1, 1);
-  rec.run();
-  std::vector<float> got = download(ctx, dst);
-  for (int px = 0; px < h * w; ++px)
-    for (int ch = 0; ch < 8; ++ch)
-      ASSERT_EQ(got[8 * px + ch], ch < c ? host[ch * h * w + px] : 0.0f) << px << " " << ch;
-}
-
-// Packs `host` (c x h x w) with conv2d_pack_input on ctx and returns the packed pixels.
-std::vector<float> pack_probe(Context& ctx, const std::vector<float>& host, int c, int h, int w) {
-  Arena a(ctx, MemoryKind::Device, "texel-test");
-  Tensor src = a.tensor(1, c, h, w), dst = a.tensor(1, 1, 1, 8 * h * w);
-  upload(ctx, src, host);
-  fill(ctx, dst, -99.0f);
-  Recorder rec(ctx);
-  PackPC pc{bind_offset(ctx, src),
-            uint32_t(h * w),
-            uint32_t(c * h * w),
-            bind_offset(ctx, src),
-            uint32_t(h * w),
-            uint32_t(c * h * w),
-            bind_offset(ctx, dst) / 8,
-            uint32_t(c),
-            uint32_t(h),
-            uint32_t(w),
-            1,
-            uint32_t(h),
-            uint32_t(w),
-            0,
-            1.0f / float(w)};
-  const Kernel& k = ctx.kernels().get(engine_shaders()["conv2d_pack_input"], 3, {}, 0b011);
-  rec.dispatch(k, {in_texels(src), in_texels(src), out(dst)}, pc, uint32_t((h * w + 63) / 64), 1);
+  ops::axpby(rec, src, 1.0f, src, 1.0f, dst);
   rec.run();
   return download(ctx, dst);
 }
 
+std::vector<float> probe_values(size_t n) {
+  std::vector<float> v(n);
+  for (size_t i = 0; i < n; ++i) v[i] = float(int(i % 977) - 488) / 64.0f;
+  return v;
+}
+
+TEST(TexelBinding, ReadsAViewAtAnUnalignedOffset) {
+  const std::vector<float> host = probe_values(105);
+  const std::vector<float> got = doubled_through_texels(testing::context(), host, 13);
+  for (size_t i = 0; i < host.size(); ++i) ASSERT_EQ(got[i], 2.0f * host[i]) << i;
+}
+
 TEST(TexelBinding, PastTheTexelLimitTheStorageVariantReadsTheSameValues) {
-  // 3 x 150 x 150 = 67,500 texels: past the Vulkan minimum of 65,536, so a context with the
-  // minimum limits binds the source as a storage buffer (conv2d_pack_input__storage).
-  const int c = 3, h = 150, w = 150;
-  std::vector<float> host(size_t(c) * h * w);
-  for (size_t i = 0; i < host.size(); ++i) host[i] = float(int(i % 977) - 488) / 64.0f;
+  // 67,500 texels: past the Vulkan minimum of 65,536, so a context with the minimum limits
+  // binds the operands as storage buffers (axpby__storage); a context with the device's
+  // own limits reads them as texels where the device holds that many.
+  const std::vector<float> host = probe_values(67500);
   ContextOptions o;
   o.min_limits = 1;
   o.quiet = true;
   Context minimal(o);
   o.min_limits = 0;
   Context full(o);
-  if (!full.shader_int64()) GTEST_SKIP() << "conv2d_pack_input needs shaderInt64";
-  if (full.limits().maxTexelBufferElements <= uint32_t(host.size()))
-    GTEST_SKIP() << "the device's own texel limit (" << full.limits().maxTexelBufferElements
-                 << ") does not hold the probe as texels";
   ASSERT_EQ(minimal.limits().maxTexelBufferElements, 65536u);
-  const std::vector<float> texels = pack_probe(full, host, c, h, w);
-  const std::vector<float> storage = pack_probe(minimal, host, c, h, w);
-  ASSERT_EQ(texels.size(), storage.size());
-  for (int px = 0; px < h * w; ++px)
-    for (int ch = 0; ch < 8; ++ch) {
-      const float want = ch < c ? host[size_t(ch) * h * w + px] : 0.0f;
-      ASSERT_EQ(texels[8 * px + ch], want) << px << " " << ch;
-      ASSERT_EQ(storage[8 * px + ch], want) << px << " " << ch;
-    }
+  const std::vector<float> storage = doubled_through_texels(minimal, host, 13);
+  const std::vector<float> own = doubled_through_texels(full, host, 13);
+  for (size_t i = 0; i < host.size(); ++i) {
+    ASSERT_EQ(storage[i], 2.0f * host[i]) << i;
+    ASSERT_EQ(own[i], 2.0f * host[i]) << i;
+  }
 }
 
 TEST(TexelBinding, RefusesTheWrongKindOfBinding) {

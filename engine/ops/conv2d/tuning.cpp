@@ -39,14 +39,15 @@ uint64_t parse_number(std::string_view key, std::string_view v, uint64_t lo, uin
 
 Conv2dTuning Conv2dTuning::for_device(Context& ctx) {
   Conv2dTuning t;
-  t.packed = packed_supported(ctx);
+  const bool supported = packed_supported(ctx);
+  t.packed = supported;
   // The packed operands are read as RGBA32F texels: slices and channel chunks that fit the
   // device's texel limit keep the texel path (a device at the Vulkan minimum of 65,536
   // texels takes 1 MiB a dispatch) rather than the slower storage-buffer variants.
   t.max_packed_bytes =
       std::min<uint64_t>(t.max_packed_bytes, 16ull * ctx.limits().maxTexelBufferElements);
   if (const char* e = std::getenv("OCCFLOW_CONV_TUNING"); e && *e) t.apply(e);
-  if (!packed_supported(ctx)) t.packed = false;
+  t.packed = t.packed && supported;  // an override cannot enable kernels the device lacks
   return t;
 }
 
