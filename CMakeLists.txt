@@ -12,13 +12,14 @@ endif()
 option(OCCFLOW_WERROR "Treat warnings as errors" OFF)
 option(OCCFLOW_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(OCCFLOW_TESTS "Build the test suite" ON)
+option(OCCFLOW_MPI "Data-parallel training over MPI, when MPI is found" ON)
 # Unity builds of the libraries and the test executables (their files share heavy headers:
 # OpenCV, json, gtest): a fresh build shorter on 2 cores. Off for quicker incremental
 # builds. Not the CLI's or the conformance suites' files (each holds file-local names that
 # its neighbours share).
 option(OCCFLOW_UNITY "Unity-build the libraries and the test executables" ON)
 set(OCCFLOW_UNITY_LAYERS occflow_engine occflow_reference occflow_data occflow_net occflow_loss
-    occflow_viz occflow_train)
+    occflow_viz occflow_dist occflow_train)
 
 add_compile_options(-Wall -Wextra)
 if(OCCFLOW_WERROR)
@@ -33,6 +34,13 @@ find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
+if(OCCFLOW_MPI)
+  find_package(MPI COMPONENTS CXX)
+endif()
+if(NOT MPI_CXX_FOUND)
+  message(STATUS "occflow: no MPI; `occflow train` runs on one process (scripts/setup.sh "
+                 "installs Open MPI for the distributed mode)")
+endif()
 find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
 find_program(SPIRV_VAL spirv-val REQUIRED)
 
@@ -67,6 +75,12 @@ set_source_files_properties(
   engine/ops/warp.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 occflow_layer(occflow_engine engine occflow_engine_shaders Vulkan::Vulkan fmt::fmt Threads::Threads)
 occflow_layer(occflow_reference reference occflow_engine)
+# The ranks of a distributed run (MPI's world, or one rank in a build without MPI).
+occflow_layer(occflow_dist dist fmt::fmt)
+if(MPI_CXX_FOUND)
+  target_compile_definitions(occflow_dist PRIVATE OCCFLOW_WITH_MPI=1)
+  target_link_libraries(occflow_dist PRIVATE MPI::MPI_CXX)
+endif()
 occflow_layer(occflow_conformance conformance occflow_engine occflow_reference
               nlohmann_json::nlohmann_json)
 occflow_layer(occflow_data data ${OCCFLOW_OPENCV_LIBS} nlohmann_json::nlohmann_json fmt::fmt Threads::Threads)
@@ -78,13 +92,13 @@ endif()
 occflow_layer(occflow_net net occflow_engine occflow_net_shaders nlohmann_json::nlohmann_json)
 occflow_layer(occflow_loss loss occflow_net occflow_loss_shaders)
 occflow_layer(occflow_viz viz occflow_engine occflow_data occflow_viz_shaders)
-occflow_layer(occflow_train train occflow_loss occflow_data occflow_viz)
+occflow_layer(occflow_train train occflow_loss occflow_data occflow_viz occflow_dist)
 # The conformance suites run the kernels of every room that owns some (loss, net, viz).
 target_link_libraries(occflow_conformance PUBLIC occflow_loss occflow_viz)
 
 # Conformance suites register themselves statically: link the whole archive.
 set(OCCFLOW_ALL_LAYERS occflow_engine occflow_reference
-    "$<LINK_LIBRARY:WHOLE_ARCHIVE,occflow_conformance>" occflow_data occflow_net occflow_loss occflow_viz occflow_train)
+    "$<LINK_LIBRARY:WHOLE_ARCHIVE,occflow_conformance>" occflow_data occflow_net occflow_loss occflow_viz occflow_dist occflow_train)
 
 file(GLOB tool_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.cpp)
 add_executable(occflow ${tool_srcs})

@@ -47,7 +47,8 @@ void census_case(SuiteRun& run, const CensusCase& cc) {
   const double gout = rng.uniform(0.5, 2.0);
   ref::RefTensor ga0 = rng.tensor(s), gb0 = rng.tensor(s);
   ref::RefTensor rga, rgb;
-  double want = ref::census_loss(a, b, wr, half, gout, &rga, &rgb);
+  ref::TermSums sums;
+  double want = ref::census_loss(a, b, wr, half, gout, &rga, &rgb, &sums);
 
   Tensor ta = run.input(a, cc.pad), tb = run.input(b, cc.pad);
   loss::kernels::LossWeights w;
@@ -56,7 +57,7 @@ void census_case(SuiteRun& run, const CensusCase& cc) {
   w.complement_a = wr.complement_a;
   Tensor partials = run.output(loss::kernels::census_partials(s));
   Tensor saved = run.output(loss::kernels::census_saved_shape(s), cc.pad);
-  Tensor loss = run.output({1, 1, 1, 1}), norm = run.output({1, 1, 1, 2});
+  Tensor loss = run.output({1, 1, 1, 1}), norm = run.output({1, 1, 1, loss::kernels::kNormFloats});
   Tensor gl = run.input(ref::RefTensor({1, 1, 1, 1}, gout));
   Tensor tga = cc.grad_a ? (cc.acc ? run.input(ga0, cc.pad) : run.output(s, cc.pad)) : Tensor();
   Tensor tgb = cc.acc ? run.input(gb0, cc.pad) : run.output(s, cc.pad);
@@ -69,6 +70,12 @@ void census_case(SuiteRun& run, const CensusCase& cc) {
   std::string shape = fmt::format("{} {} {}{}", s.str(), wname[cc.weights],
                                   cc.smooth ? "smooth" : "noise", view_tag(cc.pad, cc.acc));
   run.record("census", "forward", shape, scalar_error(run.read(loss)[0], want));
+  std::vector<float> gn = run.read(norm);
+  run.record(
+      "census", "norm", shape,
+      std::max(scalar_error(gn[0], sums.den[0] + 1e-6), scalar_error(gn[1], sums.den[1] + 1e-6)));
+  run.record("census", "numerators", shape,
+             std::max(scalar_error(gn[2], sums.num[0]), scalar_error(gn[3], sums.num[1])));
   if (cc.acc)
     for (size_t i = 0; i < rga.d.size(); ++i) {
       rga.d[i] += ga0.d[i];

@@ -40,11 +40,8 @@ void psi_case(SuiteRun& run, Shape s, const WeightMode& mode, int pad, bool acc,
   ref::RefTensor ga0 = rng.tensor(s), gb0 = rng.tensor(s);
 
   ref::RefTensor rga, rgb;
-  double want = ref::psi_loss(a, b, wr, half, gout, &rga, &rgb);
-  std::vector<double> den(2, 1e-6);
-  for (int n = 0; n < s.n; ++n)
-    for (int y = 0; y < s.h; ++y)
-      for (int x = 0; x < s.w; ++x) den[n / half] += wr.at(n, y, x);
+  ref::TermSums sums;
+  double want = ref::psi_loss(a, b, wr, half, gout, &rga, &rgb, &sums);
 
   Tensor ta = run.input(a, pad), tb = run.input(b, pad);
   loss::kernels::LossWeights w;
@@ -52,7 +49,7 @@ void psi_case(SuiteRun& run, Shape s, const WeightMode& mode, int pad, bool acc,
   if (mode.b) w.b = run.input(mb, pad);
   w.complement_a = mode.complement;
   Tensor partials = run.output(loss::kernels::psi_loss_partials(s));
-  Tensor loss = run.output({1, 1, 1, 1}), norm = run.output({1, 1, 1, 2});
+  Tensor loss = run.output({1, 1, 1, 1}), norm = run.output({1, 1, 1, loss::kernels::kNormFloats});
   Tensor gl = run.input(ref::RefTensor({1, 1, 1, 1}, gout));
   Tensor tga = grad_a_too ? (acc ? run.input(ga0, pad) : run.output(s, pad)) : Tensor();
   Tensor tgb = acc ? run.input(gb0, pad) : run.output(s, pad);
@@ -65,8 +62,11 @@ void psi_case(SuiteRun& run, Shape s, const WeightMode& mode, int pad, bool acc,
                                   ties ? " ties" : "", view_tag(pad, acc));
   run.record("psi_loss", "forward", shape, scalar_error(run.read(loss)[0], want));
   std::vector<float> gn = run.read(norm);
-  run.record("psi_loss", "norm", shape,
-             std::max(scalar_error(gn[0], den[0]), scalar_error(gn[1], den[1])));
+  run.record(
+      "psi_loss", "norm", shape,
+      std::max(scalar_error(gn[0], sums.den[0] + 1e-6), scalar_error(gn[1], sums.den[1] + 1e-6)));
+  run.record("psi_loss", "numerators", shape,
+             std::max(scalar_error(gn[2], sums.num[0]), scalar_error(gn[3], sums.num[1])));
   if (acc)
     for (size_t i = 0; i < rga.d.size(); ++i) {
       rga.d[i] += ga0.d[i];
@@ -137,7 +137,7 @@ OCCFLOW_CONFORMANCE_SUITE(loss_psi) {
     double want = ref::psi_loss(a, b, wr, 1, 1.0, nullptr, &rgb);
     loss::kernels::LossWeights w{run.input(ma), Tensor(), false};
     Tensor ta = run.input(a), tb = run.input(b), loss = run.output({1, 1, 1, 1});
-    Tensor norm = run.output({1, 1, 1, 2}),
+    Tensor norm = run.output({1, 1, 1, loss::kernels::kNormFloats}),
            partials = run.output(loss::kernels::psi_loss_partials(s));
     Tensor gl = run.input(ref::RefTensor({1, 1, 1, 1}, 1.0)), tgb = run.output(s);
     Recorder rec(run.ctx());

@@ -52,6 +52,10 @@ Loader::Loader(std::shared_ptr<const Dataset> ds, LoaderConfig cfg, uint64_t fir
   if (ds_->size() < size_t(cfg_.batch))
     throw DataError(fmt::format("loader: {} has {} samples, fewer than one batch of {}",
                                 ds_->name(), ds_->size(), cfg_.batch));
+  if (cfg_.shards < 1 || cfg_.shard < 0 || cfg_.shard >= cfg_.shards ||
+      cfg_.batch % cfg_.shards != 0)
+    throw DataError(fmt::format("loader: batch {} does not split into {} equal parts (part {})",
+                                cfg_.batch, cfg_.shards, cfg_.shard));
   per_epoch_ = ds_->size() / size_t(cfg_.batch);
   rw_ = cfg_.raw_w;
   rh_ = cfg_.raw_h;
@@ -87,7 +91,8 @@ TrainBatch Loader::build(uint64_t step) const {
   }
   std::vector<AugmentedSample> samples;
   std::vector<std::string> skipped;
-  for (int j = 0; j < cfg_.batch; ++j)
+  const int part = cfg_.batch / cfg_.shards;
+  for (int j = cfg_.shard * part; j < (cfg_.shard + 1) * part; ++j)
     samples.push_back(load_slot(order, k * size_t(cfg_.batch) + size_t(j), epoch, skipped));
   TrainBatch b = make_batch(samples);
   b.epoch = epoch;

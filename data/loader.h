@@ -50,7 +50,11 @@ class LoaderInterrupted : public std::runtime_error {
 TrainBatch make_batch(const std::vector<AugmentedSample>& samples);
 
 struct LoaderConfig {
-  int batch = 4;
+  int batch = 4;  // the global batch
+  // Data parallelism: this loader yields part `shard` of `shards` equal, disjoint parts of
+  // every global batch (samples [shard * batch / shards, (shard + 1) * batch / shards)), so
+  // the parts of all ranks put together are the batch one process would load.
+  int shard = 0, shards = 1;
   uint64_t seed = 0;
   int threads = 2;      // 0 = synchronous
   int queue_depth = 4;  // batches prepared ahead at most

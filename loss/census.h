@@ -10,6 +10,6 @@
 namespace occ::loss {
 
 Value census(Graph& g, Value first, Value second_warped, Value weight_a, Value weight_b,
-             int half_batch, bool complement_a = false);
+             int half_batch, bool complement_a = false, Value* norm = nullptr);
 
 }  // namespace occ::loss

@@ -10,7 +10,7 @@ namespace occ::loss {
 
 // sum_dir sum_p weight(p) mean_c psi(a - b) / (sum_p weight + 1e-6); gradient into b (and a
 // when it needs one), none into weight. Returns a [1] value.
-Value masked_psi(Graph& g, Value a, Value b, Value weight, int half_batch);
+Value masked_psi(Graph& g, Value a, Value b, Value weight, int half_batch, Value* norm = nullptr);
 
 // image * (1 - mask), mask 1 channel broadcast; gradient into image only.
 Value inpainting_source(Graph& g, Value image, Value mask);

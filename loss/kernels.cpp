@@ -97,7 +97,7 @@ void psi_loss_forward(Recorder& rec, const Tensor& a, const Tensor& b, const Los
   check_mask(op, w.a, s, "weight a");
   check_mask(op, w.b, s, "weight b");
   check_scalar(op, loss, 1, "loss");
-  check_scalar(op, norm, 2, "norm");
+  check_scalar(op, norm, kNormFloats, "norm");
   check_partials(op, partials, psi_loss_partials(s));
   Context& ctx = rec.context();
   uint32_t g = groups_per_dir(uint64_t(half_batch) * s.hw(), kPsiPerInv);
@@ -146,7 +146,7 @@ void psi_loss_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Lo
   check_same(op, grad_b, s, "grad_b");
   check_mask(op, w.a, s, "weight a");
   check_mask(op, w.b, s, "weight b");
-  check_scalar(op, norm, 2, "norm");
+  check_scalar(op, norm, kNormFloats, "norm");
   check_scalar(op, grad_loss, 1, "grad_loss");
   if (!grad_a.defined() && !grad_b.defined()) return;
   Context& ctx = rec.context();
@@ -214,7 +214,7 @@ void census_forward(Recorder& rec, const Tensor& a, const Tensor& b, const LossW
   require(saved.defined(), op, "saved must be given");
   check_same(op, saved, census_saved_shape(s), "saved");
   check_scalar(op, loss, 1, "loss");
-  check_scalar(op, norm, 2, "norm");
+  check_scalar(op, norm, kNormFloats, "norm");
   check_partials(op, partials, census_partials(s));
   Context& ctx = rec.context();
   uint32_t g = groups_per_dir(uint64_t(half_batch) * s.hw(), kCensusPerInv);
@@ -268,7 +268,7 @@ void census_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Tens
   check_same(op, saved, census_saved_shape(s), "saved");
   check_same(op, grad_a, s, "grad_a");
   check_same(op, grad_b, s, "grad_b");
-  check_scalar(op, norm, 2, "norm");
+  check_scalar(op, norm, kNormFloats, "norm");
   check_scalar(op, grad_loss, 1, "grad_loss");
   if (!grad_a.defined() && !grad_b.defined()) return;
   Context& ctx = rec.context();

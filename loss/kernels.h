@@ -8,9 +8,11 @@
 //   L = sum_{n < N} w e / (sum_{n < N} w + 1e-6) + sum_{n >= N} w e / (sum_{n >= N} w + 1e-6).
 // Each forward is two dispatches: the fused error kernel writes per-workgroup partial sums
 // (numerator, denominator) per direction, and loss_finalize adds them in a fixed order and
-// writes the [1] loss plus the two saved normalisers `norm` (the backward reads them).
+// writes the [1] loss plus `norm`: the two saved normalisers (sum w + 1e-6, forward then
+// backward direction; the backward reads them) and the two numerators (sum w e), which a
+// data-parallel run adds across ranks before the backward (train/batch_sums.h).
 // Deterministic (no atomics) and every invocation stays far under lavapipe's loop limit.
-// Every tensor argument may be a channel/batch view. `loss` is 1 element, `norm` 2.
+// Every tensor argument may be a channel/batch view. `loss` is 1 element, `norm` 4.
 #include "engine/runtime/recorder.h"
 #include "engine/runtime/shader_set.h"
 #include "engine/runtime/tensor.h"
@@ -21,6 +23,9 @@ const ShaderSet& loss_shaders();
 }  // namespace occ
 
 namespace occ::loss::kernels {
+
+// The floats of a normalised term's `norm`: normaliser f, normaliser b, numerator f, b.
+constexpr int kNormFloats = 4;
 
 // Per-pixel weight of a normalised term: w = (complement_a ? 1 - a : a) * b; an undefined
 // mask counts as 1. Masks are 2N x 1 x H x W. No gradient flows into them.

@@ -8,11 +8,12 @@
 // into first. Returns a [1] value.
 //   exclude_occlusion on:  photometric(g, first, warped, m_omega, valid, N, true)
 //   exclude_occlusion off: photometric(g, first, warped, valid, {}, N)
+// `norm`, when given, receives the term's [4] normalisers and numerators (loss/kernels.h).
 #include "engine/graph/graph.h"
 
 namespace occ::loss {
 
 Value photometric(Graph& g, Value first, Value second_warped, Value weight_a, Value weight_b,
-                  int half_batch, bool complement_a = false);
+                  int half_batch, bool complement_a = false, Value* norm = nullptr);
 
 }  // namespace occ::loss

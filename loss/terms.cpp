@@ -66,13 +66,13 @@ bool accumulate_of(const NodeIO& io, size_t i) {
 }
 
 Value psi_term(Graph& g, const std::string& name, Value a, Value b, Value wa, Value wb,
-               int half_batch, bool complement) {
+               int half_batch, bool complement, Value* norm_out) {
   check_pair(g, name, a, b, half_batch);
   const Shape s = g.shape(a);
   check_mask(g, name, wa, s);
   check_mask(g, name, wb, s);
   Value loss = g.tensor({1, 1, 1, 1}, name);
-  Value norm = g.tensor({1, 1, 1, 2}, name + ".norm");
+  Value norm = g.tensor({1, 1, 1, kernels::kNormFloats}, name + ".norm");
   OpDef op;
   op.name = name;
   op.inputs = {a, b};
@@ -89,23 +89,24 @@ Value psi_term(Graph& g, const std::string& name, Value a, Value b, Value wa, Va
                                grad_or_none(io, 1), accumulate_of(io, 1));
   };
   g.add(std::move(op));
+  if (norm_out) *norm_out = norm;
   return loss;
 }
 
 }  // namespace
 
 Value photometric(Graph& g, Value first, Value second_warped, Value weight_a, Value weight_b,
-                  int half_batch, bool complement_a) {
+                  int half_batch, bool complement_a, Value* norm) {
   return psi_term(g, "photometric", first, second_warped, weight_a, weight_b, half_batch,
-                  complement_a);
+                  complement_a, norm);
 }
 
-Value masked_psi(Graph& g, Value a, Value b, Value weight, int half_batch) {
-  return psi_term(g, "masked_psi", a, b, weight, Value{}, half_batch, false);
+Value masked_psi(Graph& g, Value a, Value b, Value weight, int half_batch, Value* norm) {
+  return psi_term(g, "masked_psi", a, b, weight, Value{}, half_batch, false, norm);
 }
 
 Value census(Graph& g, Value first, Value second_warped, Value weight_a, Value weight_b,
-             int half_batch, bool complement_a) {
+             int half_batch, bool complement_a, Value* norm_out) {
   const std::string name = "census";
   check_pair(g, name, first, second_warped, half_batch);
   const Shape s = g.shape(first);
@@ -113,7 +114,7 @@ Value census(Graph& g, Value first, Value second_warped, Value weight_a, Value w
   check_mask(g, name, weight_a, s);
   check_mask(g, name, weight_b, s);
   Value loss = g.tensor({1, 1, 1, 1}, name);
-  Value norm = g.tensor({1, 1, 1, 2}, name + ".norm");
+  Value norm = g.tensor({1, 1, 1, kernels::kNormFloats}, name + ".norm");
   Value saved = g.tensor(kernels::census_saved_shape(s), name + ".saved");
   OpDef op;
   op.name = name;
@@ -131,6 +132,7 @@ Value census(Graph& g, Value first, Value second_warped, Value weight_a, Value w
                              grad_or_none(io, 1), accumulate_of(io, 1));
   };
   g.add(std::move(op));
+  if (norm_out) *norm_out = norm;
   return loss;
 }
 

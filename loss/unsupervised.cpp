@@ -13,8 +13,8 @@
 namespace occ::loss {
 
 LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossInputs& in,
-                            const Switches& sw, const Lambdas& lambdas, float alpha1,
-                            float alpha2) {
+                            const Switches& sw, const Lambdas& lambdas, float alpha1, float alpha2,
+                            float batch_share) {
   const Shape fs = g.shape(out.flow);
   const int N = fs.n / 2;
   if (!(g.shape(in.first) == Shape{fs.n, 3, fs.h, fs.w}))
@@ -35,16 +35,18 @@ LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossIn
     t.warped = nn::warp(g, in.second, out.flow);
   }
   // Weights: (1 - M_Omega) * valid with exclusion on, valid alone with it off.
+  Value photo_norm, census_norm;
   if (sw.exclude_occlusion) {
-    t.photo = photometric(g, in.first, t.warped, m.occ_in_frame, valid, N, true);
-    t.census = census(g, in.first, t.warped, m.occ_in_frame, valid, N, true);
+    t.photo = photometric(g, in.first, t.warped, m.occ_in_frame, valid, N, true, &photo_norm);
+    t.census = census(g, in.first, t.warped, m.occ_in_frame, valid, N, true, &census_norm);
   } else {
-    t.photo = photometric(g, in.first, t.warped, valid, Value{}, N);
-    t.census = census(g, in.first, t.warped, valid, Value{}, N);
+    t.photo = photometric(g, in.first, t.warped, valid, Value{}, N, false, &photo_norm);
+    t.census = census(g, in.first, t.warped, valid, Value{}, N, false, &census_norm);
   }
+  t.norms = {photo_norm, census_norm};
   t.smooth = smoothness(g, out.flow, N);
   Value total = nn::axpby(g, t.photo, lambdas.photo, t.census, lambdas.census, "loss.pc");
-  total = nn::axpby(g, total, 1.0f, t.smooth, lambdas.smooth, "loss.pcs");
+  total = nn::axpby(g, total, 1.0f, t.smooth, lambdas.smooth * batch_share, "loss.pcs");
   if (sw.inpainting) {
     // Every level that ran the refinement block, on the un-jittered image pyramid.
     std::vector<Value> pyramid{in.first};
@@ -57,7 +59,9 @@ LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossIn
       Value img = pyramid[s];
       Value q = inpainting_source(g, img, lv.M);
       Value qw = nn::warp(g, q, lv.A);
-      Value term = masked_psi(g, img, qw, lv.M, N);
+      Value level_norm;
+      Value term = masked_psi(g, img, qw, lv.M, N, &level_norm);
+      t.norms.push_back(level_norm);
       la = la.valid() ? nn::add(g, la, term) : term;
     }
     if (!la.valid())

@@ -31,10 +31,19 @@ struct LossTerms {
   // frame (bdw only): near 0 is the degenerate minimum where the normalised photometric
   // and census terms vanish (docs/TRAINING.md).
   Value in_frame;
+  // The [4] `norm` of every normalised term (photometric, census, each inpainting level),
+  // in that order: a data-parallel run adds them across ranks between the forward and the
+  // backward pass, so every rank's gradient is its share of the global batch's
+  // (train/batch_sums.h).
+  std::vector<Value> norms;
 };
+
+// `batch_share`: the fraction of the global batch this process holds (1 / ranks in a
+// data-parallel run). The mean terms (smoothness) enter the total scaled by it, so the
+// ranks' gradients add up to the global batch's; 1 keeps SPEC's total unchanged.
 
 LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossInputs& in,
                             const Switches& sw, const Lambdas& lambdas, float alpha1 = 0.05f,
-                            float alpha2 = 0.5f);
+                            float alpha2 = 0.5f, float batch_share = 1.0f);
 
 }  // namespace occ::loss

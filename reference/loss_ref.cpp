@@ -76,7 +76,7 @@ double WeightsRef::at(int n, int y, int x) const {
 }
 
 double psi_loss(const RefTensor& a, const RefTensor& b, const WeightsRef& w, int half_batch,
-                double gout, RefTensor* grad_a, RefTensor* grad_b) {
+                double gout, RefTensor* grad_a, RefTensor* grad_b, TermSums* sums) {
   const Shape s = a.s;
   if (grad_a) *grad_a = RefTensor(s);
   if (grad_b) *grad_b = RefTensor(s);
@@ -91,6 +91,10 @@ double psi_loss(const RefTensor& a, const RefTensor& b, const WeightsRef& w, int
           num += w.at(n, y, x) * e / s.c;
           den += w.at(n, y, x);
         }
+    if (sums) {
+      sums->num[dir] = num;
+      sums->den[dir] = den;
+    }
     den += 1e-6;
     loss += num / den;
     for (int n = dir * half_batch; n < (dir + 1) * half_batch; ++n)
@@ -124,7 +128,7 @@ double census_distance(const RefTensor& a, const RefTensor& b, int n, int y, int
 }
 
 double census_loss(const RefTensor& a, const RefTensor& b, const WeightsRef& w, int half_batch,
-                   double gout, RefTensor* grad_a, RefTensor* grad_b) {
+                   double gout, RefTensor* grad_a, RefTensor* grad_b, TermSums* sums) {
   const Shape s = a.s;
   auto border = [&](int y, int x) {
     return (x >= 3 && y >= 3 && x + 3 < s.w && y + 3 < s.h) ? 1.0 : 0.0;
@@ -142,6 +146,10 @@ double census_loss(const RefTensor& a, const RefTensor& b, const WeightsRef& w, 
           num += wt * psi(census_distance(a, b, n, y, x));
           den += wt;
         }
+    if (sums) {
+      sums->num[dir] = num;
+      sums->den[dir] = den;
+    }
     den += 1e-6;
     loss += num / den;
     // Backward: scatter from every pixel p into the greys its window reads.

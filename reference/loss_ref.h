@@ -26,16 +26,24 @@ struct WeightsRef {
   double at(int n, int y, int x) const;
 };
 
+// A normalised term's sums per direction (0: forward half, 1: backward half): the weighted
+// error num and the weight den (before the + 1e-6).
+struct TermSums {
+  double num[2] = {0, 0}, den[2] = {0, 0};
+};
+
 // Masked psi-mean: sum_dir sum w mean_c psi(a - b) / (sum w + 1e-6). With grad_a / grad_b
-// given, they receive gout * dL/da, gout * dL/db.
+// given, they receive gout * dL/da, gout * dL/db; with sums, the per-direction sums.
 double psi_loss(const RefTensor& a, const RefTensor& b, const WeightsRef& w, int half_batch,
-                double gout = 1.0, RefTensor* grad_a = nullptr, RefTensor* grad_b = nullptr);
+                double gout = 1.0, RefTensor* grad_a = nullptr, RefTensor* grad_b = nullptr,
+                TermSums* sums = nullptr);
 
 // Census loss (7x7 on grey 0..255, soft Hamming, psi, border 3), per-pixel and direct.
 double census_grey(const RefTensor& img, int n, int y, int x);  // 0 outside
 double census_distance(const RefTensor& a, const RefTensor& b, int n, int y, int x);
 double census_loss(const RefTensor& a, const RefTensor& b, const WeightsRef& w, int half_batch,
-                   double gout = 1.0, RefTensor* grad_a = nullptr, RefTensor* grad_b = nullptr);
+                   double gout = 1.0, RefTensor* grad_a = nullptr, RefTensor* grad_b = nullptr,
+                   TermSums* sums = nullptr);
 
 // Smoothness: per direction mean|dx V| + mean|dy V| over N*2*H*(W-1) and N*2*(H-1)*W
 // difference elements.

@@ -11,6 +11,7 @@ PACKAGES=(
   glslang-tools spirv-tools
   libopencv-dev libopencv-contrib-dev libglm-dev libgtest-dev
   nlohmann-json3-dev libcli11-dev libfmt-dev
+  openmpi-bin libopenmpi-dev
   clang libclang-rt-14-dev
 )
 missing=()

@@ -11,12 +11,14 @@
 #include <map>
 
 #include "base/rng.h"
+#include "dist/communicator.h"
 #include "engine/runtime/context.h"
 #include "net/model.h"
 #include "tools/arg_parse.h"
 #include "tools/commands.h"
 #include "tools/conv_tuning_flag.h"
 #include "tools/host_info.h"
+#include "train/ranks.h"
 #include "train/step_graph.h"
 
 namespace {
@@ -24,7 +26,7 @@ namespace {
 struct BenchFlags {
   std::string preset = "lite", size = "128x128", device, json, switches, dispatch_csv, conv_tuning;
   int batch = 4, warmup = 2, repeats = 5, kernels = 0;
-  bool by_segment = false;
+  bool by_segment = false, mpi = false;
 } b;
 
 struct Timing {
@@ -204,8 +206,16 @@ Timing measure(Build build, Step step, Segs segs) {
 int run_bench_train() {
   int h = 0, w = 0;
   check_flags(h, w);
+  // --mpi: every rank of mpirun steps on its part of the batch (the gradients summed).
+  std::unique_ptr<occ::dist::Communicator> single = occ::dist::make_single_process();
+  occ::dist::Communicator& comm = b.mpi ? occ::dist::world() : *single;
+  if (b.batch % comm.size() != 0)
+    throw std::runtime_error(
+        fmt::format("--batch {} does not split over {} ranks", b.batch, comm.size()));
+  if (comm.distributed()) occ::train::share_cores(comm);
   occ::ContextOptions co;
-  co.device = b.device;
+  co.device = occ::train::device_for_rank(b.device, comm);
+  co.quiet = !comm.is_root();
   occ::Context ctx(co);
   occ::tools::apply_conv_tuning(ctx, b.conv_tuning);
   occ::train::TrainConfig cfg = occ::train::TrainConfig::demo("/tmp");
@@ -215,37 +225,53 @@ int run_bench_train() {
   cfg.crop_w = w;
   occ::train::StageConfig stage = stage_from_switches();
   const int rh = h + 2 * cfg.margin, rw = w + 2 * cfg.margin;
+  const int n = b.batch / comm.size();
   std::unique_ptr<occ::train::StepGraph> sg;
   occ::data::TrainBatch batch;
-  batch.n = b.batch;
+  batch.n = n;
   batch.h = h;
   batch.w = w;
   batch.rh = rh;
   batch.rw = rw;
-  occ::Rng rng(1);
-  auto fill = [&](std::vector<float>& v, size_t n) {
-    v.resize(n);
+  occ::Rng rng(1 + uint64_t(comm.rank()));
+  auto fill = [&](std::vector<float>& v, size_t count) {
+    v.resize(count);
     for (auto& x : v) x = float(rng.uniform(0, 1));
   };
-  size_t img = size_t(b.batch) * 3 * h * w, raw = size_t(b.batch) * 3 * rh * rw;
+  size_t img = size_t(n) * 3 * h * w, raw = size_t(n) * 3 * rh * rw;
   fill(batch.img1, img);
   fill(batch.img2, img);
   fill(batch.raw1, raw);
   fill(batch.raw2, raw);
   batch.crop1 = batch.img1;
   batch.crop2 = batch.img2;
-  batch.p0.assign(size_t(2) * b.batch, float(cfg.margin));
+  batch.p0.assign(size_t(2) * n, float(cfg.margin));
+  std::vector<double> comm_ms;
+  uint64_t comm_bytes = 0;
   Timing t = measure(
       [&] {
-        sg = std::make_unique<occ::train::StepGraph>(ctx, cfg, stage, rh, rw);
+        sg = std::make_unique<occ::train::StepGraph>(ctx, cfg, stage, rh, rw, &comm);
         sg->model().initialize(sg->graph(), 1);
       },
       [&] {
         sg->upload(batch);
-        sg->run(1e-5f);
+        occ::train::StepResult r = sg->run(1e-5f);
+        comm_ms.push_back(r.comm_ms);
+        comm_bytes = r.comm_bytes;
       },
       [&] { return sg->graph().segment_times(); });
+  if (!comm.is_root()) return 0;
   report(ctx, t, "train step", h, w, sg->graph().memory_report());
+  if (comm.distributed()) {
+    // The timed runs are the last `repeats` of comm_ms.
+    std::vector<double> v(comm_ms.end() - std::max(1, b.repeats), comm_ms.end());
+    std::sort(v.begin(), v.end());
+    const double m = v[v.size() / 2];
+    fmt::print(
+        "ranks {} (batch {} each): collectives median {:.1f} ms a step ({:.0f}% of the step, "
+        "waiting included), {:.2f} MB sent a step by rank 0\n",
+        comm.size(), n, m, 100.0 * m / t.median_ms, double(comm_bytes) * 1e-6);
+  }
   report_kernels(sg->graph().dispatch_times());
   return 0;
 }
@@ -306,6 +332,9 @@ occ::tools::Registration reg_train(
       common(s);
       s->add_option("--switches", b.switches,
                     "refine=1,bdw=1,exclude_occlusion=1,inpainting=1 (default: all on)");
+      s->add_flag("--mpi", b.mpi,
+                  "Under mpirun: each rank steps on its part of --batch and the gradients are "
+                  "summed; reports the collectives' time and bytes");
       return s;
     },
     run_bench_train);

@@ -5,6 +5,7 @@
 
 #include <fstream>
 
+#include "dist/communicator.h"
 #include "tools/arg_parse.h"
 #include "tools/commands.h"
 #include "train/plot.h"
@@ -198,11 +199,14 @@ int run_train() {
     fmt::print("{}\n", cfg.to_json().dump(2));
     return 0;
   }
+  occ::dist::Communicator& comm = occ::dist::world();  // mpirun's ranks, or this process
   if (f.ablation) {
+    if (comm.distributed()) throw std::runtime_error("--ablation runs on one process");
     if (cfg.val.kind.empty()) throw std::runtime_error("--ablation needs a validation set (--val)");
     return run_ablation(cfg);
   }
   occ::train::TrainOptions o;
+  o.comm = &comm;
   o.resume = f.resume;
   o.dump_step_file = f.dump_step;
   o.dump_at = f.dump_at;
@@ -234,6 +238,12 @@ int run_train() {
 occ::tools::Registration reg(
     [](CLI::App& app) {
       auto* s = app.add_subcommand("train", "Train OccInpFlow (unsupervised, three stages)");
+      s->footer(occ::dist::built_with_mpi()
+                    ? "Data-parallel: mpirun -np N occflow train ... (the batch is split over the "
+                      "ranks; docs/TRAINING.md, \"Training on several devices\")."
+                    : "Data-parallel training (mpirun -np N occflow train) needs a build with MPI: "
+                      "apt-get install openmpi-bin libopenmpi-dev (scripts/setup.sh does), then "
+                      "rebuild.");
       s->add_option("--config", f.config, "Training config JSON (docs/TRAINING.md)");
       s->add_option("--preset", f.preset, "Model preset: paper | lite");
       s->add_option("--dataset", f.datasets, "Training set KIND:ROOT[:SPLIT] (repeatable)");
@@ -243,7 +253,8 @@ occ::tools::Registration reg(
       f.seed_opt = s->add_option("--seed", f.seed, "Seed");
       s->add_option("--steps", f.steps, "Steps per stage, comma separated");
       s->add_option("--out", f.out, "Output folder (checkpoints, log, plots)");
-      s->add_option("--device", f.device, "Vulkan device index or name substring");
+      s->add_option("--device", f.device,
+                    "Vulkan device index or name substring; local-rank: one GPU a rank of a node");
       f.threads_opt = s->add_option("--loader-threads", f.threads, "Background loader threads");
       f.val_interval_opt =
           s->add_option("--val-interval", f.val_interval, "Validate every K steps (0: never)");

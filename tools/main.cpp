@@ -5,6 +5,8 @@
 #include <CLI/CLI.hpp>
 #include <exception>
 
+#include "dist/agreement.h"
+#include "dist/communicator.h"
 #include "tools/commands.h"
 
 int main(int argc, char** argv) {
@@ -21,12 +23,30 @@ int main(int argc, char** argv) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 1;
   }
+  int rc = 0;
   try {
     for (auto& c : cmds)
-      if (c.sub && c.sub->parsed()) return c.run();
+      if (c.sub && c.sub->parsed()) {
+        rc = c.run();
+        break;
+      }
+  } catch (const occ::dist::RankFailure& e) {
+    // Every rank of a data-parallel run knows this error (dist/agreement.h): rank 0 says it
+    // and all end normally, with the same exit status.
+    const occ::dist::Communicator* w = occ::dist::started_world();
+    if (!w || w->is_root()) fmt::print(stderr, "occflow: error: {}\n", e.what());
+    rc = 1;
   } catch (const std::exception& e) {
-    fmt::print(stderr, "occflow: error: {}\n", e.what());
-    return 1;
+    const occ::dist::Communicator* w = occ::dist::started_world();
+    if (!w || !w->distributed()) {
+      fmt::print(stderr, "occflow: error: {}\n", e.what());
+      occ::dist::finalize();
+      return 1;
+    }
+    // One rank's own failure: the others may wait for it in a collective, so it ends them.
+    fmt::print(stderr, "occflow: error: rank {}: {}\n", w->rank(), e.what());
+    occ::dist::abort_all(1);
   }
-  return 0;
+  occ::dist::finalize();
+  return rc;
 }

@@ -21,9 +21,17 @@ std::vector<float> cat(const std::vector<float>& a, const std::vector<float>& b)
 }  // namespace
 
 StepGraph::StepGraph(Context& ctx, const TrainConfig& cfg, const StageConfig& stage, int raw_h,
-                     int raw_w)
-    : cfg_(cfg), stage_(stage), model_(cfg.model), g_(std::make_unique<Graph>(ctx)) {
-  n_ = cfg.batch;
+                     int raw_w, dist::Communicator* comm)
+    : cfg_(cfg),
+      stage_(stage),
+      own_comm_(comm ? nullptr : dist::make_single_process()),
+      comm_(comm ? *comm : *own_comm_),
+      model_(cfg.model),
+      g_(std::make_unique<Graph>(ctx)) {
+  if (cfg.batch % comm_.size() != 0)
+    throw std::runtime_error(
+        fmt::format("the batch of {} does not split evenly over {} ranks", cfg.batch, comm_.size()));
+  n_ = cfg.batch / comm_.size();
   h_ = cfg.crop_h;
   w_ = cfg.crop_w;
   rh_ = raw_h;
@@ -40,8 +48,8 @@ StepGraph::StepGraph(Context& ctx, const TrainConfig& cfg, const StageConfig& st
   net::ModelOptions mo{stage.refine, cfg.alpha1, cfg.alpha2};
   net::ModelOutputs out = model_.forward(g, images, mo);
   loss::Switches sw{stage.bdw, stage.exclude_occlusion, stage.inpainting};
-  loss::LossTerms t =
-      loss::unsupervised_loss(g, out, li, sw, stage.lambdas, cfg.alpha1, cfg.alpha2);
+  loss::LossTerms t = loss::unsupervised_loss(g, out, li, sw, stage.lambdas, cfg.alpha1, cfg.alpha2,
+                                              1.0f / float(comm_.size()));
   g.keep(out.flow, "flow");
   g.keep(t.occ, "occ");
   g.keep(t.photo, "loss.photo");
@@ -51,7 +59,13 @@ StepGraph::StepGraph(Context& ctx, const TrainConfig& cfg, const StageConfig& st
   if (t.in_frame.valid()) {
     g.keep(t.in_frame, "loss.in_frame");
     has_in_frame_ = true;
+    sums_.in_frame = "loss.in_frame";
   }
+  for (size_t i = 0; i < t.norms.size(); ++i) {
+    sums_.norms.push_back(fmt::format("loss.norm.{}", i));
+    g.keep(t.norms[i], sums_.norms.back());
+  }
+  sums_.smooth = "loss.smooth";
   if (t.inpaint.valid()) {
     g.keep(t.inpaint, "loss.inpaint");
     has_inpaint_ = true;
@@ -75,6 +89,7 @@ void StepGraph::upload(const data::TrainBatch& b) {
 
 StepResult StepGraph::run(float lr) {
   g_->set_learning_rate(lr);
+  if (comm_.distributed()) return run_distributed();
   g_->run();
   StepResult r;
   r.photo = g_->read("loss.photo")[0];
@@ -86,6 +101,46 @@ StepResult StepGraph::run(float lr) {
   r.finite = g_->last_step_finite() && std::isfinite(r.total);
   r.grad_norm = g_->last_grad_norm();
   return r;
+}
+
+StepResult StepGraph::run_distributed() {
+  const dist::Traffic before = comm_.traffic();
+  g_->run_forward();
+  GlobalLoss l = exchange_batch_sums(comm_, *g_, sums_, stage_.lambdas);
+  g_->run_backward();
+  Context& ctx = g_->context();
+  std::vector<float> grads = download(ctx, g_->all_grads());
+  comm_.sum_in_rank_order(grads);
+  occ::upload(ctx, g_->all_grads(), grads);
+  g_->run_update();
+  StepResult r;
+  r.photo = float(l.photo);
+  r.census = float(l.census);
+  r.smooth = float(l.smooth);
+  r.inpaint = float(l.inpaint);
+  r.total = float(l.total);
+  if (has_in_frame_) r.out_of_frame = float(1.0 - l.in_frame);
+  r.finite = g_->last_step_finite() && std::isfinite(r.total);
+  r.grad_norm = g_->last_grad_norm();
+  r.comm_ms = 1e3 * (comm_.traffic().seconds - before.seconds);
+  r.comm_bytes = comm_.traffic().bytes - before.bytes;
+  return r;
+}
+
+void broadcast_training_state(dist::Communicator& comm, Graph& g) {
+  if (!comm.distributed()) return;
+  Context& ctx = g.context();
+  for (const auto& p : g.parameters())
+    for (const Tensor* t : {&p.data, &p.m, &p.v}) {
+      if (!t->defined()) continue;
+      std::vector<float> v =
+          comm.is_root() ? download(ctx, *t) : std::vector<float>(size_t(t->numel()));
+      dist::broadcast_vector(comm, v);
+      if (!comm.is_root()) occ::upload(ctx, *t, v);
+    }
+  uint64_t step = g.adam_step();
+  comm.broadcast(&step, sizeof step);
+  g.set_adam_step(step);
 }
 
 void copy_training_state(Graph& from, Graph& to) {

@@ -5,16 +5,19 @@
 
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <fstream>
 #include <set>
 
 #include "data/loader.h"
+#include "dist/agreement.h"
 #include "engine/io/safetensors.h"
 #include "engine/runtime/error.h"
 #include "engine/runtime/transfer.h"
 #include "net/model_checkpoint.h"
 #include "train/checkpoints.h"
 #include "train/datasets.h"
+#include "train/ranks.h"
 #include "train/run_log.h"
 #include "train/signals.h"
 #include "train/step_dump.h"
@@ -38,9 +41,11 @@ std::string duration(double s) {
   return fmt::format("{}s", t);
 }
 
-data::LoaderConfig loader_config(const TrainConfig& cfg) {
+data::LoaderConfig loader_config(const TrainConfig& cfg, const dist::Communicator& comm) {
   data::LoaderConfig lc;
   lc.batch = cfg.batch;
+  lc.shard = comm.rank();
+  lc.shards = comm.size();
   lc.seed = cfg.seed;
   lc.threads = cfg.loader_threads;
   lc.augment.crop_h = cfg.crop_h;
@@ -80,6 +85,55 @@ void log_error(RunLog& log, int step, const std::string& what) {
   }
 }
 
+// Runs `body` on every rank; in a data-parallel run the ranks then agree (an error on any
+// rank is thrown on all, naming it). One process: the error propagates as it is.
+template <class F>
+void on_every_rank(dist::Communicator& comm, F&& body) {
+  std::string err;
+  try {
+    body();
+  } catch (const std::exception& e) {
+    if (!comm.distributed()) throw;
+    err = e.what();
+  }
+  dist::agree(comm, err);
+}
+
+// What the ranks settle before each step: whether to stop (any rank's signal) and which
+// ranks failed to load their part of the batch.
+struct StepControl {
+  bool stop = false;
+  int signal = 0;
+  std::string errors;  // "rank R: message" lines; empty when none failed
+};
+
+StepControl exchange_control(dist::Communicator& comm, bool stop, int signal,
+                             const std::string& error) {
+  StepControl c;
+  if (!comm.distributed()) {
+    c.stop = stop;
+    c.signal = signal;
+    c.errors = error;
+    return c;
+  }
+  const double mine[3] = {stop ? 1.0 : 0.0, double(signal), error.empty() ? 0.0 : 1.0};
+  const std::vector<double> all = comm.all_gather(mine);
+  bool failed = false;
+  for (int r = 0; r < comm.size(); ++r) {
+    c.stop = c.stop || all[size_t(3 * r)] > 0;
+    if (!c.signal) c.signal = int(all[size_t(3 * r + 1)]);
+    failed = failed || all[size_t(3 * r + 2)] > 0;
+  }
+  if (failed) {
+    try {
+      dist::agree(comm, error);
+    } catch (const dist::RankFailure& e) {
+      c.errors = e.what();
+    }
+  }
+  return c;
+}
+
 }  // namespace
 
 TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
@@ -87,85 +141,138 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
   // From the start: SIGTERM during start-up (device, datasets, pipelines) then ends the run
   // at its first step boundary with exit 128 + signal, instead of killing it mid-write.
   install_stop_handlers();
+  std::unique_ptr<dist::Communicator> own;
+  dist::Communicator& comm = opt.comm ? *opt.comm : *(own = dist::make_single_process());
+  const bool root = comm.is_root();       // writes the output folder and prints
+  const bool quiet = opt.quiet || !root;  // the other ranks print only their errors
+  comm.set_stop_probe(stop_requested);
   TrainSummary sum;
-  {
+  sum.log = fs::path(cfg.out_dir) / "log.jsonl";
+  on_every_rank(comm, [&] {
+    if (const std::string e = config_mismatch(comm, cfg); !e.empty()) throw std::runtime_error(e);
+    if (comm.distributed() && cfg.batch % comm.size() != 0)
+      throw std::runtime_error(fmt::format(
+          "the batch of {} does not split evenly over {} ranks (set a batch that {} divides)",
+          cfg.batch, comm.size(), comm.size()));
+    if (comm.distributed() && !opt.dump_step_file.empty())
+      throw std::runtime_error("--dump-step runs on one process (not under mpirun -np > 1)");
+  });
+
+  // Rank 0: the output folder, the resume checkpoint, the log.
+  std::optional<CheckpointFolder> ckpts;
+  std::optional<RunLog> log;
+  int start = 0;
+  std::optional<net::CheckpointInfo> resume_info;
+  std::optional<StFile> resume_file;
+  on_every_rank(comm, [&] {
+    if (!root) return;
     std::error_code ec;
     fs::create_directories(cfg.out_dir, ec);
     if (ec)
       throw std::runtime_error(
           fmt::format("{}: cannot create the output folder: {}", cfg.out_dir, ec.message()));
-  }
-  CheckpointFolder ckpts(fs::path(cfg.out_dir) / "checkpoints", cfg.keep_last);
-  sum.log = fs::path(cfg.out_dir) / "log.jsonl";
+    ckpts.emplace(fs::path(cfg.out_dir) / "checkpoints", cfg.keep_last);
+    if (opt.resume) {
+      if (!fs::exists(ckpts->last()))
+        throw std::runtime_error(
+            fmt::format("--resume: no checkpoint at {}", ckpts->last().string()));
+      // Read once, checked before the device and the graphs (seconds), loaded after them.
+      resume_file = read_safetensors(ckpts->last());
+      resume_info = net::checkpoint_info(*resume_file, ckpts->last());
+      require_training_state(*resume_file, ckpts->last());
+      if (resume_info->config.to_json() != cfg.model.to_json())
+        throw std::runtime_error(fmt::format("--resume: {} holds a different model configuration",
+                                             ckpts->last().string()));
+      if (resume_info->step > cfg.total_steps())
+        throw std::runtime_error(fmt::format(
+            "--resume: {} is at step {}, past the configured {} steps (raise the stages' steps "
+            "to train on)",
+            ckpts->last().string(), resume_info->step, cfg.total_steps()));
+      start = int(resume_info->step);
+      sum.last_checkpoint = ckpts->last();
+    }
+    // Written atomically, so an unwritable folder fails here, before any work.
+    write_file_atomic(fs::path(cfg.out_dir) / "config.json", cfg.to_json().dump(2) + "\n");
+    log.emplace(sum.log, opt.resume);
+  });
+  comm.broadcast(&start, sizeof start);
+  auto log_write = [&](const nlohmann::json& rec) {
+    if (log) log->write(rec);
+  };
+  if (root && comm.distributed() && !quiet)
+    if (const std::string w = stop_timeout_warning(); !w.empty())
+      fmt::print(stderr, "occflow: warning: {}\n", w);
 
-  int start = 0;
-  std::optional<net::CheckpointInfo> resume_info;
-  std::optional<StFile> resume_file;
-  if (opt.resume) {
-    if (!fs::exists(ckpts.last()))
-      throw std::runtime_error(fmt::format("--resume: no checkpoint at {}", ckpts.last().string()));
-    // Read once, checked before the device and the graphs (seconds), loaded after them.
-    resume_file = read_safetensors(ckpts.last());
-    resume_info = net::checkpoint_info(*resume_file, ckpts.last());
-    require_training_state(*resume_file, ckpts.last());
-    if (resume_info->config.to_json() != cfg.model.to_json())
-      throw std::runtime_error(
-          fmt::format("--resume: {} holds a different model configuration", ckpts.last().string()));
-    if (resume_info->step > cfg.total_steps())
-      throw std::runtime_error(fmt::format(
-          "--resume: {} is at step {}, past the configured {} steps (raise the stages' steps to "
-          "train on)",
-          ckpts.last().string(), resume_info->step, cfg.total_steps()));
-    start = int(resume_info->step);
-    sum.last_checkpoint = ckpts.last();
-  }
-  // Written atomically, so an unwritable folder fails here, before any work.
-  write_file_atomic(fs::path(cfg.out_dir) / "config.json", cfg.to_json().dump(2) + "\n");
-  RunLog log(sum.log, opt.resume);
-
-  ContextOptions co;
-  co.device = cfg.device;
-  Context ctx(co);
-  auto train_set = open_training_set(cfg.train);
-  std::shared_ptr<const data::Dataset> val_set;
-  if (!cfg.val.kind.empty()) val_set = open_dataset_ref(cfg.val);
-  data::Loader loader(train_set, loader_config(cfg), uint64_t(start));
+  std::unique_ptr<Context> ctx;
+  std::shared_ptr<const data::Dataset> train_set;
+  std::unique_ptr<data::Loader> loader;
   std::unique_ptr<Validator> validator;
-  if (val_set)
-    validator = std::make_unique<Validator>(ctx, cfg.model, val_set, cfg.alpha1, cfg.alpha2);
-  if (stop_requested()) {
-    // A signal during start-up: nothing new to save, so stop before building the graphs.
-    sum.interrupted = true;
-    sum.signal = stop_signal();
-    sum.steps_done = start;
-    log.write({{"type", "stop"}, {"step", start}, {"signal", sum.signal}});
-    if (!opt.quiet)
-      fmt::print(stderr,
-                 "occflow: stopped at step {} (signal) during start-up; resume with --resume\n",
-                 start);
-    return sum;
+  on_every_rank(comm, [&] {
+    if (comm.distributed()) share_cores(comm);
+    ContextOptions co;
+    co.device = device_for_rank(cfg.device, comm);
+    co.quiet = !root;
+    ctx = std::make_unique<Context>(co);
+    train_set = open_training_set(cfg.train);
+    loader = std::make_unique<data::Loader>(train_set, loader_config(cfg, comm), uint64_t(start));
+    if (root && !cfg.val.kind.empty())
+      validator = std::make_unique<Validator>(*ctx, cfg.model, open_dataset_ref(cfg.val),
+                                              cfg.alpha1, cfg.alpha2);
+  });
+  const std::vector<std::string> devices = comm.all_gather(ctx->info().name);
+  if (comm.distributed() && !quiet) {
+    std::string list;
+    for (size_t r = 0; r < devices.size(); ++r)
+      list += fmt::format("{}rank {}: {}", r ? ", " : "", r, devices[r]);
+    fmt::print(stderr, "occflow: {} ranks; {}\n", comm.size(), list);
+  }
+  {
+    const double mine = stop_requested() ? 1.0 : 0.0;
+    bool any = false;
+    for (double v : comm.all_gather(std::span<const double>(&mine, 1))) any = any || v > 0;
+    if (any) {
+      // A signal during start-up: nothing new to save, so stop before building the graphs.
+      sum.interrupted = true;
+      sum.signal = stop_signal() ? stop_signal() : SIGTERM;
+      sum.steps_done = start;
+      log_write({{"type", "stop"}, {"step", start}, {"signal", sum.signal}});
+      if (!quiet)
+        fmt::print(stderr,
+                   "occflow: stopped at step {} (signal) during start-up; resume with --resume\n",
+                   start);
+      return sum;
+    }
   }
 
   const int total = cfg.total_steps();
   double best = 1e300;
   int bad_in_row = 0, done_here = 0;
   bool dumped = false;
-  const bool tty = isatty(2) && !opt.quiet;
+  const bool tty = isatty(2) && !quiet;
   std::unique_ptr<StepGraph> prev;
-  if (!opt.quiet)
-    fmt::print(stderr, "occflow: training {} on {} ({} pairs), {} steps, output {}\n",
-               cfg.model.preset, train_set->name(), train_set->size(), total, cfg.out_dir);
-  log.write({{"type", "start"},
-             {"step", start},
-             {"total_steps", total},
-             {"device", ctx.info().name},
-             {"train_pairs", train_set->size()},
-             {"resume", opt.resume}});
+  if (!quiet)
+    fmt::print(stderr, "occflow: training {} on {} ({} pairs), {} steps{}, output {}\n",
+               cfg.model.preset, train_set->name(), train_set->size(), total,
+               comm.distributed() ? fmt::format(" on {} ranks", comm.size()) : std::string(),
+               cfg.out_dir);
+  nlohmann::json start_rec = {{"type", "start"},
+                              {"step", start},
+                              {"total_steps", total},
+                              {"device", ctx->info().name},
+                              {"train_pairs", train_set->size()},
+                              {"resume", opt.resume}};
+  if (comm.distributed()) {
+    start_rec["ranks"] = comm.size();
+    start_rec["devices"] = devices;
+  }
+  log_write(start_rec);
 
   int global = start;
   int stage_begin = 0;
   int last_saved = opt.resume ? start : -1;  // the step of the newest checkpoint on disk
   std::set<std::string> reported_bad;
+  // Seconds of the last step (or validation): how long a stopping rank waits for the others.
+  double recent_step = 0;
   for (size_t si = 0; si < cfg.stages.size(); ++si) {
     const StageConfig& stage = cfg.stages[si];
     const int stage_end = stage_begin + stage.steps;
@@ -173,16 +280,20 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
       stage_begin = stage_end;
       continue;
     }
-    auto sg = std::make_unique<StepGraph>(ctx, cfg, stage, loader.raw_h(), loader.raw_w());
-    if (prev) {
-      copy_training_state(prev->graph(), sg->graph());
-    } else if (resume_info) {
-      load_into(*resume_file, ckpts.last(), sg->graph(), true);
-      resume_file.reset();  // the host copy is no longer needed
-    } else {
-      sg->model().initialize(sg->graph(), cfg.seed);
-    }
-    log.write({{"type", "stage"},
+    std::unique_ptr<StepGraph> sg;
+    on_every_rank(comm, [&] {
+      sg = std::make_unique<StepGraph>(*ctx, cfg, stage, loader->raw_h(), loader->raw_w(), &comm);
+      if (prev) {
+        copy_training_state(prev->graph(), sg->graph());
+      } else if (resume_info) {
+        load_into(*resume_file, ckpts->last(), sg->graph(), true);
+        resume_file.reset();  // the host copy is no longer needed
+      } else {
+        sg->model().initialize(sg->graph(), cfg.seed);
+      }
+    });
+    if (!prev) broadcast_training_state(comm, sg->graph());  // rank 0's weights for all
+    log_write({{"type", "stage"},
                {"step", global},
                {"stage", stage.name},
                {"lr", stage.lr},
@@ -192,39 +303,56 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
                {"inpainting", stage.inpainting}});
     auto save = [&](int step) {
       if (step == last_saved) return;
-      net::save_model_checkpoint(ckpts.step_path(step), sg->graph(), cfg.model,
-                                 checkpoint_meta(cfg, step, int(si)));
-      ckpts.committed(step);
       last_saved = step;
-      sum.last_checkpoint = ckpts.last();
-      log.write({{"type", "checkpoint"}, {"step", step}, {"path", ckpts.step_path(step).string()}});
+      if (!root) return;
+      net::save_model_checkpoint(ckpts->step_path(step), sg->graph(), cfg.model,
+                                 checkpoint_meta(cfg, step, int(si)));
+      ckpts->committed(step);
+      sum.last_checkpoint = ckpts->last();
+      log_write(
+          {{"type", "checkpoint"}, {"step", step}, {"path", ckpts->step_path(step).string()}});
     };
     auto t_stage = Clock::now();
     int stage_steps_run = 0;
     bool warned_out_of_frame = false;
     try {
       while (global < stage_end) {
-        if (stop_requested() || (opt.stop_after >= 0 && done_here >= opt.stop_after)) {
+        // This rank's part of the batch (or why it has none), then what all ranks decide.
+        data::TrainBatch batch;
+        bool have_batch = false;
+        std::string load_error;
+        const bool limit = opt.stop_after >= 0 && done_here >= opt.stop_after;
+        if (!limit && !stop_requested()) {
+          try {
+            batch = loader->next();
+            have_batch = true;
+          } catch (const data::LoaderInterrupted&) {
+            // the stop request is handled below
+          } catch (const std::exception& e) {
+            if (!comm.distributed()) throw;
+            load_error = e.what();
+          }
+        }
+        comm.set_grace_seconds(5 + 3 * recent_step);
+        StepControl ctl =
+            exchange_control(comm, limit || stop_requested(), stop_signal(), load_error);
+        if (!ctl.errors.empty()) throw dist::RankFailure(ctl.errors);
+        if (ctl.stop || !have_batch) {
           save(global);  // nothing new when no step ran since the last checkpoint
           sum.interrupted = true;
-          sum.signal = stop_signal();
+          sum.signal = ctl.signal;
           sum.steps_done = global;
-          log.write({{"type", "stop"}, {"step", global}, {"signal", sum.signal}});
-          if (!opt.quiet)
+          log_write({{"type", "stop"}, {"step", global}, {"signal", sum.signal}});
+          if (!quiet)
             fmt::print(stderr, "\noccflow: stopped at step {} ({}); resume with --resume\n", global,
                        sum.signal ? "signal" : "step limit");
           return sum;
         }
-        data::TrainBatch batch;
-        try {
-          batch = loader.next();
-        } catch (const data::LoaderInterrupted&) {
-          continue;  // the stop request is handled at the top of the loop
-        }
         for (const auto& bad : batch.skipped) {
-          log.write({{"type", "bad_sample"}, {"step", global}, {"sample", bad}});
+          log_write({{"type", "bad_sample"}, {"step", global}, {"sample", bad}});
           if (reported_bad.insert(bad).second)
-            fmt::print(stderr, "\noccflow: warning: skipped a sample that cannot be read: {}\n",
+            fmt::print(stderr, "\noccflow: warning: {}skipped a sample that cannot be read: {}\n",
+                       comm.distributed() ? fmt::format("rank {}: ", comm.rank()) : std::string(),
                        bad);
         }
         sg->upload(batch);
@@ -237,56 +365,68 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
         if (global == opt.inject_device_lost_at)
           throw VulkanError(VK_ERROR_DEVICE_LOST,
                             "vkQueueSubmit (injected by --inject-fault, a test hook)");
+        const auto t_step = Clock::now();
         StepResult r = sg->run(lr);
+        recent_step = std::chrono::duration<double>(Clock::now() - t_step).count();
         if (dump_now) {
           write_step_dump(opt.dump_step_file, *sg, batch, cfg, stage, global);
           dumped = true;
-          if (!opt.quiet) fmt::print(stderr, "\noccflow: wrote step dump {}\n", opt.dump_step_file);
+          if (!quiet) fmt::print(stderr, "\noccflow: wrote step dump {}\n", opt.dump_step_file);
         }
         ++global;
         ++done_here;
         ++stage_steps_run;
         if (!r.finite) {
           ++bad_in_row;
-          log.write(
+          log_write(
               {{"type", "skip"}, {"step", global}, {"reason", "non-finite loss or gradient"}});
-          fmt::print(
-              stderr,
-              "\noccflow: warning: step {} has a non-finite loss or gradient; update skipped\n",
-              global);
-          if (bad_in_row >= cfg.max_bad_steps)
-            throw std::runtime_error(fmt::format(
+          if (!quiet)
+            fmt::print(
+                stderr,
+                "\noccflow: warning: step {} has a non-finite loss or gradient; update skipped\n",
+                global);
+          if (bad_in_row >= cfg.max_bad_steps) {
+            const std::string msg = fmt::format(
                 "{} non-finite steps in a row (at step {}); stopping. The last good checkpoint is "
                 "{}",
                 bad_in_row, global,
-                sum.last_checkpoint.empty() ? "(none yet)" : sum.last_checkpoint.string()));
+                sum.last_checkpoint.empty() ? "(none yet)" : sum.last_checkpoint.string());
+            // Every rank saw the same global loss and gradients: they all stop here.
+            if (comm.distributed()) throw dist::RankFailure(msg);
+            throw std::runtime_error(msg);
+          }
           continue;
         }
         bad_in_row = 0;
         double elapsed = std::chrono::duration<double>(Clock::now() - t_stage).count();
         double rate = stage_steps_run / std::max(elapsed, 1e-9);
         if (global % cfg.log_interval == 0 || global == stage_end) {
-          log.write(
-              {{"type", "train"},
-               {"step", global},
-               {"stage", stage.name},
-               {"lr", lr},
-               {"loss", r.total},
-               {"photo", r.photo},
-               {"census", r.census},
-               {"census_weighted", r.census * stage.lambdas.census},
-               {"inpaint", stage.inpainting ? nlohmann::json(r.inpaint) : nlohmann::json(nullptr)},
-               {"smooth", r.smooth},
-               {"smooth_weighted", r.smooth * stage.lambdas.smooth},
-               {"out_of_frame",
-                r.out_of_frame >= 0 ? nlohmann::json(r.out_of_frame) : nlohmann::json(nullptr)},
-               {"grad_norm", r.grad_norm},
-               {"steps_per_s", rate}});
+          nlohmann::json rec = {
+              {"type", "train"},
+              {"step", global},
+              {"stage", stage.name},
+              {"lr", lr},
+              {"loss", r.total},
+              {"photo", r.photo},
+              {"census", r.census},
+              {"census_weighted", r.census * stage.lambdas.census},
+              {"inpaint", stage.inpainting ? nlohmann::json(r.inpaint) : nlohmann::json(nullptr)},
+              {"smooth", r.smooth},
+              {"smooth_weighted", r.smooth * stage.lambdas.smooth},
+              {"out_of_frame",
+               r.out_of_frame >= 0 ? nlohmann::json(r.out_of_frame) : nlohmann::json(nullptr)},
+              {"grad_norm", r.grad_norm},
+              {"steps_per_s", rate}};
+          if (comm.distributed()) {
+            rec["comm_ms"] = r.comm_ms;
+            rec["comm_bytes"] = r.comm_bytes;
+          }
+          log_write(rec);
           // Most sample positions off the raw frame: the degenerate minimum where the
           // normalised photometric and census terms vanish (docs/TRAINING.md). Said once
           // each time the run enters it.
           const bool degenerate = r.out_of_frame > kOutOfFrameWarning;
-          if (degenerate && !warned_out_of_frame)
+          if (degenerate && !warned_out_of_frame && !quiet)
             fmt::print(stderr,
                        "\noccflow: warning: step {}: {:.0f}% of the warped pixels sample outside "
                        "the raw frame; the photometric and census terms are losing their support "
@@ -295,7 +435,7 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
                        global, 100.0 * r.out_of_frame);
           warned_out_of_frame = degenerate;
         }
-        if (!opt.quiet && (tty || global % cfg.log_interval == 0 || global == stage_end)) {
+        if (!quiet && (tty || global % cfg.log_interval == 0 || global == stage_end)) {
           double eta = (total - global) / std::max(rate, 1e-9);
           fmt::print(stderr,
                      "{}{} [{:>6}/{}] {:.2f} step/s ETA {} loss {:.4f} (photo {:.4f} census {:.3f} "
@@ -306,9 +446,11 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
                      tty ? "   " : "\n");
         }
         bool saved = false;
-        if (validator && cfg.val_interval > 0 &&
-            (global % cfg.val_interval == 0 || global == total)) {
+        const bool val_step = !cfg.val.kind.empty() && cfg.val_interval > 0 &&
+                              (global % cfg.val_interval == 0 || global == total);
+        if (validator && val_step) {
           ValidationResult v = validator->run(sg->graph(), stage.refine);
+          recent_step = std::max(recent_step, v.seconds);
           sum.last_epe = v.metrics.epe;
           sum.zero_epe = v.zero.epe;
           sum.last_epe_noc = v.metrics.has_occ ? v.metrics.epe_noc : -1;
@@ -320,8 +462,8 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
             rec["epe_noc"] = v.metrics.epe_noc;
             rec["epe_occ"] = v.metrics.epe_occ;
           }
-          log.write(rec);
-          if (!opt.quiet)
+          log_write(rec);
+          if (!quiet)
             fmt::print(
                 stderr, "{}occflow: validation at step {}: EPE {:.3f} (zero flow {:.3f}){}\n",
                 tty ? "\n" : "", global, v.metrics.epe, v.zero.epe,
@@ -333,9 +475,16 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
             sum.best_epe = best;
             save(global);
             saved = true;
-            ckpts.mark_best(global);
-            sum.best_checkpoint = ckpts.best();
+            ckpts->mark_best(global);
+            sum.best_checkpoint = ckpts->best();
           }
+        }
+        // Validation runs on rank 0 only; the others must not count its save as theirs.
+        if (comm.distributed() && val_step) {
+          int s = saved ? 1 : 0;
+          comm.broadcast(&s, sizeof s);
+          saved = s != 0;
+          if (saved) last_saved = global;
         }
         if (!saved && ((cfg.checkpoint_interval > 0 && global % cfg.checkpoint_interval == 0) ||
                        global == stage_end))
@@ -347,28 +496,36 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
           fmt::format("{} (at step {}). The last good checkpoint is {}", e.what(), global,
                       sum.last_checkpoint.empty() ? "(none yet)" : sum.last_checkpoint.string()));
     } catch (const std::exception& e) {
-      // A bad sample, an unreadable validation pair, a failed write: the steps since the
-      // last checkpoint are saved before the error ends the run (the weights are those of
-      // the last completed step).
+      // A bad sample, an unreadable validation pair, a failed write, a rank that failed or
+      // stopped answering: the steps since the last checkpoint are saved before the error
+      // ends the run (the weights are those of the last completed step: a step that was cut
+      // short has not run its update).
       std::string kept;
       try {
-        save(global);
-        kept = fmt::format("saved the checkpoint of step {} ({}); fix the cause and --resume",
-                           global, ckpts.last().string());
+        if (root) {
+          save(global);
+          kept = fmt::format("saved the checkpoint of step {} ({}); fix the cause and --resume",
+                             global, ckpts->last().string());
+        }
       } catch (const std::exception& e2) {
         kept =
             fmt::format("could not save a checkpoint ({}); the last good one is {}", e2.what(),
                         sum.last_checkpoint.empty() ? "(none yet)" : sum.last_checkpoint.string());
       }
-      log_error(log, global, e.what());
-      throw std::runtime_error(fmt::format("{} (at step {}). occflow {}", e.what(), global, kept));
+      if (log) log_error(*log, global, e.what());
+      const std::string msg =
+          kept.empty() ? fmt::format("{} (at step {})", e.what(), global)
+                       : fmt::format("{} (at step {}). occflow {}", e.what(), global, kept);
+      if (dynamic_cast<const dist::RankFailure*>(&e)) throw dist::RankFailure(msg);
+      if (dynamic_cast<const dist::PeerTimeout*>(&e)) throw dist::PeerTimeout(msg);
+      throw std::runtime_error(msg);
     }
     stage_begin = stage_end;
     prev = std::move(sg);
   }
   if (tty) fmt::print(stderr, "\n");
   sum.steps_done = global;
-  log.write({{"type", "end"}, {"step", global}, {"best_epe", sum.best_epe}});
+  log_write({{"type", "end"}, {"step", global}, {"best_epe", sum.best_epe}});
   return sum;
 }
 

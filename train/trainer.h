@@ -3,11 +3,13 @@
 // Adam state), a background loader, a live progress line, a JSONL log, validation every K
 // steps (best checkpoint kept), atomic checkpoints every K steps (last K kept), clean stop
 // on SIGINT/SIGTERM, non-finite steps skipped (too many in a row stop the run), --resume
-// continuing bit-identically, and an optional step dump.
+// continuing bit-identically, and an optional step dump. With a communicator of several
+// ranks it is one rank of a data-parallel run: rank 0 alone writes the output folder.
 #include <filesystem>
 #include <optional>
 #include <string>
 
+#include "dist/communicator.h"
 #include "engine/runtime/context.h"
 #include "train/train_config.h"
 
@@ -22,6 +24,8 @@ struct TrainOptions {
   // Test hook of the fault catalogue (docs/RELIABILITY.md): before this global step runs,
   // fail as the device would with VK_ERROR_DEVICE_LOST (-1: never).
   int inject_device_lost_at = -1;
+  // The ranks of a data-parallel run (null: this process alone).
+  dist::Communicator* comm = nullptr;
 };
 
 struct TrainSummary {

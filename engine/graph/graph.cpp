@@ -256,8 +256,14 @@ void Graph::record(const std::vector<std::vector<int>>& fwd_scratch,
   recorder_ = std::make_unique<Recorder>(ctx_);
   Recorder& rec = *recorder_;
   std::string current;
+  bool in_backward = false;
   for (const Step& st : steps_) {
     if (st.segment != current) {
+      // The phases of run_forward / run_backward / run_update end with the host able to
+      // read what they wrote.
+      const bool backward = st.segment.rfind("backward ", 0) == 0;
+      if (backward && !in_backward && !current.empty()) rec.host_barrier();
+      in_backward = in_backward || backward;
       rec.segment(st.segment);
       current = st.segment;
     }
@@ -282,11 +288,24 @@ void Graph::record(const std::vector<std::vector<int>>& fwd_scratch,
     node.op.backward(rec, io);
   }
   if (has_backward_ && param_buf_) {
+    if (!current.empty()) rec.host_barrier();
     rec.segment("optimizer");
     grad_stats_->record(rec, all_grads());
     if (adam_) adam_->record(rec, all_params(), all_grads(), grad_stats_->stats());
   }
   rec.finish();
+  // Phase boundaries: the first backward segment and the optimizer's.
+  const size_t n = rec.segment_count();
+  backward_begin_ = update_begin_ = n;
+  for (size_t i = n; i-- > 0;) {
+    const std::string& name = rec.segment_name(i);
+    if (name == "optimizer") update_begin_ = backward_begin_ = i;
+  }
+  for (size_t i = 0; i < update_begin_; ++i)
+    if (rec.segment_name(i).rfind("backward ", 0) == 0) {
+      backward_begin_ = i;
+      break;
+    }
 }
 
 Tensor Graph::all_params() const {
@@ -306,6 +325,23 @@ void Graph::run() {
   // The recorded Adam dispatch reads this step's hyperparameters from its control block.
   if (adam_) adam_->begin_step(lr_);
   recorder_->run();
+  if (adam_ && lr_ > 0) adam_->end_step(last_step_finite());
+}
+
+void Graph::run_forward() {
+  if (!recorder_) throw std::logic_error("graph: run_forward() before compile()");
+  recorder_->run(0, backward_begin_);
+}
+
+void Graph::run_backward() {
+  if (!recorder_) throw std::logic_error("graph: run_backward() before compile()");
+  recorder_->run(backward_begin_, update_begin_);
+}
+
+void Graph::run_update() {
+  if (!recorder_) throw std::logic_error("graph: run_update() before compile()");
+  if (adam_) adam_->begin_step(lr_);
+  recorder_->run(update_begin_, recorder_->segment_count());
   if (adam_ && lr_ > 0) adam_->end_step(last_step_finite());
 }
 

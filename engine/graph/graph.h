@@ -103,6 +103,13 @@ class Graph {
   // lr for the optimizer step of the next run(); lr = 0 (or no optimizer) skips updates.
   void set_learning_rate(float lr) { lr_ = lr; }
   void run();
+  // run() in its three parts, for a caller that works between them (data-parallel
+  // training exchanges the loss normalisers after the forward pass and sums the gradients
+  // before the update): the forward segments; the backward ones; the gradient statistics
+  // and the optimizer. Each part's writes are readable by the host when it returns.
+  void run_forward();
+  void run_backward();
+  void run_update();
   uint64_t adam_step() const { return adam_ ? adam_->step() : adam_t_; }
   void set_adam_step(uint64_t t);
 
@@ -208,6 +215,7 @@ class Graph {
   std::unique_ptr<Buffer> planned_, param_buf_, grad_buf_;
   std::unique_ptr<Arena> persistent_;
   std::unique_ptr<Recorder> recorder_;
+  size_t backward_begin_ = 0, update_begin_ = 0;  // segment indices of the phases
   std::unique_ptr<optim::Adam> adam_;
   std::unique_ptr<optim::GradStats> grad_stats_;
   uint64_t param_floats_ = 0;

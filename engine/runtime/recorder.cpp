@@ -344,10 +344,9 @@ void Recorder::fill(const Tensor& t, float value) {
   vkCmdFillBuffer(segments_.back().cb, t.buffer()->handle(), lo, size, bits);
 }
 
-void Recorder::finish() {
-  if (finished_) return;
+void Recorder::host_barrier() {
+  if (finished_) throw std::logic_error("Recorder::host_barrier after finish()");
   ensure_segment();
-  // Make the last writes visible to the host before run() returns.
   VkMemoryBarrier mb{};
   mb.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
   mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
@@ -356,15 +355,27 @@ void Recorder::finish() {
                        VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
                        VK_PIPELINE_STAGE_HOST_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &mb, 0,
                        nullptr, 0, nullptr);
+}
+
+void Recorder::finish() {
+  if (finished_) return;
+  host_barrier();  // the last writes, visible to the host before run() returns
   end_segment();
   finished_ = true;
 }
 
 void Recorder::run() {
   finish();
+  run(0, segments_.size());
+}
+
+void Recorder::run(size_t first, size_t end) {
+  finish();
+  if (first > end || end > segments_.size())
+    throw std::out_of_range("Recorder::run: segment range out of range");
   std::vector<VkCommandBuffer> cbs;
-  for (auto& s : segments_) cbs.push_back(s.cb);
-  ctx_.submit_and_wait(cbs);
+  for (size_t i = first; i < end; ++i) cbs.push_back(segments_[i].cb);
+  if (!cbs.empty()) ctx_.submit_and_wait(cbs);
   ran_ = true;
 }
 

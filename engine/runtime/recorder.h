@@ -109,10 +109,19 @@ class Recorder {
   void add_flops(double flops);
   double flops() const { return total_flops_; }
 
+  // Makes the writes recorded so far visible to the host once the segment that holds
+  // them has run: for a caller that submits segments in parts (run(first, end)) and reads
+  // results between the parts.
+  void host_barrier();
+
   // Ends recording. Called by run() if not yet called.
   void finish();
   // Submits every segment in order and waits. May be called many times (replay).
   void run();
+  // Submits segments [first, end) in order and waits.
+  void run(size_t first, size_t end);
+  size_t segment_count() const { return segments_.size(); }
+  const std::string& segment_name(size_t i) const { return segments_.at(i).name; }
   // Per-segment GPU time of the last run (0 where timestamps are unsupported).
   std::vector<SegmentTime> segment_times() const;
   // Per-dispatch GPU time of the last run, in recording order. Empty unless the recorder

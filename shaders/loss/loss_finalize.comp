@@ -4,7 +4,9 @@
 // P[(dir * groups + g) * 2 + {0, 1}] of both directions in a fixed order (each of the 64
 // invocations sums a strided run of groups / 64 partials, then a tree) and writes the
 // loss value L[0] and the saved normalisers NORM[0..1].
-//   mode 0 (normalised):  L = sum_dir S0 / (S1 + 1e-6), NORM[dir] = S1 + 1e-6
+//   mode 0 (normalised):  L = sum_dir S0 / (S1 + 1e-6), NORM[dir] = S1 + 1e-6, and the
+//                         numerators NORM[2 + dir] = S0 (a data-parallel run adds every
+//                         rank's numerators and normalisers: train/batch_sums.h)
 //   mode 1 (means):       L = sum_dir S0 * inv0 + S1 * inv1 (fixed element counts),
 //                         NORM = (inv0, inv1)
 #include "common.glsl"
@@ -38,6 +40,8 @@ void main() {
       L[pc.l_off] = t.x / df + t.z / db;
       NORM[pc.norm_off] = df;
       NORM[pc.norm_off + 1u] = db;
+      NORM[pc.norm_off + 2u] = t.x;
+      NORM[pc.norm_off + 3u] = t.z;
     } else {
       L[pc.l_off] = (t.x * pc.inv0 + t.y * pc.inv1) + (t.z * pc.inv0 + t.w * pc.inv1);
       NORM[pc.norm_off] = pc.inv0;

@@ -1,0 +1,67 @@
+#include "train/ranks.h"
+
+#include <fmt/format.h>
+
+#include <cstdlib>
+#include <thread>
+
+#include "engine/runtime/context.h"
+
+namespace occ::train {
+namespace {
+
+nlohmann::json comparable(const TrainConfig& cfg) {
+  nlohmann::json j = cfg.to_json();
+  j.erase("device");
+  return j;
+}
+
+}  // namespace
+
+std::string config_mismatch(dist::Communicator& comm, const TrainConfig& cfg) {
+  if (!comm.distributed()) return {};
+  const nlohmann::json mine = comparable(cfg);
+  const nlohmann::json root = nlohmann::json::parse(dist::broadcast_string(comm, mine.dump()));
+  if (root == mine) return {};
+  std::string fields;
+  for (auto it = root.begin(); it != root.end(); ++it)
+    if (!mine.contains(it.key()) || mine[it.key()] != it.value())
+      fields += (fields.empty() ? "" : ", ") + it.key();
+  return fmt::format(
+      "its training configuration differs from rank 0's in: {} (every rank must run the same "
+      "configuration)",
+      fields.empty() ? "(field set)" : fields);
+}
+
+std::string device_for_rank(const std::string& device, const dist::Communicator& comm) {
+  if (device != "local-rank") return device;
+  const std::vector<DeviceInfo> infos = Context::list_devices();
+  std::vector<uint32_t> gpus;
+  for (const RankedDevice& d : Context::device_order(infos)) {
+    const std::string& type = infos.at(d.index).type;
+    if (type == "discrete" || type == "integrated") gpus.push_back(d.index);
+  }
+  if (gpus.empty()) return {};
+  return std::to_string(gpus[size_t(comm.local_rank()) % gpus.size()]);
+}
+
+void share_cores(const dist::Communicator& comm) {
+  if (comm.local_size() <= 1 || std::getenv("LP_NUM_THREADS")) return;
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  const unsigned each = std::max(1u, cores / unsigned(comm.local_size()));
+  setenv("LP_NUM_THREADS", std::to_string(each).c_str(), 0);
+}
+
+std::string stop_timeout_warning() {
+  if (!std::getenv("OMPI_COMM_WORLD_SIZE")) return {};  // not Open MPI's mpirun
+  const char* t = std::getenv("OMPI_MCA_odls_base_sigkill_timeout");
+  const int seconds = t ? std::atoi(t) : 1;
+  if (seconds >= 10) return {};
+  return fmt::format(
+      "mpirun kills the ranks {} s after it forwards SIGINT/SIGTERM, too soon to write the "
+      "final checkpoint; run mpirun with --mca odls_base_sigkill_timeout 30 (the last "
+      "periodic checkpoint is kept either way)",
+      seconds);
+}
+
+}  // namespace occ::train
