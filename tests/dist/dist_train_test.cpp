@@ -103,7 +103,7 @@ std::string config(const std::string& name, int steps1, int steps2) {
     << (d / "synth").string() << R"(", "split": "train"}],
        "val": {"kind": "synth", "root": ")"
     << (d / "synth").string() << R"(", "split": "train", "max_pairs": 2},
-       "val_interval": 5, "checkpoint_interval": 5, "log_interval": 1,
+       "val_interval": 10, "checkpoint_interval": 5, "log_interval": 1,
        "out_dir": ")"
     << (d / name).string() << R"(", "stages": [
          {"name": "s1", "steps": )"
@@ -200,26 +200,33 @@ TEST(DistTrain, TwoRanksTakeOneProcessStep) {
   EXPECT_GT(b[0]["comm_bytes"].get<double>(), 0);
 }
 
-TEST(DistTrain, TwentyStepsMatchOneProcessAndRerunsAreBitIdentical) {
+// 20 steps on one process and on two ranks; the two-rank run stopped at step 10 and
+// resumed on two ranks (a rerun of steps 1-10, and a resume, both bit-identical) and on one
+// process (the same batches: a function of seed and step).
+TEST(DistTrain, TwentyStepsMatchOneProcessAndResumeAcrossRankCounts) {
   REQUIRE_MPI();
   std::string out;
   const std::string cfg = config("run20", 20, 1);
-  for (const char* d : {"run20-np1", "run20-np2", "run20-np2b"}) fs::remove_all(run_dir(d));
-  ASSERT_EQ(
-      sh(binary() + " train --quiet --config " + cfg + " --out " + run_dir("run20-np1").string(),
-         &out),
-      0)
-      << out;
-  for (const char* d : {"run20-np2", "run20-np2b"})
-    ASSERT_EQ(sh(mpirun(2) + binary() + " train --quiet --config " + cfg + " --out " +
-                     run_dir(d).string(),
+  for (const char* d : {"run20-np1", "run20-np2", "run20-cut", "run20-cut-np1"})
+    fs::remove_all(run_dir(d));
+  auto train = [&](const std::string& launcher, const std::string& dir, const std::string& flags) {
+    ASSERT_EQ(sh(launcher + binary() + " train --quiet --config " + cfg + " --out " +
+                     run_dir(dir).string() + flags,
                  &out),
               0)
         << out;
+  };
+  train("", "run20-np1", "");
+  train(mpirun(2), "run20-np2", "");
+  train(mpirun(2), "run20-cut", " --stop-after 10");
+  fs::copy(run_dir("run20-cut"), run_dir("run20-cut-np1"), fs::copy_options::recursive);
+  train(mpirun(2), "run20-cut", " --resume");
+  train("", "run20-cut-np1", " --resume");
   // Rank 0 alone writes: one log, the checkpoints, the plots.
   EXPECT_TRUE(fs::exists(run_dir("run20-np2") / "plot_loss.png"));
   const fs::path last = fs::path("checkpoints") / "last.safetensors";
-  EXPECT_TRUE(same_tensors(run_dir("run20-np2") / last, run_dir("run20-np2b") / last));
+  EXPECT_TRUE(same_tensors(run_dir("run20-np2") / last, run_dir("run20-cut") / last));
+
   const fs::path step20 = fs::path("checkpoints") / "step-00000020.safetensors";
   const fs::path a20 = run_dir("run20-np1") / step20, b20 = run_dir("run20-np2") / step20;
   std::string which, which_bias;
@@ -240,45 +247,12 @@ TEST(DistTrain, TwentyStepsMatchOneProcessAndRerunsAreBitIdentical) {
     EXPECT_NEAR(a[i]["loss"].get<double>(), b[i]["loss"].get<double>(),
                 0.05 * std::abs(a[i]["loss"].get<double>()))
         << "step " << a[i]["step"];
-}
-
-TEST(DistTrain, ResumeWithTheSameAndAnotherRankCount) {
-  REQUIRE_MPI();
-  std::string out;
-  const std::string cfg = config("resume", 8, 4);
-  for (const char* d : {"resume-full", "resume-cut", "resume-n1"}) fs::remove_all(run_dir(d));
-  ASSERT_EQ(sh(mpirun(2) + binary() + " train --quiet --config " + cfg + " --out " +
-                   run_dir("resume-full").string(),
-               &out),
-            0)
-      << out;
-  ASSERT_EQ(sh(mpirun(2) + binary() + " train --quiet --stop-after 6 --config " + cfg + " --out " +
-                   run_dir("resume-cut").string(),
-               &out),
-            0)
-      << out;
-  fs::copy(run_dir("resume-cut"), run_dir("resume-n1"), fs::copy_options::recursive);
-  ASSERT_EQ(sh(mpirun(2) + binary() + " train --quiet --resume --config " + cfg + " --out " +
-                   run_dir("resume-cut").string(),
-               &out),
-            0)
-      << out;
-  const fs::path last = fs::path("checkpoints") / "last.safetensors";
-  EXPECT_TRUE(same_tensors(run_dir("resume-full") / last, run_dir("resume-cut") / last));
-  // One process continues what two ranks began: the same batches (a function of seed and
-  // step), the same state.
-  ASSERT_EQ(sh(binary() + " train --quiet --resume --config " + cfg + " --out " +
-                   run_dir("resume-n1").string(),
-               &out),
-            0)
-      << out;
-  auto full = records(run_dir("resume-full") / "log.jsonl", "train");
-  auto n1 = records(run_dir("resume-n1") / "log.jsonl", "train");
-  ASSERT_EQ(full.size(), n1.size());
-  ASSERT_GE(full.size(), 7u);
-  EXPECT_EQ(n1[6]["step"], 7);
-  EXPECT_NEAR(full[6]["loss"].get<double>(), n1[6]["loss"].get<double>(),
-              1e-4 * std::abs(full[6]["loss"].get<double>()));
+  // One process continues from the two ranks' step 10: its step 11 is theirs.
+  auto n1 = records(run_dir("run20-cut-np1") / "log.jsonl", "train");
+  ASSERT_EQ(n1.size(), b.size());
+  EXPECT_EQ(n1[10]["step"], 11);
+  EXPECT_NEAR(b[10]["loss"].get<double>(), n1[10]["loss"].get<double>(),
+              1e-4 * std::abs(b[10]["loss"].get<double>()));
 }
 
 TEST(DistTrain, MismatchedConfigsAndAMissingDeviceStopAllRanks) {
@@ -320,7 +294,7 @@ pid_t start_long_run(const std::string& name, const fs::path& output, int steps)
   pid_t pid = fork();
   if (pid == 0) {
     setpgid(0, 0);
-    const std::string cmd = "export " + mpirun_env(10) +
+    const std::string cmd = "export " + mpirun_env(3) +
                             "; exec mpirun --oversubscribe --bind-to none -np 2 " + binary() +
                             " train --config " + cfg + " > " + output.string() + " 2>&1";
     execl("/bin/sh", "sh", "-c", cmd.c_str(), nullptr);
@@ -367,7 +341,7 @@ TEST(DistTrain, AKilledRankStopsEveryRankWithinSeconds) {
   waitpid(pid, &status, 0);
   const double took = std::chrono::duration<double>(Clock::now() - t0).count();
   std::printf("a killed rank ended the run in %.1f s\n", took);
-  EXPECT_LT(took, 40);
+  EXPECT_LT(took, 30);
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_NE(WEXITSTATUS(status), 0);
   const std::string out = read(output);
