@@ -195,8 +195,12 @@ std::map<std::string, std::vector<float>> OccInpFlow::initial_parameters(uint64_
   return p;
 }
 
-void OccInpFlow::initialize(Graph& g, uint64_t seed) const {
-  for (auto& [name, values] : initial_parameters(seed)) g.upload(name, values);
+void OccInpFlow::initialize(Graph& g, uint64_t seed, float flow_head_scale) const {
+  for (auto& [name, values] : initial_parameters(seed)) {
+    if (flow_head_scale != 1.0f && name.find(".predict.") != std::string::npos)
+      for (float& v : values) v *= flow_head_scale;
+    g.upload(name, values);
+  }
 }
 
 }  // namespace occ::net

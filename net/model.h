@@ -50,7 +50,10 @@ class OccInpFlow {
   // Kaiming-normal weights (fan-in, LReLU slope 0.1), zero biases, from a seed: one seed
   // gives one network. Keyed by parameter name.
   std::map<std::string, std::vector<float>> initial_parameters(uint64_t seed) const;
-  void initialize(Graph& g, uint64_t seed) const;
+  // flow_head_scale multiplies the flow-predicting convs (`*.predict`) after SPEC §2.5's
+  // draw: 1 keeps SPEC; below 1 the untrained network starts nearer zero flow
+  // (TrainConfig::flow_head_init_scale, docs/TRAINING.md).
+  void initialize(Graph& g, uint64_t seed, float flow_head_scale = 1.0f) const;
 
  private:
   struct ConvParams {

@@ -102,13 +102,29 @@ int TrainConfig::total_steps() const {
 }
 
 TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
-  only(j, "", {"model",        "train",         "val",
-               "crop",         "margin",        "batch",
-               "seed",         "augment",       "alpha1",
-               "alpha2",       "weight_decay",  "stages",
-               "log_interval", "val_interval",  "checkpoint_interval",
-               "keep_last",    "max_bad_steps", "skip_bad_samples",
-               "out_dir",      "device",        "loader_threads"});
+  only(j, "",
+       {"model",
+        "train",
+        "val",
+        "crop",
+        "margin",
+        "batch",
+        "seed",
+        "augment",
+        "alpha1",
+        "alpha2",
+        "weight_decay",
+        "flow_head_init_scale",
+        "stages",
+        "log_interval",
+        "val_interval",
+        "checkpoint_interval",
+        "keep_last",
+        "max_bad_steps",
+        "skip_bad_samples",
+        "out_dir",
+        "device",
+        "loader_threads"});
   if (j.contains("model")) {
     const json& m = j["model"];
     try {
@@ -157,6 +173,7 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
   field(j, "", "alpha1", c.alpha1);
   field(j, "", "alpha2", c.alpha2);
   field(j, "", "weight_decay", c.weight_decay);
+  field(j, "", "flow_head_init_scale", c.flow_head_init_scale);
   if (j.contains("stages")) {
     if (!j["stages"].is_array()) throw ConfigError("config field 'stages' must be a list");
     c.stages.clear();
@@ -248,6 +265,7 @@ json TrainConfig::to_json() const {
           {"alpha1", alpha1},
           {"alpha2", alpha2},
           {"weight_decay", weight_decay},
+          {"flow_head_init_scale", flow_head_init_scale},
           {"stages", st},
           {"log_interval", log_interval},
           {"val_interval", val_interval},
@@ -308,6 +326,9 @@ void TrainConfig::validate() const {
   if (max_bad_steps < 1) throw ConfigError("config field 'max_bad_steps' must be at least 1");
   if (!(weight_decay >= 0))
     throw ConfigError(fmt::format("config field 'weight_decay' must be >= 0, is {}", weight_decay));
+  if (!(flow_head_init_scale >= 0 && flow_head_init_scale <= 1))
+    throw ConfigError(fmt::format("config field 'flow_head_init_scale' must be in [0, 1], is {}",
+                                  flow_head_init_scale));
   if (val_interval < 0 || checkpoint_interval < 0)
     throw ConfigError("config fields 'val_interval' / 'checkpoint_interval' must be >= 0");
   if (keep_last < 1) throw ConfigError("config field 'keep_last' must be at least 1");

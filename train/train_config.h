@@ -57,6 +57,9 @@ struct TrainConfig {
   AugmentConfig augment;
   float alpha1 = 0.05f, alpha2 = 0.5f;
   float weight_decay = 0.0f;
+  // Multiplies the flow-predicting convs at initialisation (net::OccInpFlow::initialize);
+  // 1 (default) is SPEC §2.5's init. Not SPEC: a research switch (docs/TRAINING.md).
+  float flow_head_init_scale = 1.0f;
   std::vector<StageConfig> stages;
   int log_interval = 10, val_interval = 500, checkpoint_interval = 500, keep_last = 3;
   int max_bad_steps = 20;  // consecutive non-finite steps before the run stops

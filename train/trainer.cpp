@@ -289,7 +289,7 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
         load_into(*resume_file, ckpts->last(), sg->graph(), true);
         resume_file.reset();  // the host copy is no longer needed
       } else {
-        sg->model().initialize(sg->graph(), cfg.seed);
+        sg->model().initialize(sg->graph(), cfg.seed, cfg.flow_head_init_scale);
       }
     });
     if (!prev) broadcast_training_state(comm, sg->graph());  // rank 0's weights for all
