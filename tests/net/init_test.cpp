@@ -64,6 +64,18 @@ TEST(Init, OneSeedOneNetwork) {
   g.compile();
   m2.initialize(g, 42);
   for (const auto& [name, v] : a) EXPECT_EQ(g.read(name), v) << name;
+  // flow_head_scale (TrainConfig::flow_head_init_scale) scales the *.predict convs only.
+  m2.initialize(g, 42, 0.25f);
+  size_t heads = 0;
+  for (const auto& [name, v] : a) {
+    std::vector<float> want = v;
+    if (name.find(".predict.") != std::string::npos) {
+      ++heads;
+      for (float& x : want) x *= 0.25f;
+    }
+    EXPECT_EQ(g.read(name), want) << name;
+  }
+  EXPECT_GE(heads, 4u);  // weights and biases of the estimator's and the context's heads
 }
 
 }  // namespace
