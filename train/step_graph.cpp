@@ -29,8 +29,8 @@ StepGraph::StepGraph(Context& ctx, const TrainConfig& cfg, const StageConfig& st
       model_(cfg.model),
       g_(std::make_unique<Graph>(ctx)) {
   if (cfg.batch % comm_.size() != 0)
-    throw std::runtime_error(
-        fmt::format("the batch of {} does not split evenly over {} ranks", cfg.batch, comm_.size()));
+    throw std::runtime_error(fmt::format("the batch of {} does not split evenly over {} ranks",
+                                         cfg.batch, comm_.size()));
   n_ = cfg.batch / comm_.size();
   h_ = cfg.crop_h;
   w_ = cfg.crop_w;
