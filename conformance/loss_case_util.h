@@ -6,6 +6,7 @@
 #include <string>
 
 #include "conformance/harness.h"
+#include "reference/loss_ref.h"
 #include "reference/ref_tensor.h"
 
 namespace occ::conf::loss_cases {
@@ -22,6 +23,17 @@ inline ref::RefTensor random_mask(ref::Rng& rng, Shape s, bool binary) {
 inline double scalar_error(double got, double want) {
   if (!std::isfinite(got)) return INFINITY;
   return std::abs(got - want) / (std::abs(want) + 1e-6);
+}
+
+// A normalised term's `norm` (loss/kernels.h: normalisers f, b, numerators f, b) against
+// the reference sums: two records, "norm" and "numerators".
+inline void record_term_sums(SuiteRun& run, const std::string& op, const std::string& shape,
+                             const std::vector<float>& norm, const ref::TermSums& want) {
+  run.record(op, "norm", shape,
+             std::max(scalar_error(norm[0], want.den[0] + 1e-6),
+                      scalar_error(norm[1], want.den[1] + 1e-6)));
+  run.record(op, "numerators", shape,
+             std::max(scalar_error(norm[2], want.num[0]), scalar_error(norm[3], want.num[1])));
 }
 
 // A smooth random image in [0, 1] (so census differences fall into t's linear range) plus

@@ -70,12 +70,7 @@ void census_case(SuiteRun& run, const CensusCase& cc) {
   std::string shape = fmt::format("{} {} {}{}", s.str(), wname[cc.weights],
                                   cc.smooth ? "smooth" : "noise", view_tag(cc.pad, cc.acc));
   run.record("census", "forward", shape, scalar_error(run.read(loss)[0], want));
-  std::vector<float> gn = run.read(norm);
-  run.record(
-      "census", "norm", shape,
-      std::max(scalar_error(gn[0], sums.den[0] + 1e-6), scalar_error(gn[1], sums.den[1] + 1e-6)));
-  run.record("census", "numerators", shape,
-             std::max(scalar_error(gn[2], sums.num[0]), scalar_error(gn[3], sums.num[1])));
+  record_term_sums(run, "census", shape, run.read(norm), sums);
   if (cc.acc)
     for (size_t i = 0; i < rga.d.size(); ++i) {
       rga.d[i] += ga0.d[i];

@@ -61,12 +61,7 @@ void psi_case(SuiteRun& run, Shape s, const WeightMode& mode, int pad, bool acc,
   std::string shape = fmt::format("{} {}{}{}{}", s.str(), mode.name, binary ? " bin" : "",
                                   ties ? " ties" : "", view_tag(pad, acc));
   run.record("psi_loss", "forward", shape, scalar_error(run.read(loss)[0], want));
-  std::vector<float> gn = run.read(norm);
-  run.record(
-      "psi_loss", "norm", shape,
-      std::max(scalar_error(gn[0], sums.den[0] + 1e-6), scalar_error(gn[1], sums.den[1] + 1e-6)));
-  run.record("psi_loss", "numerators", shape,
-             std::max(scalar_error(gn[2], sums.num[0]), scalar_error(gn[3], sums.num[1])));
+  record_term_sums(run, "psi_loss", shape, run.read(norm), sums);
   if (acc)
     for (size_t i = 0; i < rga.d.size(); ++i) {
       rga.d[i] += ga0.d[i];
