@@ -64,4 +64,31 @@ std::string stop_timeout_warning() {
       seconds);
 }
 
+StepControl exchange_control(dist::Communicator& comm, bool stop, int signal,
+                             const std::string& error) {
+  StepControl c;
+  if (!comm.distributed()) {
+    c.stop = stop;
+    c.signal = signal;
+    c.errors = error;
+    return c;
+  }
+  const double mine[3] = {stop ? 1.0 : 0.0, double(signal), error.empty() ? 0.0 : 1.0};
+  const std::vector<double> all = comm.all_gather(mine);
+  bool failed = false;
+  for (int r = 0; r < comm.size(); ++r) {
+    c.stop = c.stop || all[size_t(3 * r)] > 0;
+    if (!c.signal) c.signal = int(all[size_t(3 * r + 1)]);
+    failed = failed || all[size_t(3 * r + 2)] > 0;
+  }
+  if (failed) {
+    try {
+      dist::agree(comm, error);
+    } catch (const dist::RankFailure& e) {
+      c.errors = e.what();
+    }
+  }
+  return c;
+}
+
 }  // namespace occ::train

@@ -3,6 +3,7 @@
 // several devices"): the same configuration, a device each, a share of the cores.
 #include <string>
 
+#include "dist/agreement.h"
 #include "dist/communicator.h"
 #include "train/train_config.h"
 
@@ -24,5 +25,32 @@ void share_cores(const dist::Communicator& comm);
 // A warning when mpirun would kill the ranks before they can write the final checkpoint
 // of a stop (Open MPI's odls_base_sigkill_timeout, 1 s by default); empty when fine.
 std::string stop_timeout_warning();
+
+// Runs `body` on every rank; in a data-parallel run the ranks then agree (an error on any
+// rank is thrown on all, naming it). One process: the error propagates as it is.
+template <class F>
+void on_every_rank(dist::Communicator& comm, F&& body) {
+  std::string err;
+  try {
+    body();
+  } catch (const std::exception& e) {
+    if (!comm.distributed()) throw;
+    err = e.what();
+  }
+  dist::agree(comm, err);
+}
+
+// What the ranks settle before each step: whether to stop (any rank's signal) and which
+// ranks failed to load their part of the batch.
+struct StepControl {
+  bool stop = false;
+  int signal = 0;
+  std::string errors;  // "rank R: message" lines; empty when none failed
+};
+
+// Collective, before each step: this rank's stop request and signal, and its error loading
+// its part of the batch (empty: none). One process: its own values.
+StepControl exchange_control(dist::Communicator& comm, bool stop, int signal,
+                             const std::string& error);
 
 }  // namespace occ::train

@@ -85,55 +85,6 @@ void log_error(RunLog& log, int step, const std::string& what) {
   }
 }
 
-// Runs `body` on every rank; in a data-parallel run the ranks then agree (an error on any
-// rank is thrown on all, naming it). One process: the error propagates as it is.
-template <class F>
-void on_every_rank(dist::Communicator& comm, F&& body) {
-  std::string err;
-  try {
-    body();
-  } catch (const std::exception& e) {
-    if (!comm.distributed()) throw;
-    err = e.what();
-  }
-  dist::agree(comm, err);
-}
-
-// What the ranks settle before each step: whether to stop (any rank's signal) and which
-// ranks failed to load their part of the batch.
-struct StepControl {
-  bool stop = false;
-  int signal = 0;
-  std::string errors;  // "rank R: message" lines; empty when none failed
-};
-
-StepControl exchange_control(dist::Communicator& comm, bool stop, int signal,
-                             const std::string& error) {
-  StepControl c;
-  if (!comm.distributed()) {
-    c.stop = stop;
-    c.signal = signal;
-    c.errors = error;
-    return c;
-  }
-  const double mine[3] = {stop ? 1.0 : 0.0, double(signal), error.empty() ? 0.0 : 1.0};
-  const std::vector<double> all = comm.all_gather(mine);
-  bool failed = false;
-  for (int r = 0; r < comm.size(); ++r) {
-    c.stop = c.stop || all[size_t(3 * r)] > 0;
-    if (!c.signal) c.signal = int(all[size_t(3 * r + 1)]);
-    failed = failed || all[size_t(3 * r + 2)] > 0;
-  }
-  if (failed) {
-    try {
-      dist::agree(comm, error);
-    } catch (const dist::RankFailure& e) {
-      c.errors = e.what();
-    }
-  }
-  return c;
-}
-
 }  // namespace
 
 TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
