@@ -83,6 +83,13 @@ TrainConfig TrainConfig::demo(const std::string& out_dir) {
   s1.lr_schedule = "cosine";
   s1.lr_final = 0.05f;
   c.stages = {s1};
+  // Not SPEC (docs/experiments/twin-demo-recipe.md, fourth series): the flow heads start at
+  // a tenth of SPEC's draw, so the untrained network predicts ~2.5 px instead of ~25 px, and
+  // no colour jitter (with the small initial flows it only slows learning): 88 % -> 68 % of
+  // zero flow on the demo's held-out pairs.
+  c.flow_head_init_scale = 0.1f;
+  c.augment.brightness = c.augment.contrast = c.augment.saturation = c.augment.hue =
+      c.augment.gamma = 0.0f;
   c.val_interval = kDemoSteps / 4;
   c.checkpoint_interval = kDemoSteps / 4;
   c.log_interval = 10;
