@@ -90,7 +90,8 @@ fs::path data_dir() {
 // A tiny model; global batch 2 (one sample a rank with two ranks). Stage 2 has the
 // refinement, the inpainting loss and the occlusion exclusion, so every normalised term
 // crosses the ranks.
-std::string config(const std::string& name, int steps1, int steps2) {
+std::string config(const std::string& name, int steps1, int steps2,
+                   const std::string& train_root = "") {
   fs::path d = data_dir();
   fs::path cfg = d / (name + ".json");
   std::ofstream f(cfg);
@@ -100,7 +101,7 @@ std::string config(const std::string& name, int steps1, int steps2) {
             "appflow_context": [4, 4, 4, 4, 4, 4], "final_refine": false},
        "crop": [64, 64], "batch": 2, "seed": 7, "loader_threads": 1,
        "train": [{"kind": "synth", "root": ")"
-    << (d / "synth").string() << R"(", "split": "train"}],
+    << (train_root.empty() ? (d / "synth").string() : train_root) << R"(", "split": "train"}],
        "val": {"kind": "synth", "root": ")"
     << (d / "synth").string() << R"(", "split": "train", "max_pairs": 2},
        "val_interval": 10, "checkpoint_interval": 5, "log_interval": 1,
@@ -367,6 +368,28 @@ TEST(DistTrain, SigtermToMpirunWritesOneCheckpointAndStopsEveryRank) {
   ASSERT_FALSE(ckpts.empty());
   EXPECT_EQ(ckpts.back()["step"], stops[0]["step"]);
   expect_clean_checkpoints(run_dir("sigterm"), 6);
+}
+
+TEST(DistTrain, AnUnreadableSampleOnOneRankStopsAllAfterACheckpoint) {
+  REQUIRE_MPI();
+  // One sample's first frame cut short: whichever rank draws it in the first epoch fails.
+  const fs::path bad = data_dir() / "synth-bad";
+  fs::remove_all(bad);
+  fs::copy(data_dir() / "synth", bad, fs::copy_options::recursive);
+  const fs::path victim = bad / "data" / "00005_img1.ppm";
+  fs::resize_file(victim, 20);
+  const std::string cfg = config("badsample", 20, 1, bad.string());
+  fs::remove_all(run_dir("badsample"));
+  std::string out;
+  auto t0 = Clock::now();
+  EXPECT_NE(sh(mpirun(2) + binary() + " train --quiet --config " + cfg, &out), 0);
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 60);
+  EXPECT_NE(out.find("rank "), std::string::npos) << out;
+  EXPECT_NE(out.find("00005_img1.ppm"), std::string::npos) << out;
+  EXPECT_NE(out.find("saved the checkpoint of step"), std::string::npos) << out;
+  auto errors = records(run_dir("badsample") / "log.jsonl", "error");
+  ASSERT_EQ(errors.size(), 1u) << out;
+  expect_clean_checkpoints(run_dir("badsample"), 0);
 }
 
 }  // namespace
