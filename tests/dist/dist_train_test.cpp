@@ -20,6 +20,7 @@
 #include "engine/io/safetensors.h"
 #include "tests/common/occflow_binary.h"
 #include "tests/common/test_data.h"
+#include "tests/common/tiny_model.h"
 
 namespace {
 
@@ -48,33 +49,17 @@ std::string mpirun_env(int kill_timeout = 1) {
          "OMPI_MCA_odls_base_sigkill_timeout=" +
          std::to_string(kill_timeout);
 }
+// Open MPI's launcher: $OCCFLOW_MPIRUN (ctest sets the one CMake found), else mpirun.
+std::string mpirun_path() {
+  const char* e = std::getenv("OCCFLOW_MPIRUN");
+  return e && *e ? e : "mpirun";
+}
 std::string mpirun_prefix(int kill_timeout = 1) {
-  return mpirun_env(kill_timeout) + " mpirun --oversubscribe --bind-to none ";
+  return mpirun_env(kill_timeout) + " " + mpirun_path() + " --oversubscribe --bind-to none ";
 }
 std::string mpirun(int np, int kill_timeout = 1) {
   return mpirun_prefix(kill_timeout) + "-np " + std::to_string(np) + " ";
 }
-
-// Skips (with why) where the distributed mode cannot run.
-bool distributed_available(std::string* why) {
-  std::string out;
-  if (sh("command -v mpirun", &out) != 0) {
-    *why = "mpirun not found (apt-get install openmpi-bin; scripts/setup.sh does)";
-    return false;
-  }
-  sh(binary() + " train --help", &out);
-  if (out.find("needs a build with MPI") != std::string::npos) {
-    *why = "this occflow was built without MPI (install libopenmpi-dev and rebuild)";
-    return false;
-  }
-  return true;
-}
-
-#define REQUIRE_MPI()                                      \
-  do {                                                     \
-    std::string why;                                       \
-    if (!distributed_available(&why)) GTEST_SKIP() << why; \
-  } while (0)
 
 fs::path data_dir() {
   static fs::path dir = [] {
@@ -95,10 +80,7 @@ std::string config(const std::string& name, int steps1, int steps2,
   fs::path d = data_dir();
   fs::path cfg = d / (name + ".json");
   std::ofstream f(cfg);
-  f << R"({"model": {"preset": "custom", "pyramid_channels": [4, 4, 4, 4, 4, 4], "nc": 4,
-            "estimator_widths": [4, 4, 4, 4, 4], "context_widths": [4, 4, 4, 4, 4, 4],
-            "appflow_encoder": [4, 4], "appflow_estimator": [4, 4, 4, 4, 4],
-            "appflow_context": [4, 4, 4, 4, 4, 4], "final_refine": false},
+  f << R"({"model": )" << occ::testing::kTinyModelJson << R"(,
        "crop": [64, 64], "batch": 2, "seed": 7, "loader_threads": 1,
        "train": [{"kind": "synth", "root": ")"
     << (train_root.empty() ? (d / "synth").string() : train_root) << R"(", "split": "train"}],
@@ -168,7 +150,6 @@ std::vector<nlohmann::json> records(const fs::path& log, const std::string& type
 }
 
 TEST(DistTrain, TwoRanksTakeOneProcessStep) {
-  REQUIRE_MPI();
   // One step from the same initial weights: the Adam moments after it hold the gradient.
   std::string out;
   const std::string cfg = config("step1", 20, 20);
@@ -205,7 +186,6 @@ TEST(DistTrain, TwoRanksTakeOneProcessStep) {
 // resumed on two ranks (a rerun of steps 1-10, and a resume, both bit-identical) and on one
 // process (the same batches: a function of seed and step).
 TEST(DistTrain, TwentyStepsMatchOneProcessAndResumeAcrossRankCounts) {
-  REQUIRE_MPI();
   std::string out;
   const std::string cfg = config("run20", 20, 1);
   for (const char* d : {"run20-np1", "run20-np2", "run20-cut", "run20-cut-np1"})
@@ -257,7 +237,6 @@ TEST(DistTrain, TwentyStepsMatchOneProcessAndResumeAcrossRankCounts) {
 }
 
 TEST(DistTrain, MismatchedConfigsAndAMissingDeviceStopAllRanks) {
-  REQUIRE_MPI();
   std::string out;
   const std::string cfg = config("refuse", 4, 0);
   const std::string one = "-np 1 " + binary() + " train --quiet --config " + cfg;
@@ -295,8 +274,8 @@ pid_t start_long_run(const std::string& name, const fs::path& output, int steps)
   pid_t pid = fork();
   if (pid == 0) {
     setpgid(0, 0);
-    const std::string cmd = "export " + mpirun_env(3) +
-                            "; exec mpirun --oversubscribe --bind-to none -np 2 " + binary() +
+    const std::string cmd = "export " + mpirun_env(3) + "; exec " + mpirun_path() +
+                            " --oversubscribe --bind-to none -np 2 " + binary() +
                             " train --config " + cfg + " > " + output.string() + " 2>&1";
     execl("/bin/sh", "sh", "-c", cmd.c_str(), nullptr);
     _exit(127);
@@ -330,7 +309,6 @@ std::string read(const fs::path& p) {
 }
 
 TEST(DistTrain, AKilledRankStopsEveryRankWithinSeconds) {
-  REQUIRE_MPI();
   const fs::path output = data_dir() / "killed.out";
   pid_t pid = start_long_run("killed", output, 6);
   ASSERT_GT(pid, 0) << read(output);
@@ -352,7 +330,6 @@ TEST(DistTrain, AKilledRankStopsEveryRankWithinSeconds) {
 }
 
 TEST(DistTrain, SigtermToMpirunWritesOneCheckpointAndStopsEveryRank) {
-  REQUIRE_MPI();
   const fs::path output = data_dir() / "sigterm.out";
   pid_t pid = start_long_run("sigterm", output, 6);
   ASSERT_GT(pid, 0) << read(output);
@@ -371,7 +348,6 @@ TEST(DistTrain, SigtermToMpirunWritesOneCheckpointAndStopsEveryRank) {
 }
 
 TEST(DistTrain, AnUnreadableSampleOnOneRankStopsAllAfterACheckpoint) {
-  REQUIRE_MPI();
   // One sample's first frame cut short: whichever rank draws it in the first epoch fails.
   const fs::path bad = data_dir() / "synth-bad";
   fs::remove_all(bad);

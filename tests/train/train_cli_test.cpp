@@ -16,6 +16,7 @@
 #include "engine/io/safetensors.h"
 #include "tests/common/occflow_binary.h"
 #include "tests/common/test_data.h"
+#include "tests/common/tiny_model.h"
 
 namespace {
 
@@ -39,10 +40,7 @@ int sh(const std::string& cmd, std::string* out = nullptr) {
 std::string tiny_config(const fs::path& dir, const std::string& stages) {
   fs::path cfg = dir / "config.json";
   std::ofstream f(cfg);
-  f << R"({"model": {"preset": "custom", "pyramid_channels": [4, 4, 4, 4, 4, 4], "nc": 4,
-            "estimator_widths": [4, 4, 4, 4, 4], "context_widths": [4, 4, 4, 4, 4, 4],
-            "appflow_encoder": [4, 4], "appflow_estimator": [4, 4, 4, 4, 4],
-            "appflow_context": [4, 4, 4, 4, 4, 4], "final_refine": false},
+  f << R"({"model": )" << occ::testing::kTinyModelJson << R"(,
        "crop": [64, 64], "batch": 1, "seed": 7, "loader_threads": 1,
        "train": [{"kind": "synth", "root": ")"
     << (dir / "synth").string() << R"(", "split": "train"}],
