@@ -1,9 +1,6 @@
 #include "dist/communicator.h"
 
-#include <fmt/format.h>
-
 #include <cstdlib>
-#include <cstring>
 
 namespace occ::dist {
 namespace {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <stdexcept>
 
@@ -256,15 +257,16 @@ void Graph::record(const std::vector<std::vector<int>>& fwd_scratch,
   recorder_ = std::make_unique<Recorder>(ctx_);
   Recorder& rec = *recorder_;
   std::string current;
-  bool in_backward = false;
+  // The phases of run_forward / run_backward / run_update: each ends with the host able to
+  // read what it wrote; set to the phase's first segment when it begins.
+  backward_begin_ = update_begin_ = SIZE_MAX;
   for (const Step& st : steps_) {
     if (st.segment != current) {
-      // The phases of run_forward / run_backward / run_update end with the host able to
-      // read what they wrote.
-      const bool backward = st.segment.rfind("backward ", 0) == 0;
-      if (backward && !in_backward && !current.empty()) rec.host_barrier();
-      in_backward = in_backward || backward;
+      const bool first_backward =
+          backward_begin_ == SIZE_MAX && st.segment.rfind("backward ", 0) == 0;
+      if (first_backward && !current.empty()) rec.host_barrier();
       rec.segment(st.segment);
+      if (first_backward) backward_begin_ = rec.segment_count() - 1;
       current = st.segment;
     }
     if (st.type == Step::Fill) {
@@ -290,22 +292,14 @@ void Graph::record(const std::vector<std::vector<int>>& fwd_scratch,
   if (has_backward_ && param_buf_) {
     if (!current.empty()) rec.host_barrier();
     rec.segment("optimizer");
+    update_begin_ = rec.segment_count() - 1;
     grad_stats_->record(rec, all_grads());
     if (adam_) adam_->record(rec, all_params(), all_grads(), grad_stats_->stats());
   }
   rec.finish();
-  // Phase boundaries: the first backward segment and the optimizer's.
-  const size_t n = rec.segment_count();
-  backward_begin_ = update_begin_ = n;
-  for (size_t i = n; i-- > 0;) {
-    const std::string& name = rec.segment_name(i);
-    if (name == "optimizer") update_begin_ = backward_begin_ = i;
-  }
-  for (size_t i = 0; i < update_begin_; ++i)
-    if (rec.segment_name(i).rfind("backward ", 0) == 0) {
-      backward_begin_ = i;
-      break;
-    }
+  // A phase that recorded nothing is empty: it begins where the next one does.
+  update_begin_ = std::min(update_begin_, rec.segment_count());
+  backward_begin_ = std::min(backward_begin_, update_begin_);
 }
 
 Tensor Graph::all_params() const {

@@ -121,7 +121,6 @@ class Recorder {
   // Submits segments [first, end) in order and waits.
   void run(size_t first, size_t end);
   size_t segment_count() const { return segments_.size(); }
-  const std::string& segment_name(size_t i) const { return segments_.at(i).name; }
   // Per-segment GPU time of the last run (0 where timestamps are unsupported).
   std::vector<SegmentTime> segment_times() const;
   // Per-dispatch GPU time of the last run, in recording order. Empty unless the recorder
