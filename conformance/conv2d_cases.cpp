@@ -130,7 +130,11 @@ std::vector<Case> cases(bool quick) {
   // 16 column blocks fill the lanes, or 7 of 8: its last lane past the row's end reads x
   // and g as wide as 8 blocks) and 3 (a chunk's last iteration partly past its end),
   // stride 1 and 2, dilated.
+  // Quick runs (conformance/harness.h) keep one member of each family of kernel variants
+  // below: the variants are spec-constant paths of the same dispatches, and each one costs
+  // a pipeline compile on lavapipe.
   for (int q : {1, 3}) {
+    if (quick && q == 1) continue;
     Case a{{2, 19, 13, 16}, 20, P{3, 1, 1, true}, 1, 0, true};
     Case b{{3, 10, 17, 31}, 9, P{3, 2, 1, false}, 0, 1, false};
     Case d{{2, 9, 11, 21}, 12, P{3, 1, 2, true}, 0, 0, true};
@@ -149,6 +153,7 @@ std::vector<Case> cases(bool quick) {
   for (bool pixel : {false, true}) {
     Case a{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13};
     Case b{{3, 11, 6, 8}, 10, P{3, 1, 2, true}, 2, 1, false};
+    if (quick && !pixel) continue;
     a.pixel_pack = b.pixel_pack = pixel;
     if (pixel) v.push_back(a);
     v.push_back(b);
@@ -163,6 +168,7 @@ std::vector<Case> cases(bool quick) {
     for (Case* c : {&a, &b, &d}) {
       c->gw_row = true;
       v.push_back(*c);
+      if (quick) break;
     }
   }
   // Grad-weight lanes on pairs of rows (even heights, dilation 1): a row's column blocks
@@ -172,6 +178,7 @@ std::vector<Case> cases(bool quick) {
   v.push_back({{2, 27, 8, 16}, 16, P{3, 1, 1, false}, 0, 1, true, false, 0, 0, 5});
   v.push_back({{3, 10, 12, 11}, 12, P{3, 1, 1, true}, 0, 1, false, false, 40000});
   for (int q : {3, 4}) {  // stacks of 3 and 4 rows (a height of 12)
+    if (quick && q == 4) continue;
     Case c{{2, 12, 12, 10}, 10, P{3, 1, 1, true}, 1, 1, true};
     c.gw_pieces = q;
     v.push_back(c);
@@ -179,6 +186,7 @@ std::vector<Case> cases(bool quick) {
   // Widths of 32 store a row's 4 outputs as one vec4 (accumulating, through a view, stride
   // 1 and 2, a lone narrow output block); the same pixel by pixel.
   for (bool scalar : {false, true}) {
+    if (quick && !scalar) continue;
     for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
                    Case{{2, 5, 9, 64}, 9, P{3, 2, 1, false}, 0, 1, true},
                    Case{{1, 6, 5, 16}, 3, P{3, 1, 1, false}, 0, 2, false},
@@ -194,7 +202,7 @@ std::vector<Case> cases(bool quick) {
                  Case{{3, 10, 17, 31}, 9, P{3, 2, 1, false}, 0, 1, false},
                  Case{{2, 7, 5, 3}, 6, P{3, 1, 1, true}, 1, 1, true}}) {
     c.grid_pack = true;
-    v.push_back(c);
+    if (!quick || c.x.w == 32 || c.x.w == 31) v.push_back(c);
   }
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});

@@ -68,9 +68,13 @@ set_tests_properties(reliability reliability_faults PROPERTIES
 
 # The suites that run on SwiftShader too (docs/BENCH.md has each one's time there).
 set(OCCFLOW_SWIFTSHADER_AREAS ops loss net train)
-# Model.SwappingFramesSwapsTheFlows takes 48 s there (its convs on the plain kernels:
-# SwiftShader's subgroups of 4 cannot run the packed ones), 12 s on lavapipe.
-set(OCCFLOW_SWIFTSHADER_ARGS_net --gtest_filter=-Model.SwappingFramesSwapsTheFlows)
+# Left to lavapipe (CI time): Model.SwappingFramesSwapsTheFlows takes 48 s there (its convs
+# on the plain kernels: SwiftShader's subgroups of 4 cannot run the packed ones), 12 s on
+# lavapipe; the refinement's finite differences (30 s) and the eight switch combinations
+# (12 s) compose the ops that swiftshader_ops checks one by one, as the gradient checks
+# without refinement and of the final block still do there.
+set(OCCFLOW_SWIFTSHADER_ARGS_net
+    --gtest_filter=-Model.SwappingFramesSwapsTheFlows:ModelGradient.RefinementOnMatchesFiniteDifferences:Switches.AllEightCombinationsRun)
 
 
 # The conformance suite once more under the Khronos validation layer: any message fails.

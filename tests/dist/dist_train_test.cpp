@@ -149,43 +149,14 @@ std::vector<nlohmann::json> records(const fs::path& log, const std::string& type
   return out;
 }
 
-TEST(DistTrain, TwoRanksTakeOneProcessStep) {
-  // One step from the same initial weights: the Adam moments after it hold the gradient.
-  std::string out;
-  const std::string cfg = config("step1", 20, 20);
-  fs::remove_all(run_dir("step1"));
-  ASSERT_EQ(sh(binary() + " train --quiet --stop-after 1 --config " + cfg + " --out " +
-                   run_dir("step1-np1").string(),
-               &out),
-            0)
-      << out;
-  ASSERT_EQ(sh(mpirun(2) + binary() + " train --quiet --stop-after 1 --config " + cfg + " --out " +
-                   run_dir("step1-np2").string(),
-               &out),
-            0)
-      << out;
-  std::string which;
-  const double w =
-      worst_relative(run_dir("step1-np1") / "checkpoints" / "last.safetensors",
-                     run_dir("step1-np2") / "checkpoints" / "last.safetensors", &which);
-  std::printf("first step, np 1 vs np 2: worst relative difference %.3g (%s)\n", w, which.c_str());
-  EXPECT_LT(w, 1e-5) << which;
-  auto a = records(run_dir("step1-np1") / "log.jsonl", "train");
-  auto b = records(run_dir("step1-np2") / "log.jsonl", "train");
-  ASSERT_EQ(a.size(), 1u);
-  ASSERT_EQ(b.size(), 1u);
-  for (const char* k : {"loss", "photo", "census", "smooth", "grad_norm", "out_of_frame"})
-    EXPECT_NEAR(a[0][k].get<double>(), b[0][k].get<double>(),
-                1e-5 * std::abs(a[0][k].get<double>()))
-        << k;
-  EXPECT_TRUE(b[0].contains("comm_bytes"));
-  EXPECT_GT(b[0]["comm_bytes"].get<double>(), 0);
-}
-
-// 20 steps on one process and on two ranks; the two-rank run stopped at step 10 and
-// resumed on two ranks (a rerun of steps 1-10, and a resume, both bit-identical) and on one
-// process (the same batches: a function of seed and step).
-TEST(DistTrain, TwentyStepsMatchOneProcessAndResumeAcrossRankCounts) {
+// 20 steps on one process and on two ranks, each stopped after the first step and resumed:
+// - the first step from the same initial weights agrees to float rounding (the Adam moments
+//   after it hold the gradient);
+// - a straight two-rank run gives the same weights as the stopped and resumed one;
+// - one process continuing from the two ranks' step 1 takes their step 2 (the same batches:
+//   a function of seed and step);
+// - after 20 steps the runs have drifted apart only as far as float rounding takes Adam.
+TEST(DistTrain, OneStepMatchesOneProcessThenTwentyStepsAndResumeAcrossRankCounts) {
   std::string out;
   const std::string cfg = config("run20", 20, 1);
   for (const char* d : {"run20-np1", "run20-np2", "run20-cut", "run20-cut-np1"})
@@ -197,15 +168,34 @@ TEST(DistTrain, TwentyStepsMatchOneProcessAndResumeAcrossRankCounts) {
               0)
         << out;
   };
-  train("", "run20-np1", "");
-  train(mpirun(2), "run20-np2", "");
-  train(mpirun(2), "run20-cut", " --stop-after 10");
+  const fs::path last = fs::path("checkpoints") / "last.safetensors";
+  train("", "run20-np1", " --stop-after 1");
+  train(mpirun(2), "run20-cut", " --stop-after 1");
+  {
+    std::string which;
+    const double w =
+        worst_relative(run_dir("run20-np1") / last, run_dir("run20-cut") / last, &which);
+    std::printf("first step, np 1 vs np 2: worst relative difference %.3g (%s)\n", w,
+                which.c_str());
+    EXPECT_LT(w, 1e-5) << which;
+    auto a = records(run_dir("run20-np1") / "log.jsonl", "train");
+    auto b = records(run_dir("run20-cut") / "log.jsonl", "train");
+    ASSERT_EQ(a.size(), 1u);
+    ASSERT_EQ(b.size(), 1u);
+    for (const char* k : {"loss", "photo", "census", "smooth", "grad_norm", "out_of_frame"})
+      EXPECT_NEAR(a[0][k].get<double>(), b[0][k].get<double>(),
+                  1e-5 * std::abs(a[0][k].get<double>()))
+          << k;
+    EXPECT_TRUE(b[0].contains("comm_bytes"));
+    EXPECT_GT(b[0]["comm_bytes"].get<double>(), 0);
+  }
   fs::copy(run_dir("run20-cut"), run_dir("run20-cut-np1"), fs::copy_options::recursive);
+  train("", "run20-np1", " --resume");
+  train(mpirun(2), "run20-np2", "");
   train(mpirun(2), "run20-cut", " --resume");
   train("", "run20-cut-np1", " --resume");
   // Rank 0 alone writes: one log, the checkpoints, the plots.
   EXPECT_TRUE(fs::exists(run_dir("run20-np2") / "plot_loss.png"));
-  const fs::path last = fs::path("checkpoints") / "last.safetensors";
   EXPECT_TRUE(same_tensors(run_dir("run20-np2") / last, run_dir("run20-cut") / last));
 
   const fs::path step20 = fs::path("checkpoints") / "step-00000020.safetensors";
@@ -228,12 +218,12 @@ TEST(DistTrain, TwentyStepsMatchOneProcessAndResumeAcrossRankCounts) {
     EXPECT_NEAR(a[i]["loss"].get<double>(), b[i]["loss"].get<double>(),
                 0.05 * std::abs(a[i]["loss"].get<double>()))
         << "step " << a[i]["step"];
-  // One process continues from the two ranks' step 10: its step 11 is theirs.
+  // One process continues from the two ranks' step 1: its step 2 is theirs.
   auto n1 = records(run_dir("run20-cut-np1") / "log.jsonl", "train");
   ASSERT_EQ(n1.size(), b.size());
-  EXPECT_EQ(n1[10]["step"], 11);
-  EXPECT_NEAR(b[10]["loss"].get<double>(), n1[10]["loss"].get<double>(),
-              1e-4 * std::abs(b[10]["loss"].get<double>()));
+  EXPECT_EQ(n1[1]["step"], 2);
+  EXPECT_NEAR(b[1]["loss"].get<double>(), n1[1]["loss"].get<double>(),
+              1e-4 * std::abs(b[1]["loss"].get<double>()));
 }
 
 TEST(DistTrain, MismatchedConfigsAndAMissingDeviceStopAllRanks) {
