@@ -84,6 +84,9 @@ occ::tools::Registration reg(
       c->add_option("--detail", o.cfg.detail,
                     "Texture detail: wavelengths divided by this (>= 1 finer)")
           ->check(CLI::PositiveNumber);
+      c->add_option("--stripes", o.cfg.stripe_probability,
+                    "Share of textures with soft stripes (their motion is ambiguous along them)")
+          ->check(CLI::Range(0.0, 1.0));
       c->add_option("--val-fraction", o.cfg.val_fraction, "Share tagged validation")
           ->check(CLI::Range(0.0, 1.0));
       return c;

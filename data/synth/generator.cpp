@@ -64,7 +64,7 @@ Scene random_scene(const SynthConfig& cfg, uint64_t seed) {
   sc.h = cfg.h;
   const double cx = (cfg.w - 1) / 2.0, cy = (cfg.h - 1) / 2.0, size = std::min(cfg.w, cfg.h);
   Layer bg;
-  bg.texture = Texture::random(rng, std::max(cfg.w, cfg.h) / cfg.detail);
+  bg.texture = Texture::random(rng, std::max(cfg.w, cfg.h) / cfg.detail, cfg.stripe_probability);
   bg.to_frame[0] = Affine{};
   bg.to_frame[1] = random_motion(rng, cfg.background, cx, cy);
   sc.layers.push_back(bg);
@@ -73,7 +73,7 @@ Scene random_scene(const SynthConfig& cfg, uint64_t seed) {
     Layer L;
     const double r = size * rng.uniform(cfg.min_radius, cfg.max_radius);
     L.shape = random_shape(rng, r);
-    L.texture = Texture::random(rng, 2 * r / cfg.detail);
+    L.texture = Texture::random(rng, 2 * r / cfg.detail, cfg.stripe_probability);
     // Placement in frame 1: centre anywhere in the frame, any orientation.
     const double px = rng.uniform(0, cfg.w - 1), py = rng.uniform(0, cfg.h - 1);
     L.to_frame[0] =
@@ -143,6 +143,7 @@ void write_synth_dataset(const fs::path& dir, int count, const SynthConfig& cfg,
                       {"blur", cfg.blur},
                       {"brightness", cfg.brightness},
                       {"detail", cfg.detail},
+                      {"stripes", cfg.stripe_probability},
                       {"val_fraction", cfg.val_fraction}};
   std::string js = j.dump(2) + "\n";
   write_bytes(dir / "synth.json", js.data(), js.size());

@@ -22,10 +22,13 @@ struct SynthConfig {
   MotionRange foreground{12, 8, 0.06};
   int min_shapes = 3, max_shapes = 6;
   double min_radius = 0.08, max_radius = 0.25;  // of min(w, h)
-  double noise = 0;           // sd of Gaussian pixel noise added to both frames (0..1 units)
-  double blur = 0;            // Gaussian blur sigma (pixels) applied to both frames
-  double brightness = 0;      // frame 2 gain drawn from [1 - b, 1 + b]
-  double detail = 1;          // texture wavelengths divided by this (finer, richer texture)
+  double noise = 0;       // sd of Gaussian pixel noise added to both frames (0..1 units)
+  double blur = 0;        // Gaussian blur sigma (pixels) applied to both frames
+  double brightness = 0;  // frame 2 gain drawn from [1 - b, 1 + b]
+  double detail = 1;      // texture wavelengths divided by this (finer, richer texture)
+  // Share of textures with a soft stripe pattern: stripes move ambiguously along
+  // themselves (the aperture problem), so a photometric loss cannot pin their flow down.
+  double stripe_probability = 0.5;
   double val_fraction = 0.1;  // share of samples tagged 2 (validation) in the split list
 };
 

@@ -42,7 +42,7 @@ double fbm(double x, double y, const Texture& t, uint32_t salt) {
 
 }  // namespace
 
-Texture Texture::random(Rng& rng, double scale) {
+Texture Texture::random(Rng& rng, double scale, double stripe_probability) {
   Texture t;
   for (int c = 0; c < 3; ++c) {
     t.c0[c] = float(rng.uniform(0.05, 0.95));
@@ -58,7 +58,7 @@ Texture Texture::random(Rng& rng, double scale) {
   double ga = rng.uniform(0, 2 * M_PI), gm = rng.uniform(0, 1.0) / scale;
   t.grad[0] = gm * std::cos(ga);
   t.grad[1] = gm * std::sin(ga);
-  if (rng.bernoulli(0.5)) {
+  if (rng.bernoulli(stripe_probability)) {
     double sa = rng.uniform(0, 2 * M_PI), wl = rng.uniform(10, std::max(12.0, scale * 0.3));
     t.stripe_k[0] = 2 * M_PI / wl * std::cos(sa);
     t.stripe_k[1] = 2 * M_PI / wl * std::sin(sa);

@@ -18,7 +18,9 @@ struct Texture {
   double stripe_k[2] = {0, 0}, stripe_phase = 0, stripe_amp = 0, stripe_sharp = 2;
   uint32_t seed = 0;
 
-  static Texture random(Rng& rng, double scale);
+  // scale: the layer's size over the detail; stripes appear with probability
+  // stripe_probability.
+  static Texture random(Rng& rng, double scale, double stripe_probability = 0.5);
   // RGB in [0, 1] at layer coordinates (x, y).
   void eval(double x, double y, float rgb[3]) const;
 };

@@ -9,6 +9,7 @@
 #include "data/dataset.h"
 #include "data/flow_ops.h"
 #include "data/synth/generator.h"
+#include "data/synth/texture.h"
 #include "tests/common/occflow_binary.h"
 #include "tests/common/test_data.h"
 
@@ -185,6 +186,25 @@ TEST(Synth, OptionsChangeTheFrames) {
   for (float v : s.flow.data) ASSERT_EQ(v, 0.f);
   EXPECT_EQ(s.occ.count(), 0u);
   EXPECT_EQ(s.img1.data, s.img2.data);
+}
+
+// --stripes: the share of textures with stripes, from none to all; a striped texture varies
+// along the stripes' normal only, so its frames change with them.
+TEST(Synth, StripeShare) {
+  Rng rng(3);
+  int striped_default = 0;
+  for (int i = 0; i < 200; ++i) {
+    EXPECT_EQ(Texture::random(rng, 32, 0.0).stripe_amp, 0.0);
+    EXPECT_GT(Texture::random(rng, 32, 1.0).stripe_amp, 0.0);
+    striped_default += Texture::random(rng, 32).stripe_amp > 0;
+  }
+  EXPECT_GT(striped_default, 70);  // 0.5 of 200, well inside binomial noise
+  EXPECT_LT(striped_default, 130);
+  SynthConfig none;
+  none.stripe_probability = 0;
+  SynthConfig all = none;
+  all.stripe_probability = 1;
+  EXPECT_NE(generate(none, 2, 1).img1.data, generate(all, 2, 1).img1.data);
 }
 
 TEST(Synth, WritesAChairsLayoutDataset) {
