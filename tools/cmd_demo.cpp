@@ -1,6 +1,6 @@
 // occflow demo: the README's main job. On a fresh machine with no arguments it generates a
-// synthetic training set and a held-out validation set, trains the `lite` preset
-// (docs/TRAINING.md, "The demo's recipe"), prints the held-out EPE beside zero flow,
+// synthetic training set and a held-out validation set, trains a narrow model of `lite`'s
+// layout (docs/TRAINING.md, "The demo's recipe"), prints the held-out EPE beside zero flow,
 // Farneback and DIS on the same pairs, and writes the checkpoint, log, plots and
 // colour-coded panels under the output folder.
 #include <fmt/format.h>
@@ -25,15 +25,19 @@
 
 namespace {
 
-constexpr double kDemoDetail = 8;  // synthetic texture detail (data/synth/generator.h)
+// The synthetic scenes (data/synth/generator.h): finer textures than the generator's
+// default (the photometric loss has little to hold on to in smooth blobs), and no stripes
+// (their motion along themselves is ambiguous: with them the model ends at 61 % of zero
+// flow instead of 47 %; docs/TRAINING.md, "The demo's recipe").
+constexpr double kDemoDetail = 8, kDemoStripes = 0;
 
 std::string g_out = "out/demo", g_device;
 int g_train_pairs = 400, g_val_pairs = 24, g_panels = 4;
 std::string g_steps = "";
 bool g_quiet = false;
 
-// Reuses a set an earlier demo wrote when it was made with the same count, size, detail and
-// seed; otherwise (re)writes it.
+// Reuses a set an earlier demo wrote when it was made with the same count, size, detail,
+// stripes and seed; otherwise (re)writes it.
 void ensure_synth(const std::string& root, int count, const occ::data::synth::SynthConfig& sc,
                   uint64_t seed) {
   namespace fs = std::filesystem;
@@ -44,7 +48,7 @@ void ensure_synth(const std::string& root, int count, const occ::data::synth::Sy
       const nlohmann::json j = nlohmann::json::parse(f);
       if (j.value("count", -1) == count && j.value("width", -1) == sc.w &&
           j.value("height", -1) == sc.h && j.value("detail", -1.0) == sc.detail &&
-          j.value("seed", uint64_t(0)) == seed)
+          j.value("stripes", -1.0) == sc.stripe_probability && j.value("seed", uint64_t(0)) == seed)
         return;
     } catch (const std::exception&) {
       // unreadable: written anew below
@@ -86,23 +90,25 @@ int run_demo() {
   fmt::print("occflow demo: output in {}\n", g_out);
   std::fflush(stdout);
   // Training frames a little larger than the crop so the raw windows have margins.
-  // Finer textures than the generator's default (detail 8): the photometric loss has little
-  // to hold on to in smooth blobs (docs/TRAINING.md, "The demo's recipe").
   occ::data::synth::SynthConfig train_synth;
   train_synth.w = train_synth.h = 144;
   train_synth.detail = kDemoDetail;
+  train_synth.stripe_probability = kDemoStripes;
   train_synth.val_fraction = 0;
   occ::data::synth::SynthConfig val_synth;
   val_synth.w = val_synth.h = 128;
   val_synth.detail = kDemoDetail;
+  val_synth.stripe_probability = kDemoStripes;
   val_synth.val_fraction = 0;
   ensure_synth(cfg.train[0].root, g_train_pairs, train_synth, 1);
   ensure_synth(cfg.val.root, g_val_pairs, val_synth, 1000003);
   fmt::print(
       "synthetic data: {} training pairs (144x144), {} held-out pairs (128x128, another seed)\n",
       g_train_pairs, g_val_pairs);
-  fmt::print("training lite on {}x{} crops, batch {}: {} steps\n", cfg.crop_h, cfg.crop_w,
-             cfg.batch, cfg.total_steps());
+  fmt::print(
+      "training a narrow model (lite's layout, widths 8 to 16) on {}x{} crops, batch {}: {} "
+      "steps\n",
+      cfg.crop_h, cfg.crop_w, cfg.batch, cfg.total_steps());
   std::fflush(stdout);
   occ::train::TrainOptions opt;
   opt.quiet = g_quiet;
@@ -163,7 +169,8 @@ int run_demo() {
 occ::tools::Registration reg(
     [](CLI::App& app) {
       auto* s = app.add_subcommand(
-          "demo", "Synthesise data, train `lite` for about 8 minutes, report beside the baselines");
+          "demo",
+          "Synthesise data, train a narrow model for about 5 minutes, report beside the baselines");
       s->add_option("--out", g_out, "Output folder");
       s->add_option("--device", g_device, "Vulkan device index or name substring");
       s->add_option("--train-pairs", g_train_pairs, "Synthetic training pairs")

@@ -65,28 +65,45 @@ TrainConfig TrainConfig::defaults() {
   return c;
 }
 
+namespace {
+
+// `lite`'s layout at widths of 8 and 16 (a tenth of its multiply-adds): 3.7 steps a second
+// where `lite` takes 1.5, and within ten minutes the extra steps are worth more than the
+// width (docs/experiments/twin-demo-recipe.md, fifth series).
+net::ModelConfig demo_model() {
+  net::ModelConfig m = net::ModelConfig::preset_named("lite");
+  m.preset = "custom";
+  m.pyramid_channels = {8, 16, 16, 16, 16, 16};
+  m.nc = 8;
+  m.estimator_widths = {16, 16, 16, 16, 16};
+  m.context_widths = {16, 16, 16, 16, 16, 16};
+  m.appflow_encoder = {8, 8};
+  m.appflow_estimator = {8, 8, 8, 8, 8};
+  m.appflow_context = {8, 8, 8, 8, 8, 8};
+  return m;
+}
+
+}  // namespace
+
 TrainConfig TrainConfig::demo(const std::string& out_dir) {
-  // The recipe of docs/TRAINING.md ("The demo's recipe"): 64 x 64 crops of batch 4 give
-  // about twice the steps of 128 x 128 crops of batch 2 in the same time, at the same pixels
-  // a step, and learn faster per second on the twin; stage 1 only (the refinement of
-  // stages 2 and 3 needs far more than ten minutes to pay off), with a cosine decay that
-  // ends on a settled model.
+  // The recipe of docs/TRAINING.md ("The demo's recipe"): a narrow model on 64 x 64 crops
+  // of batch 4, stage 1 only (the refinement of stages 2 and 3 needs far more than ten
+  // minutes to pay off), Adam at 1e-3 with a cosine decay that ends on a settled model.
   TrainConfig c;
-  c.model = net::ModelConfig::preset_named("lite");
+  c.model = demo_model();
   c.crop_h = c.crop_w = 64;
   c.batch = 4;
   c.out_dir = out_dir;
   c.train = {{"synth", out_dir + "/synth-train", "train", 0}};
   c.val = {"synth", out_dir + "/synth-val", "train", 0};
   StageConfig s1 = paper_stages(kDemoSteps, 0, 0)[0];
-  s1.lr = 4e-4f;
+  s1.lr = 1e-3f;
   s1.lr_schedule = "cosine";
   s1.lr_final = 0.05f;
   c.stages = {s1};
   // Not SPEC (docs/experiments/twin-demo-recipe.md, fourth series): the flow heads start at
   // a tenth of SPEC's draw, so the untrained network predicts ~2.5 px instead of ~25 px, and
-  // no colour jitter (with the small initial flows it only slows learning): 88 % -> 68 % of
-  // zero flow on the demo's held-out pairs.
+  // no colour jitter (with the small initial flows it only slows learning).
   c.flow_head_init_scale = 0.1f;
   c.augment.brightness = c.augment.contrast = c.augment.saturation = c.augment.hue =
       c.augment.gamma = 0.0f;

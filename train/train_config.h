@@ -39,9 +39,9 @@ struct AugmentConfig {
   float brightness = 0.2f, contrast = 0.2f, saturation = 0.2f, hue = 0.05f, gamma = 0.1f;
 };
 
-// Steps of the demo's single stage: about 8 minutes on an idle 2-core lavapipe machine,
-// so the whole `occflow demo` stays within 10 (docs/TRAINING.md).
-inline constexpr int kDemoSteps = 480;
+// Steps of the demo's single stage: about 4.5 minutes on an idle 2-core lavapipe machine,
+// so the whole `occflow demo` stays well within 10 (docs/TRAINING.md).
+inline constexpr int kDemoSteps = 960;
 
 // Bounds validate() holds a config to (engine sizes are 32-bit; steps index an int).
 inline constexpr int kMaxCropSide = 4096;
