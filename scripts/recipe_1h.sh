@@ -9,12 +9,13 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 B=build/occflow
 out=out/recipe-1h
-# The generator's default scenes, frames larger than the 64 x 64 crop; the held-out set
-# from another seed.
+# The demo's scenes (fine textures, no stripes), frames larger than the 64 x 64 crop; the
+# held-out set from another seed.
+scene=(--detail 8 --stripes 0 --val-fraction 0)
 [ -f $out/synth-train/synth.json ] ||
-  $B synth --out $out/synth-train --count 2000 --size 144x144 --seed 1 --val-fraction 0
+  $B synth --out $out/synth-train --count 2000 --size 144x144 --seed 1 "${scene[@]}"
 [ -f $out/synth-val/synth.json ] ||
-  $B synth --out $out/synth-val --count 48 --size 128x128 --seed 2000003 --val-fraction 0
+  $B synth --out $out/synth-val --count 48 --size 128x128 --seed 2000003 "${scene[@]}"
 resume=()
 [ -f $out/checkpoints/last.safetensors ] && resume=(--resume)
 [ -f $out/done ] || { $B train --config configs/synth-1h.json "${resume[@]}" && touch $out/done; }
