@@ -2,8 +2,9 @@
 // narrow model on synthetic pairs of a translated textured background must bring the
 // held-out EPE below 0.8 x the zero-flow EPE. Every other test checks values and gradients
 // op by op; this one fails when they are all right and the network still does not learn:
-// it ends at 0.62 x; with corr_normalize `none` at 0.97 x, with the correlation's
-// gradient to the features cut at 0.97 x (docs/TRAINING.md, "The learning test").
+// it ends at 0.67 x; with corr_normalize `none` at 0.98 x, with the correlation's
+// gradient to the features cut at 0.97 x (at 200 steps; docs/TRAINING.md, "The learning
+// test").
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -21,7 +22,7 @@ namespace fs = std::filesystem;
 
 // The run: 64 x 64 crops of batch 4, one unsupervised stage, cosine decay; the model is
 // `lite`'s shape at widths of 8 / 16 (3 steps a second on lavapipe, 2 cores).
-constexpr int kBatch = 4, kSteps = 200;
+constexpr int kBatch = 4, kSteps = 160;
 constexpr float kLr = 1e-3f;
 
 nlohmann::json narrow_model() {
