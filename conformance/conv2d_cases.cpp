@@ -202,7 +202,9 @@ std::vector<Case> cases(bool quick) {
                  Case{{3, 10, 17, 31}, 9, P{3, 2, 1, false}, 0, 1, false},
                  Case{{2, 7, 5, 3}, 6, P{3, 1, 1, true}, 1, 1, true}}) {
     c.grid_pack = true;
-    if (!quick || c.x.w == 32 || c.x.w == 31) v.push_back(c);
+    // Quick: one plane a fetch width (4 pixels at width 32, 1 pixel at width 31).
+    if (quick && c.x.w != 32 && c.x.w != 31) continue;
+    v.push_back(c);
   }
   // N*H*W = 73,728 > 65,535 terms per weight: an unsplit reduction would be cut short.
   v.push_back({{2, 3, 192, 192}, 4, P{3, 1, 1, true}, 1, 0, true});
