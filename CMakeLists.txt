@@ -106,6 +106,8 @@ target_link_libraries(occflow PRIVATE ${OCCFLOW_ALL_LAYERS} CLI11::CLI11 nlohman
 # The CLI's files only parse flags and call the libraries (where the work is, at -O3):
 # -O1 halves their build, the longest of the project (CLI11 is header-only).
 target_compile_options(occflow PRIVATE -O1)  # after the build type's -O3, so it wins
+# Where the shipped model (models/default.safetensors) is found when not beside the binary.
+target_compile_definitions(occflow PRIVATE OCCFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 # Every tools/cmd_*.cpp includes the header-only CLI11, fmt and nlohmann-json: parsed once
 # into a precompiled header instead of in each file (most of the CLI's build time).
 target_precompile_headers(occflow PRIVATE <CLI/CLI.hpp> <fmt/format.h> <nlohmann/json.hpp>

@@ -16,7 +16,7 @@ OCCFLOW_BENCH_SUITE(loss) {
   Tensor flow = ar.tensor(fs), gflow = ar.tensor(fs), m = ar.tensor(ms), mo = ar.tensor(ms);
   Tensor occ = ar.tensor(ms), occ_in = ar.tensor(ms);
   Tensor valid = ar.tensor(ms), saved = ar.tensor(loss::kernels::census_saved_shape(is));
-  Tensor loss = ar.tensor({1, 1, 1, 1}), norm = ar.tensor({1, 1, 1, 2}),
+  Tensor loss = ar.tensor({1, 1, 1, 1}), norm = ar.tensor({1, 1, 1, loss::kernels::kNormFloats}),
          gl = ar.tensor({1, 1, 1, 1});
   Tensor pp = ar.tensor(loss::kernels::psi_loss_partials(is)),
          pc = ar.tensor(loss::kernels::census_partials(is));

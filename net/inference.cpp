@@ -87,6 +87,7 @@ FlowPredictor::FlowPredictor(Context& ctx, const ModelConfig& cfg, const Predict
   if (opts.refine) refine_ = *opts.refine;
   if (opts.alpha1) alpha1_ = *opts.alpha1;
   if (opts.alpha2) alpha2_ = *opts.alpha2;
+  tiles_ = opts.tiles;
 }
 
 FlowPredictor::~FlowPredictor() = default;
@@ -132,6 +133,7 @@ void FlowPredictor::init(const std::filesystem::path& checkpoint, const Predicto
     alpha2_ = parse_float("alpha2", it->second, checkpoint);
   if (opts.alpha1) alpha1_ = *opts.alpha1;
   if (opts.alpha2) alpha2_ = *opts.alpha2;
+  tiles_ = opts.tiles;
 }
 
 void FlowPredictor::build(int w, int h, int n) {
@@ -170,9 +172,87 @@ FlowPrediction FlowPredictor::predict(const ImageView& img1, const ImageView& im
   return std::move(predict_batch({img1}, {img2}, backward).front());
 }
 
+FlowPrediction FlowPredictor::predict_tiled(const ImageView& img1, const ImageView& img2,
+                                            bool backward, const TilePlan& plan) {
+  const int W = img1.w, H = img1.h, tw = plan.tile_w, th = plan.tile_h, ov = tiles_.overlap;
+  const size_t plane = size_t(W) * H, tplane = size_t(tw) * th;
+  FlowPrediction out;
+  out.w = W;
+  out.h = H;
+  std::vector<float> acc_f(2 * plane, 0.f), acc_b(backward ? 2 * plane : 0, 0.f);
+  std::vector<float> acc_o(plane, 0.f), acc_ob(backward ? plane : 0, 0.f), wsum(plane, 0.f);
+  std::vector<float> t1(3 * tplane), t2(3 * tplane);
+  double run_s = 0;
+  for (int y0 : plan.y0)
+    for (int x0 : plan.x0) {
+      for (int c = 0; c < 3; ++c)
+        for (int y = 0; y < th; ++y) {
+          const size_t src = size_t(c) * plane + size_t(y0 + y) * W + x0;
+          std::memcpy(&t1[size_t(c) * tplane + size_t(y) * tw], img1.data + src,
+                      tw * sizeof(float));
+          std::memcpy(&t2[size_t(c) * tplane + size_t(y) * tw], img2.data + src,
+                      tw * sizeof(float));
+        }
+      const FlowPrediction p =
+          std::move(run_batch({{tw, th, t1.data()}}, {{tw, th, t2.data()}}, backward).front());
+      run_s += run_s_;
+      for (int y = 0; y < th; ++y) {
+        const float wy = tile_weight(y, th, y0, H, ov);
+        for (int x = 0; x < tw; ++x) {
+          const float wgt = wy * tile_weight(x, tw, x0, W, ov);
+          const size_t d = size_t(y0 + y) * W + x0 + x, s = size_t(y) * tw + x;
+          wsum[d] += wgt;
+          acc_f[d] += wgt * p.flow[s];
+          acc_f[plane + d] += wgt * p.flow[tplane + s];
+          acc_o[d] += wgt * p.occ[s];
+          if (backward) {
+            acc_b[d] += wgt * p.flow_b[s];
+            acc_b[plane + d] += wgt * p.flow_b[tplane + s];
+            acc_ob[d] += wgt * p.occ_b[s];
+          }
+        }
+      }
+    }
+  run_s_ = run_s;
+  last_tiles_ = int(plan.x0.size() * plan.y0.size());
+  auto finish = [&](std::vector<float>& f, std::vector<float>& o, std::vector<float>& fo,
+                    std::vector<uint8_t>& mo) {
+    fo.resize(2 * plane);
+    mo.resize(plane);
+    for (size_t i = 0; i < plane; ++i) {
+      fo[i] = f[i] / wsum[i];
+      fo[plane + i] = f[plane + i] / wsum[i];
+      mo[i] = o[i] / wsum[i] > 0.5f ? 1 : 0;
+    }
+  };
+  finish(acc_f, acc_o, out.flow, out.occ);
+  if (backward) finish(acc_b, acc_ob, out.flow_b, out.occ_b);
+  return out;
+}
+
 std::vector<FlowPrediction> FlowPredictor::predict_batch(const std::vector<ImageView>& img1,
                                                          const std::vector<ImageView>& img2,
                                                          bool backward) {
+  if (!img1.empty() && img1.size() == img2.size()) {
+    const TilePlan plan = plan_tiles(std::max(1, img1[0].w), std::max(1, img1[0].h), tiles_);
+    if (plan.tiled()) {
+      std::vector<FlowPrediction> res;
+      for (size_t i = 0; i < img1.size(); ++i) {
+        if (img2[i].w != img1[0].w || img2[i].h != img1[0].h || img1[i].w != img1[0].w ||
+            img1[i].h != img1[0].h || !img1[i].data || !img2[i].data)
+          break;  // run_batch names the mismatch
+        res.push_back(predict_tiled(img1[i], img2[i], backward, plan));
+      }
+      if (res.size() == img1.size()) return res;
+    }
+  }
+  last_tiles_ = 1;
+  return run_batch(img1, img2, backward);
+}
+
+std::vector<FlowPrediction> FlowPredictor::run_batch(const std::vector<ImageView>& img1,
+                                                     const std::vector<ImageView>& img2,
+                                                     bool backward) {
   if (img1.empty() || img1.size() != img2.size())
     throw std::invalid_argument(fmt::format(
         "FlowPredictor: need as many first as second frames (got {} and {}), at least one",

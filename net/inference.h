@@ -19,6 +19,7 @@
 #include "engine/runtime/context.h"
 #include "net/config.h"
 #include "net/model_checkpoint.h"
+#include "net/tiles.h"
 
 namespace occ {
 class Graph;
@@ -45,6 +46,7 @@ struct PredictorOptions {
   std::optional<bool> refine;   // default: metadata "refine" when stored, else on
   std::optional<float> alpha1;  // occlusion check; default: metadata "alpha1", else 0.05
   std::optional<float> alpha2;  // default: metadata "alpha2", else 0.5
+  TileOptions tiles;            // frames past tiles.max_pixels are predicted in tiles (tiles.h)
 };
 
 class FlowPredictor {
@@ -65,8 +67,9 @@ class FlowPredictor {
   FlowPredictor& operator=(const FlowPredictor&) = delete;
 
   // One pair (both h x w). backward = true also returns V_b and M_b.
+  // A frame past the tile budget (PredictorOptions::tiles) is predicted tile by tile.
   FlowPrediction predict(const ImageView& img1, const ImageView& img2, bool backward = false);
-  // A batch of pairs of one size, run as one 2N batch.
+  // A batch of pairs of one size, run as one 2N batch (pairs past the tile budget one by one).
   std::vector<FlowPrediction> predict_batch(const std::vector<ImageView>& img1,
                                             const std::vector<ImageView>& img2,
                                             bool backward = false);
@@ -91,6 +94,8 @@ class FlowPredictor {
   // The padded network input size of the current graph (multiples of 64); 0 before any run.
   int padded_w() const { return pad_w_; }
   int padded_h() const { return pad_h_; }
+  // Tiles the last predict() used (1: the whole frame in one graph).
+  int last_tiles() const { return last_tiles_; }
 
   // The smallest multiple of 64 >= n (n >= 1).
   static int padded_size(int n) { return (n + 63) / 64 * 64; }
@@ -99,6 +104,10 @@ class FlowPredictor {
   void init(const std::filesystem::path& checkpoint, const PredictorOptions& opts);
   void build(int w, int h, int n);
   void copy_weights_from_source();
+  FlowPrediction predict_tiled(const ImageView& img1, const ImageView& img2, bool backward,
+                               const TilePlan& plan);
+  std::vector<FlowPrediction> run_batch(const std::vector<ImageView>& img1,
+                                        const std::vector<ImageView>& img2, bool backward);
 
   std::unique_ptr<Context> owned_ctx_;
   Context* ctx_ = nullptr;
@@ -108,6 +117,8 @@ class FlowPredictor {
   CheckpointInfo info_;
   bool refine_ = true;
   float alpha1_ = 0.05f, alpha2_ = 0.5f;
+  TileOptions tiles_;
+  int last_tiles_ = 1;
   std::unique_ptr<Graph> graph_;
   int w_ = 0, h_ = 0, n_ = 0, pad_w_ = 0, pad_h_ = 0;
   int builds_ = 0;

@@ -16,6 +16,7 @@
 #include "engine/io/safetensors.h"
 #include "net/inference.h"
 #include "tools/commands.h"
+#include "tools/default_model.h"
 #include "tools/flow_tools.h"
 
 namespace {
@@ -54,8 +55,8 @@ int run_eval() {
     if (std::find(known.begin(), known.end(), m) == known.end())
       throw std::invalid_argument(
           fmt::format("eval: unknown method '{}' (one of {})", m, fmt::join(known, ", ")));
-  if (methods.empty() && o.model.empty())
-    throw std::invalid_argument("eval: give --model CKPT and/or --method NAME");
+  // No --method: the model alone, the default one unless --model names another.
+  if (methods.empty() || o.model == "default") o.model = tools::resolve_model(o.model);
   if (!o.model.empty() && !fs::exists(o.model))
     throw std::invalid_argument(fmt::format("{}: model checkpoint not found", o.model));
 
@@ -147,7 +148,9 @@ occ::tools::Registration reg(
           ->required();
       s->add_option("--root", o.root, "Dataset root folder")->required();
       s->add_option("--split", o.split, "Dataset split (default: the labelled training one)");
-      s->add_option("--model", o.model, "Checkpoint to evaluate (.safetensors)");
+      s->add_option("--model", o.model,
+                    "Checkpoint to evaluate (.safetensors; \"default\" or, with no --method, "
+                    "left out: models/default.safetensors)");
       s->add_option("--method", o.methods,
                     "zero | gt | dis (= dis-medium) | dis-ultrafast | dis-fast | dis-medium | "
                     "farneback | deepflow | tvl1; repeat or comma-separate for several");

@@ -16,6 +16,7 @@
 #include "data/kitti_png.h"
 #include "net/inference.h"
 #include "tools/commands.h"
+#include "tools/default_model.h"
 #include "tools/flow_tools.h"
 #include "viz/render.h"
 
@@ -30,6 +31,7 @@ struct Opts {
   int stride = 1;
   float max_flow = 0, fps = 0;
   bool no_refine = false;
+  int max_tile_pixels = 0, tile_overlap = -1;
 } o;
 
 net::PredictorOptions predictor_options() {
@@ -37,6 +39,8 @@ net::PredictorOptions predictor_options() {
   po.context.device = o.device;
   po.context.quiet = true;
   if (o.no_refine) po.refine = false;
+  if (o.max_tile_pixels > 0) po.tiles.max_pixels = o.max_tile_pixels;
+  if (o.tile_overlap >= 0) po.tiles.overlap = o.tile_overlap;
   return po;
 }
 
@@ -64,6 +68,7 @@ int run_pair() {
     if (!val.empty())
       throw std::invalid_argument(fmt::format("infer: {} is for --frames / --video", opt));
   // Inputs and outputs first (cheap, clear errors), then the model and the device.
+  o.model = tools::resolve_model(o.model);
   if (!fs::exists(o.model))
     throw std::invalid_argument(fmt::format("{}: model checkpoint not found", o.model));
   std::string flo = o.flo;
@@ -86,10 +91,12 @@ int run_pair() {
   net::FlowPrediction p = pred.predict(tools::view(a), tools::view(b), want_b);
   double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   fmt::print(
-      "flow {}x{} (network input {}x{}, refine {}, device {}) in {:.3f} s (graph build {:.3f} s, "
+      "flow {}x{} (network input {}x{}{}, refine {}, device {}) in {:.3f} s (graph build {:.3f} s, "
       "run {:.3f} s)\n",
-      p.w, p.h, pred.padded_w(), pred.padded_h(), pred.refine() ? "on" : "off",
-      pred.context().info().name, sec, pred.build_seconds(), pred.run_seconds());
+      p.w, p.h, pred.padded_w(), pred.padded_h(),
+      pred.last_tiles() > 1 ? fmt::format(" x {} tiles", pred.last_tiles()) : "",
+      pred.refine() ? "on" : "off", pred.context().info().name, sec, pred.build_seconds(),
+      pred.run_seconds());
 
   require_finite_flow(p.flow, "forward flow");
   if (want_b) require_finite_flow(p.flow_b, "backward flow");
@@ -133,6 +140,7 @@ int run_sequence() {
     if (!val.empty())
       throw std::invalid_argument(
           fmt::format("infer: {} is for a single pair, not --frames / --video", opt));
+  o.model = tools::resolve_model(o.model);
   if (!fs::exists(o.model))
     throw std::invalid_argument(fmt::format("{}: model checkpoint not found", o.model));
   const bool video = !o.video.empty();
@@ -218,7 +226,8 @@ occ::tools::Registration reg(
     [](CLI::App& app) {
       auto* s = app.add_subcommand(
           "infer", "Optical flow of an image pair (or every pair of a frame folder / video)");
-      s->add_option("--model", o.model, "Checkpoint (.safetensors)")->required();
+      s->add_option("--model", o.model,
+                    "Checkpoint or model file (.safetensors; default: models/default.safetensors)");
       s->add_option("img1", o.img1, "First frame");
       s->add_option("img2", o.img2, "Second frame");
       s->add_option("-o,--output", o.flo, "Forward flow .flo (default flow.flo if nothing else)");
@@ -240,6 +249,13 @@ occ::tools::Registration reg(
           ->check(CLI::Range(0.01, 1000.0));
       s->add_flag("--no-refine", o.no_refine, "Run without the refinement blocks");
       s->add_option("--device", o.device, "Device index or name substring");
+      s->add_option("--max-tile-pixels", o.max_tile_pixels,
+                    "Predict frames past this many (padded) pixels in overlapping tiles "
+                    "(default 2359296 = 2048x1152)")
+          ->check(CLI::Range(4096, 1 << 26));
+      s->add_option("--tile-overlap", o.tile_overlap,
+                    "Pixels shared by neighbouring tiles, blended (default 128)")
+          ->check(CLI::Range(0, 1024));
       return s;
     },
     run_infer);

@@ -1,15 +1,21 @@
 // occflow render: the offline flow renderer (docs/RENDER.md). FLOW (.flo or KITTI 16-bit
 // PNG) -> the Middlebury colour coding (a compute shader on --device), optionally with a
 // colour-wheel legend, sparse arrows, an end-point-error map against --gt and a panel.
+// Given two frames instead of a flow file, it first predicts their flow with --model (by
+// default the shipped model) and renders that.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <filesystem>
 #include <optional>
 
 #include "data/image_io.h"
 #include "data/metrics.h"
 #include "engine/runtime/context.h"
+#include "net/inference.h"
 #include "tools/commands.h"
+#include "tools/default_model.h"
+#include "tools/flow_tools.h"
 #include "viz/render.h"
 
 namespace {
@@ -17,7 +23,8 @@ namespace {
 namespace fs = std::filesystem;
 
 struct Opts {
-  std::string flow, out, device, gt, error_out, panel_img, panel_out, occ;
+  std::vector<std::string> inputs;  // FLOW, or IMG1 IMG2
+  std::string out, device, gt, error_out, panel_img, panel_out, occ, model;
   float max_flow = 0;
   bool robust = false, legend = false;
   double percentile = 99.0;
@@ -30,20 +37,38 @@ fs::path with_suffix(const fs::path& out, const std::string& suffix) {
 
 int run_render() {
   using namespace occ;
-  data::FlowField flow = viz::read_flow_file(g.flow);
+  const bool predict = g.inputs.size() == 2;
+  const std::string& flow_name = g.inputs[0];
+  std::optional<data::Image> img1, img2;
+  data::FlowField flow;
+  if (predict) {
+    if (!g.model.empty() && !fs::exists(g.model))
+      throw std::invalid_argument(fmt::format("{}: model checkpoint not found", g.model));
+    img1 = data::read_image(g.inputs[0]);
+    img2 = data::read_image(g.inputs[1]);
+    if (img1->w != img2->w || img1->h != img2->h)
+      throw std::invalid_argument(fmt::format("{} is {}x{} but {} is {}x{}: frames must match",
+                                              g.inputs[0], img1->w, img1->h, g.inputs[1], img2->w,
+                                              img2->h));
+    flow = data::FlowField(img1->w, img1->h);  // its size, for the checks below
+  } else {
+    if (!g.model.empty())
+      throw std::invalid_argument("render: --model is for two frames (IMG1 IMG2), not a flow file");
+    flow = viz::read_flow_file(flow_name);
+  }
   std::optional<data::FlowField> gt;
   if (!g.gt.empty()) {
     gt = viz::read_flow_file(g.gt);
     if (gt->w != flow.w || gt->h != flow.h)
       throw std::invalid_argument(fmt::format("{} is {}x{} but the ground truth {} is {}x{}",
-                                              g.flow, flow.w, flow.h, g.gt, gt->w, gt->h));
+                                              flow_name, flow.w, flow.h, g.gt, gt->w, gt->h));
   }
   // Every input read and every output checked before any work, so a bad path costs nothing
   // and leaves nothing behind.
   std::optional<data::Image> frame;
   std::optional<data::Mask> occ_mask;
-  if (!g.panel_img.empty()) {
-    frame = data::read_image(g.panel_img);
+  if (!g.panel_img.empty() || predict) {
+    frame = g.panel_img.empty() ? *img1 : data::read_image(g.panel_img);
     if (frame->w != flow.w || frame->h != flow.h)
       throw std::invalid_argument(fmt::format("{} is {}x{} but the flow is {}x{}", g.panel_img,
                                               frame->w, frame->h, flow.w, flow.h));
@@ -60,15 +85,26 @@ int run_render() {
   data::check_writable(g.out, "colour-coded flow");
   if (gt) data::check_writable(err_out, "error map");
   if (frame) data::check_writable(panel_out, "panel");
-  // One normalisation for flow and ground truth, so their colours compare; taken from the
-  // ground truth when there is one.
-  float max_flow =
-      g.max_flow > 0 ? g.max_flow : viz::auto_max_flow(gt ? *gt : flow, g.robust, g.percentile);
 
   ContextOptions co;
   co.device = g.device;
   co.quiet = true;
   Context ctx(co);
+  if (predict) {
+    const std::string model = tools::resolve_model(g.model);
+    net::FlowPredictor pred(ctx, model);
+    const net::FlowPrediction p = pred.predict(tools::view(*img1), tools::view(*img2));
+    for (float v : p.flow)
+      if (!std::isfinite(v))
+        throw std::runtime_error(fmt::format("{}: the predicted flow is not finite", model));
+    flow = tools::to_flow(p.w, p.h, p.flow);
+    fmt::print("predicted the flow of {} -> {} ({}x{}) with {}\n", g.inputs[0], g.inputs[1], p.w,
+               p.h, model);
+  }
+  // One normalisation for flow and ground truth, so their colours compare; taken from the
+  // ground truth when there is one.
+  float max_flow =
+      g.max_flow > 0 ? g.max_flow : viz::auto_max_flow(gt ? *gt : flow, g.robust, g.percentile);
 
   auto decorate = [&](cv::Mat img, const data::FlowField& f) {
     if (g.arrows > 0) viz::draw_arrows(img, f, g.arrows);
@@ -113,7 +149,11 @@ occ::tools::Registration reg(
     [](CLI::App& app) {
       auto* s = app.add_subcommand(
           "render", "Colour-code a flow field (.flo or KITTI PNG) with the Middlebury wheel");
-      s->add_option("flow", g.flow, "Flow file: .flo or KITTI 16-bit .png")->required();
+      s->add_option("input", g.inputs,
+                    "Flow file (.flo or KITTI 16-bit .png), or two frames IMG1 IMG2 whose flow "
+                    "is predicted first (a panel is written too)")
+          ->required()
+          ->expected(1, 2);
       s->add_option("-o,--out", g.out, "Output image (.png)")->required();
       auto* mf = s->add_option("--max-flow", g.max_flow,
                                "Normalise by this magnitude in px (default: automatic)")
@@ -137,6 +177,9 @@ occ::tools::Registration reg(
           ->needs("--panel");
       s->add_option("--occ", g.occ, "Occlusion mask (1 / 255 = occluded) for the panel")
           ->needs("--panel");
+      s->add_option(
+          "--model", g.model,
+          "With IMG1 IMG2: checkpoint or model file (default: models/default.safetensors)");
       s->add_option("--device", g.device, "Device index or name substring");
       return s;
     },

@@ -70,8 +70,14 @@ data::LoaderConfig loader_config(const TrainConfig& cfg, const dist::Communicato
 
 std::map<std::string, std::string> checkpoint_meta(const TrainConfig& cfg, int step,
                                                    int stage_index) {
+  // Whether the refinement block has been trained yet: inference runs it only then
+  // (net::FlowPredictor reads "refine"), so a stage-1 model is not read through the
+  // block's untrained initial weights.
+  bool refine = false;
+  for (int i = 0; i <= stage_index; ++i) refine = refine || cfg.stages[size_t(i)].refine;
   return {{"step", std::to_string(step)},
           {"stage", cfg.stages[stage_index].name},
+          {"refine", refine ? "true" : "false"},
           {"stage_index", std::to_string(stage_index)},
           {"rng", fmt::format("loader seed {} batch {}", cfg.seed, step)},
           {"train_config", cfg.to_json().dump()}};

@@ -13,7 +13,7 @@ net::ImageView view(const data::Image& img) {
 
 Validator::Validator(Context& ctx, const net::ModelConfig& cfg,
                      std::shared_ptr<const data::Dataset> ds, float alpha1, float alpha2)
-    : ds_(std::move(ds)), predictor_(ctx, cfg, {{}, true, alpha1, alpha2}) {}
+    : ds_(std::move(ds)), predictor_(ctx, cfg, {{}, true, alpha1, alpha2, {}}) {}
 
 data::FlowField Validator::predict(const data::Image& a, const data::Image& b) {
   net::FlowPrediction p = predictor_.predict(view(a), view(b));

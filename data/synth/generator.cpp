@@ -48,6 +48,8 @@ Shape random_shape(Rng& rng, double r) {
   return s;
 }
 
+}  // namespace
+
 void blur_image(Image& img, double sigma) {
   for (int c = 0; c < 3; ++c) {
     cv::Mat p(img.h, img.w, CV_32F, img.plane(c));
@@ -55,7 +57,27 @@ void blur_image(Image& img, double sigma) {
   }
 }
 
-}  // namespace
+void write_rendered_sample(const fs::path& dir, int index, const Rendered& r) {
+  const fs::path base = dir / "data" / fmt::format("{:05d}", index);
+  auto f = [&](const char* suffix) { return fs::path(base.string() + suffix); };
+  write_image(f("_img1.ppm"), r.img1);
+  write_image(f("_img2.ppm"), r.img2);
+  write_flo(f("_flow.flo"), r.flow);
+  write_flo(f("_flow_b.flo"), r.flow_b);
+  write_mask(f("_occ.png"), r.occ);
+  write_mask(f("_occ_b.png"), r.occ_b);
+  write_mask(f("_oof.png"), r.oof);
+}
+
+void write_split_list(const fs::path& dir, int count, double val_fraction) {
+  std::string split;
+  for (int i = 1; i <= count; ++i) {
+    // Validation samples spread evenly: sample i is val when floor(i * frac) steps.
+    const bool val = std::floor(i * val_fraction) != std::floor((i - 1) * val_fraction);
+    split += val ? "2\n" : "1\n";
+  }
+  write_bytes(dir / "FlyingChairs_train_val.txt", split.data(), split.size());
+}
 
 Scene random_scene(const SynthConfig& cfg, uint64_t seed) {
   Rng rng(seed);
@@ -109,23 +131,8 @@ void write_synth_dataset(const fs::path& dir, int count, const SynthConfig& cfg,
   std::error_code ec;
   fs::create_directories(dir / "data", ec);
   if (ec) throw DataError(fmt::format("{}: cannot create folder ({})", dir.string(), ec.message()));
-  std::string split;
-  for (int i = 1; i <= count; ++i) {
-    Rendered r = generate(cfg, seed, uint64_t(i));
-    const fs::path base = dir / "data" / fmt::format("{:05d}", i);
-    auto f = [&](const char* suffix) { return fs::path(base.string() + suffix); };
-    write_image(f("_img1.ppm"), r.img1);
-    write_image(f("_img2.ppm"), r.img2);
-    write_flo(f("_flow.flo"), r.flow);
-    write_flo(f("_flow_b.flo"), r.flow_b);
-    write_mask(f("_occ.png"), r.occ);
-    write_mask(f("_occ_b.png"), r.occ_b);
-    write_mask(f("_oof.png"), r.oof);
-    // Validation samples spread evenly: sample i is val when floor(i * frac) steps.
-    const bool val = std::floor(i * cfg.val_fraction) != std::floor((i - 1) * cfg.val_fraction);
-    split += val ? "2\n" : "1\n";
-  }
-  write_bytes(dir / "FlyingChairs_train_val.txt", split.data(), split.size());
+  for (int i = 1; i <= count; ++i) write_rendered_sample(dir, i, generate(cfg, seed, uint64_t(i)));
+  write_split_list(dir, count, cfg.val_fraction);
   auto mr = [](const MotionRange& m) {
     return nlohmann::json{
         {"translation", m.translation}, {"rotation_deg", m.rotation}, {"zoom", m.zoom}};

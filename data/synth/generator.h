@@ -42,4 +42,10 @@ Rendered generate(const SynthConfig& cfg, uint64_t seed, uint64_t index);
 void write_synth_dataset(const std::filesystem::path& dir, int count, const SynthConfig& cfg,
                          uint64_t seed);
 
+// The parts of that layout shared with the layered photo generator (layered.h): one
+// sample's seven files, and the split list with validation samples spread evenly.
+void write_rendered_sample(const std::filesystem::path& dir, int index, const Rendered& r);
+void write_split_list(const std::filesystem::path& dir, int count, double val_fraction);
+void blur_image(Image& img, double sigma);
+
 }  // namespace occ::data::synth

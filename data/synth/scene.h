@@ -5,6 +5,7 @@
 // Because both frames are rendered by inverse mapping from those placements, the flow
 // and the occlusions are exact: for a pixel p of frame 1 on top layer L, the flow is
 // to_frame[1](to_frame[0]^-1(p)) - p.
+#include <cstdint>
 #include <vector>
 
 #include "data/synth/affine.h"
@@ -14,24 +15,54 @@
 namespace occ::data::synth {
 
 struct Shape {
-  enum Kind { kPlane, kEllipse, kPolygon } kind = kPlane;
-  double rx = 0, ry = 0;                      // ellipse semi-axes (centred at the origin)
-  std::vector<double> px, py;                 // polygon vertices
+  enum Kind { kPlane, kEllipse, kPolygon, kBlob } kind = kPlane;
+  double rx = 0, ry = 0;       // ellipse semi-axes (centred at the origin); blob: rx = radius
+  std::vector<double> px, py;  // polygon vertices; blob: harmonic amplitudes and phases
   double bx0 = 0, by0 = 0, bx1 = 0, by1 = 0;  // bounding box (computed by finalize)
 
   void finalize();
   bool contains(double x, double y) const;
 };
 
+// An 8-bit RGB photograph (interleaved), the texture source of photo layers.
+struct Photo {
+  int w = 0, h = 0;
+  std::vector<uint8_t> rgb;
+  // Bilinear RGB in [0, 1] at photo pixel (x, y); mirrored past the edges.
+  void sample(double x, double y, float out[3]) const;
+};
+
+// A smooth non-rigid displacement in layer coordinates, d(p) = sum of a few sine waves.
+// Its Jacobian stays well under 1 (each wave's amplitude x wavenumber is bounded by the
+// generator), so p + d(p) is invertible and a fixed-point iteration inverts it.
+struct Warp {
+  struct Wave {
+    double kx = 0, ky = 0, phase = 0, ax = 0, ay = 0;
+  };
+  std::vector<Wave> waves;
+  void displace(double x, double y, double& dx, double& dy) const;
+  // Solves p + d(p) = (x, y) for p.
+  void invert(double x, double y, double& px, double& py) const;
+};
+
 struct Layer {
   Shape shape;
   Texture texture;
+  // When photo is set, the layer's colour is the photo at to_photo(p) instead of texture.
+  const Photo* photo = nullptr;
+  Affine to_photo;
   Affine to_frame[2];
+  // Frame 2's placement is to_frame[1](p + warp(p)): the non-rigid part of its motion.
+  Warp warp;
+  void colour(double x, double y, float rgb[3]) const;
 };
 
 struct Scene {
   int w = 0, h = 0;
   std::vector<Layer> layers;  // [0] = background
+  // Colours are composited back to front with each layer's coverage of the pixel (3 x 3
+  // samples, anti-aliased edges); flow and masks follow the top layer at the pixel centre.
+  bool antialias = false;
 };
 
 // Frames, forward / backward flow and masks of one rendered scene.
