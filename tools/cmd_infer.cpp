@@ -15,6 +15,7 @@
 #include "data/image_io.h"
 #include "data/kitti_png.h"
 #include "net/inference.h"
+#include "tools/cli_checks.h"
 #include "tools/commands.h"
 #include "tools/default_model.h"
 #include "tools/flow_tools.h"
@@ -237,7 +238,7 @@ occ::tools::Registration reg(
       s->add_option("--backward", o.backward, "Backward flow (frame 2 -> 1) .flo");
       s->add_option("--max-flow", o.max_flow,
                     "Colour normalisation in px (default: each flow's largest magnitude)")
-          ->check(CLI::Range(1e-6, 1e30));
+          ->check(occ::tools::FiniteRange(1e-6, 1e30));
       auto* fr = s->add_option("--frames", o.frames, "Folder of frames (sorted by name)");
       auto* vi = s->add_option("--video", o.video, "Video file (read with OpenCV)");
       fr->excludes(vi);

@@ -13,6 +13,7 @@
 #include "data/metrics.h"
 #include "engine/runtime/context.h"
 #include "net/inference.h"
+#include "tools/cli_checks.h"
 #include "tools/commands.h"
 #include "tools/default_model.h"
 #include "tools/flow_tools.h"
@@ -157,7 +158,7 @@ occ::tools::Registration reg(
       s->add_option("-o,--out", g.out, "Output image (.png)")->required();
       auto* mf = s->add_option("--max-flow", g.max_flow,
                                "Normalise by this magnitude in px (default: automatic)")
-                     ->check(CLI::Range(1e-6, 1e30));
+                     ->check(occ::tools::FiniteRange(1e-6, 1e30));
       auto* rb = s->add_flag(
           "--robust", g.robust,
           "Automatic normalisation by a percentile of the valid magnitudes, not the max");
