@@ -33,12 +33,16 @@ TilePlan plan_tiles(int w, int h, const TileOptions& opts) {
     throw std::invalid_argument("plan_tiles: max_pixels must be >= 4096 and overlap >= 0");
   TilePlan best;
   long long best_tiles = -1;
-  // Few tiles first; among equal counts, the squarer tiles (more context each way).
+  // Few tiles first; among equal counts, the squarer tiles (more context each way). Tiles
+  // skinnier than 2:1 (or than the frame itself) are not taken: a strip sees too little
+  // around it across its short side.
+  const double max_aspect = std::max(2.0, double(std::max(w, h)) / std::min(w, h));
   for (int kx = 1; kx <= 64; ++kx)
     for (int ky = 1; ky <= 64; ++ky) {
       const int tw = tile_length(w, kx, opts.overlap), th = tile_length(h, ky, opts.overlap);
       if ((long long)padded(tw) * padded(th) > opts.max_pixels) continue;
       if ((kx > 1 && tw >= w) || (ky > 1 && th >= h)) continue;  // a needless split
+      if (double(std::max(tw, th)) / std::min(tw, th) > max_aspect) continue;
       const long long n = (long long)kx * ky;
       const auto squareness = [](int a, int b) { return double(std::min(a, b)) / std::max(a, b); };
       if (best_tiles < 0 || n < best_tiles ||

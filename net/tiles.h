@@ -9,9 +9,10 @@
 namespace occ::net {
 
 struct TileOptions {
-  // Tile when the frame padded to multiples of 64 has more pixels than this. The default
-  // (2048 x 1152) keeps every input tensor of the `paper` and `lite` presets under 128 MiB.
-  int max_pixels = 2048 * 1152;
+  // Tile when the frame padded to multiples of 64 has more pixels than this. The default,
+  // 1920 x 1088 (a padded 1080p frame), is the largest whose correlation binding fits
+  // lavapipe's 128 MiB storage-buffer range (126 MiB; 1984 x 1152 needs 138 MiB).
+  int max_pixels = 1920 * 1088;
   int overlap = 128;  // pixels shared by neighbouring tiles (the blend's ramp)
 };
 

@@ -252,7 +252,7 @@ occ::tools::Registration reg(
       s->add_option("--device", o.device, "Device index or name substring");
       s->add_option("--max-tile-pixels", o.max_tile_pixels,
                     "Predict frames past this many (padded) pixels in overlapping tiles "
-                    "(default 2359296 = 2048x1152)")
+                    "(default 2088960 = 1920x1088)")
           ->check(CLI::Range(4096, 1 << 26));
       s->add_option("--tile-overlap", o.tile_overlap,
                     "Pixels shared by neighbouring tiles, blended (default 128)")

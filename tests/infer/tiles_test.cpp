@@ -28,11 +28,12 @@ TEST(Tiles, AFrameWithinTheBudgetIsOneTile) {
   EXPECT_EQ(p.tile_h, 1080);
 }
 
-TEST(Tiles, A4kFrameIsFourTilesOfOneSize) {
+TEST(Tiles, A4kFrameIsSixTilesOfOneSize) {
   const TileOptions o;
   const TilePlan p = plan_tiles(3840, 2160, o);
-  EXPECT_EQ(p.x0.size() * p.y0.size(), 4u);
-  EXPECT_EQ(p.tile_w, 1984);
+  EXPECT_EQ(p.x0.size(), 3u);
+  EXPECT_EQ(p.y0.size(), 2u);
+  EXPECT_EQ(p.tile_w, 1408);
   EXPECT_EQ(p.tile_h, 1152);
   EXPECT_LE((p.tile_w + 63) / 64 * 64 * ((p.tile_h + 63) / 64 * 64), o.max_pixels);
   expect_covers(p, 3840, 2160, o.overlap);
