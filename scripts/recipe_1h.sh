@@ -21,23 +21,9 @@ resume=()
 [ -f $out/done ] || { $B train --config configs/synth-1h.json "${resume[@]}" && touch $out/done; }
 
 model=$out/checkpoints/last.safetensors
-methods=zero,farneback,dis-medium,deepflow,tvl1
-data=${OCCFLOW_TEST_DATA:-../shared/data}
 mkdir -p $out/eval
-run_eval() {  # NAME DATASET ROOT
-  echo "== $1"
-  $B eval --dataset "$2" --root "$3" --model $model --method $methods \
-    --json "$out/eval/$1.json" > "$out/eval/$1.md"
-  tail -n 8 "$out/eval/$1.md"
-}
-run_eval held-out synth $out/synth-val
-if [ -d "$data" ]; then
-  run_eval middlebury middlebury "$data/middlebury"
-  run_eval sintel-clean sintel-clean "$data/sintel"
-  run_eval sintel-final sintel-final "$data/sintel"
-  run_eval kitti2012 kitti2012 "$data/kitti2012"
-  run_eval kitti2015 kitti2015 "$data/kitti2015"
-  run_eval chairs chairs "$data/flyingchairs"
-else
-  echo "recipe_1h: $data not found; the real samples are skipped"
-fi
+echo "== held-out"
+$B eval --dataset synth --root $out/synth-val --model $model \
+  --method zero,farneback,dis-medium,deepflow,tvl1 --json $out/eval/held-out.json > $out/eval/held-out.md
+tail -n 8 $out/eval/held-out.md
+scripts/eval_real.sh $model $out/eval || echo "recipe_1h: the real samples are skipped"
