@@ -40,4 +40,14 @@ inline bool parse_hw(const std::string& s, int& h, int& w) {
   return true;
 }
 
+// True when the whole of s is "N" (lo = hi = N) or "MIN-MAX", two integers.
+inline bool parse_int_or_range(const std::string& s, int64_t& lo, int64_t& hi) {
+  const std::vector<std::string> p = split(s, '-');
+  if (p.size() == 1 && parse_int(p[0], lo)) {
+    hi = lo;
+    return true;
+  }
+  return p.size() == 2 && parse_int(p[0], lo) && parse_int(p[1], hi);
+}
+
 }  // namespace occ::tools

@@ -32,12 +32,8 @@ int run_layered() {
   if (!occ::tools::parse_hw(o.size, o.cfg.h, o.cfg.w) || o.cfg.h < 16 || o.cfg.w < 16)
     throw occ::data::DataError(fmt::format("bad --size '{}' (expected HxW, each >= 16)", o.size));
   {
-    const auto p = occ::tools::split(o.layers, '-');
     int64_t a = 0, b = 0;
-    const bool ok = p.size() == 1 ? occ::tools::parse_int(p[0], a) && (b = a, true)
-                    : p.size() == 2
-                        ? occ::tools::parse_int(p[0], a) && occ::tools::parse_int(p[1], b)
-                        : false;
+    const bool ok = occ::tools::parse_int_or_range(o.layers, a, b);
     if (!ok || a < 0 || b < a || b > 16)
       throw occ::data::DataError(
           fmt::format("bad --layers '{}' (expected N or MIN-MAX within 0..16)", o.layers));
