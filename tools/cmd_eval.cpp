@@ -1,7 +1,8 @@
 // occflow eval: SPEC §7 metrics of the network (--model) and/or baselines (--method) on a
 // labelled dataset (docs/INFERENCE.md): EPE all / noc / occ, Fl-all on KITTI, per pair and
 // overall (pixel-weighted), the zero-flow EPE beside, seconds per pair. Markdown tables on
-// stdout, --json FILE for machines.
+// stdout, --json FILE for machines. --adapt N[,N...] adapts the model to each pair first
+// (tools/eval_adapt.h).
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
@@ -17,6 +18,7 @@
 #include "net/inference.h"
 #include "tools/commands.h"
 #include "tools/default_model.h"
+#include "tools/eval_adapt.h"
 #include "tools/flow_tools.h"
 
 namespace {
@@ -29,6 +31,8 @@ struct Opts {
   std::vector<std::string> methods;
   size_t max_pairs = 0;
   bool no_refine = false;
+  std::string adapt;
+  tools::AdaptFlags adapt_flags;
 } o;
 
 const std::vector<std::string> kDatasets = {
@@ -60,6 +64,17 @@ int run_eval() {
   if (!o.model.empty() && !fs::exists(o.model))
     throw std::invalid_argument(fmt::format("{}: model checkpoint not found", o.model));
 
+  std::vector<int> counts;
+  if (!o.adapt.empty()) {
+    if (o.model.empty())
+      throw std::invalid_argument("eval: --adapt adapts a model; give --model (or no --method)");
+    counts = tools::parse_adapt_counts(o.adapt);
+    tools::AdaptFlags check = o.adapt_flags;
+    check.steps = std::max(1, counts.back());
+    tools::check_adapt_flags(check);
+  } else {
+    tools::check_adapt_flags(o.adapt_flags);  // recipe flags without --adapt are an error
+  }
   std::unique_ptr<data::Dataset> ds = data::open_dataset(o.dataset, o.root, o.split);
   if (!ds->has_ground_truth())
     throw std::invalid_argument(fmt::format("eval: {} at {} has no ground-truth flow (split '{}')",
@@ -71,17 +86,28 @@ int run_eval() {
   };
   std::vector<Job> jobs;
   std::unique_ptr<net::FlowPredictor> pred;
+  std::unique_ptr<Context> ctx;
+  std::unique_ptr<tools::AdaptedFlows> adapted;
+  const std::string model_name = "model:" + fs::path(o.model).filename().string();
   if (!o.model.empty()) {
     net::PredictorOptions po;
     po.context.device = o.device;
     po.context.quiet = true;
     if (o.no_refine) po.refine = false;
-    pred = std::make_unique<net::FlowPredictor>(o.model, po);
-    jobs.push_back({"model:" + fs::path(o.model).filename().string(), [&](const data::Sample& s) {
-                      net::FlowPrediction p =
-                          pred->predict(tools::view(s.img1), tools::view(s.img2));
-                      return tools::to_flow(p.w, p.h, p.flow);
-                    }});
+    ctx = std::make_unique<Context>(po.context);
+    if (counts.empty()) {
+      pred = std::make_unique<net::FlowPredictor>(*ctx, o.model, po);
+      jobs.push_back({model_name, [&](const data::Sample& s) {
+                        net::FlowPrediction p =
+                            pred->predict(tools::view(s.img1), tools::view(s.img2));
+                        return tools::to_flow(p.w, p.h, p.flow);
+                      }});
+    } else {
+      adapted = std::make_unique<tools::AdaptedFlows>(*ctx, o.model, counts, o.adapt_flags, po);
+      for (int k : counts)
+        jobs.push_back({fmt::format("{} adapt {}", model_name, k),
+                        [&adapted, k](const data::Sample& s) { return adapted->flow(s, k); }});
+    }
   }
   size_t unavailable = 0;
   for (const auto& m : methods) {
@@ -106,13 +132,24 @@ int run_eval() {
   const size_t n = o.max_pairs ? std::min(o.max_pairs, ds->size()) : ds->size();
   std::vector<data::Evaluation> evals;
   for (const auto& job : jobs) {
+    const bool is_model = job.name.rfind("model:", 0) == 0;
     fmt::print(stderr, "{} on {} ({} pairs){}\n", job.name, o.dataset, n,
-               pred && job.name.rfind("model:", 0) == 0
-                   ? fmt::format(", device {}", pred->context().info().name)
-                   : "");
+               is_model ? fmt::format(", device {}", ctx->info().name) : "");
     tools::Progress bar(n, "pairs");
     evals.push_back(data::evaluate_dataset(*ds, o.dataset, job.name, job.fn, o.max_pairs,
                                            [&](size_t done, size_t) { bar.update(done); }));
+    if (adapted && is_model) {
+      // The adaptation ran once for all counts: each count's own time, not the lookup's.
+      const int k = counts[size_t(&job - &jobs[0])];
+      data::Evaluation& e = evals.back();
+      double sum = 0;
+      for (auto& p : e.pairs) sum += p.seconds = adapted->seconds(p.name, k);
+      e.seconds = e.pairs.empty() ? 0 : sum / double(e.pairs.size());
+      for (const auto& p : e.pairs)
+        if (adapted->steps_run(p.name, k) < k)
+          fmt::print(stderr, "occflow: eval: {}: the adaptation stopped early at step {} of {}\n",
+                     p.name, adapted->steps_run(p.name, k), k);
+    }
     for (const auto& name : evals.back().empty_pairs)
       fmt::print(stderr,
                  "occflow: warning: pair {} has no valid ground-truth pixel; its EPE is left "
@@ -160,6 +197,10 @@ occ::tools::Registration reg(
                     "Write the results as JSON (an array of them for several methods)");
       s->add_flag("--no-refine", o.no_refine, "Run the network without the refinement blocks");
       s->add_option("--device", o.device, "Device index or name substring (--model)");
+      s->add_option("--adapt", o.adapt,
+                    "Adapt the model to each pair alone before predicting it: N steps, or "
+                    "N1,N2,... to report each count from one run (e.g. 0,50,200,1000)");
+      tools::add_adapt_recipe_flags(s, o.adapt_flags);
       return s;
     },
     run_eval);

@@ -1,16 +1,19 @@
 // occflow infer: optical flow with a trained checkpoint (docs/INFERENCE.md). One pair
 // IMG1 IMG2 -> .flo / colour PNG / KITTI PNG / occlusion mask / backward flow, or every
 // consecutive pair of a frame folder or a video -> per-pair .flo and PNG (and optionally a
-// colour-coded video), with a progress bar on stderr.
+// colour-coded video), with a progress bar on stderr. With --adapt N, the model first
+// adapts to the input's own pairs (tools/infer_adapt.h).
 #include <fmt/format.h>
 
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <opencv2/videoio.hpp>
 #include <optional>
 
 #include "data/dataset.h"
+#include "data/datasets/pair_dataset.h"
 #include "data/flo_io.h"
 #include "data/image_io.h"
 #include "data/kitti_png.h"
@@ -19,6 +22,8 @@
 #include "tools/commands.h"
 #include "tools/default_model.h"
 #include "tools/flow_tools.h"
+#include "tools/infer_adapt.h"
+#include "train/signals.h"
 #include "viz/render.h"
 
 namespace {
@@ -33,7 +38,16 @@ struct Opts {
   float max_flow = 0, fps = 0;
   bool no_refine = false;
   int max_tile_pixels = 0, tile_overlap = -1;
+  tools::AdaptFlags adapt;
 } o;
+
+// The predictor, and the adapted step graph whose weights it reads (when --adapt).
+struct Model {
+  std::unique_ptr<Context> ctx;
+  std::unique_ptr<train::Adapter> adapter;
+  std::unique_ptr<net::FlowPredictor> pred;
+  train::AdaptResult adapted;
+};
 
 net::PredictorOptions predictor_options() {
   net::PredictorOptions po;
@@ -61,6 +75,24 @@ void write_colour(Context& ctx, const fs::path& path, const data::FlowField& f) 
   viz::write_bgr(path, viz::colorize(ctx, f, m));
 }
 
+// Adapts (when asked) on `pairs`, then makes the predictor. Empty pred: stopped by a signal.
+Model load_model(std::shared_ptr<const data::Dataset> pairs) {
+  Model m;
+  net::PredictorOptions po = predictor_options();
+  m.ctx = std::make_unique<Context>(po.context);
+  m.adapter = tools::run_adaptation(*m.ctx, o.model, std::move(pairs), o.adapt, &m.adapted);
+  if (m.adapted.interrupted) return m;
+  if (m.adapter && !o.no_refine) po.refine = m.adapter->refine();
+  m.pred = std::make_unique<net::FlowPredictor>(*m.ctx, o.model, po);
+  if (m.adapter) m.pred->use_weights_of(m.adapter->graph());
+  return m;
+}
+
+int stopped(const char* when) {
+  fmt::print(stderr, "occflow: stopped by signal {} {}\n", train::stop_signal(), when);
+  return 128 + (train::stop_signal() ? train::stop_signal() : SIGTERM);
+}
+
 int run_pair() {
   if (o.img1.empty() || o.img2.empty())
     throw std::invalid_argument("infer: give IMG1 IMG2, or --frames DIR / --video FILE");
@@ -82,11 +114,20 @@ int run_pair() {
                                                                     {o.backward, "backward flow"}};
   for (const auto& [path, what] : outputs)
     if (!path.empty()) data::check_writable(path, what);
+  tools::check_adapt_flags(o.adapt);
   data::Image a = data::read_image(o.img1), b = data::read_image(o.img2);
   if (a.w != b.w || a.h != b.h)
     throw std::invalid_argument(fmt::format("{} is {}x{} but {} is {}x{}: frames must match",
                                             o.img1, a.w, a.h, o.img2, b.w, b.h));
-  net::FlowPredictor pred(o.model, predictor_options());
+  std::shared_ptr<const data::Dataset> pair;
+  if (o.adapt.steps > 0)
+    pair = std::make_shared<data::PairDataset>(
+        "pair",
+        std::vector<data::PairFiles>{
+            {fs::path(o.img1).stem().string(), o.img1, o.img2, {}, {}, {}, {}, {}, {}, {}}});
+  Model model = load_model(pair);
+  if (!model.pred) return stopped("during adaptation; nothing written");
+  net::FlowPredictor& pred = *model.pred;
   const bool want_b = !o.backward.empty();
   auto t0 = std::chrono::steady_clock::now();
   net::FlowPrediction p = pred.predict(tools::view(a), tools::view(b), want_b);
@@ -99,6 +140,7 @@ int run_pair() {
       pred.refine() ? "on" : "off", pred.context().info().name, sec, pred.build_seconds(),
       pred.run_seconds());
 
+  if (train::stop_requested()) return stopped("before the outputs were written; nothing written");
   require_finite_flow(p.flow, "forward flow");
   if (want_b) require_finite_flow(p.flow_b, "backward flow");
   data::FlowField f = tools::to_flow(p.w, p.h, p.flow);
@@ -164,10 +206,13 @@ int run_sequence() {
     data::check_writable_folder(o.out_dir, "flows");
     if (!o.out_video.empty()) data::check_writable(o.out_video, "video");
   }
-  std::unique_ptr<data::Dataset> ds =
+  tools::check_adapt_flags(o.adapt);
+  std::shared_ptr<const data::Dataset> ds =
       video ? data::open_dataset("video", o.video, fmt::format("stride={}", o.stride))
             : data::open_dataset("frames", o.frames, fmt::format("stride={}", o.stride));
-  net::FlowPredictor pred(o.model, predictor_options());
+  Model model = load_model(ds);
+  if (!model.pred) return stopped("during adaptation; nothing written");
+  net::FlowPredictor& pred = *model.pred;
 
   cv::VideoWriter writer;
   double fps = o.fps;
@@ -184,6 +229,9 @@ int run_sequence() {
   tools::Progress bar(n, "pairs");
   int vw = 0, vh = 0;
   for (size_t i = 0; i < n; ++i) {
+    if (train::stop_requested())
+      return stopped(
+          fmt::format("after {} of {} pairs (each flow written is whole)", i, n).c_str());
     data::Sample s = ds->get(i);  // throws, naming both files, when the frames differ in size
     net::FlowPrediction p = pred.predict(tools::view(s.img1), tools::view(s.img2));
     require_finite_flow(p.flow, fmt::format("flow of pair {} ({})", i, s.name));
@@ -257,6 +305,7 @@ occ::tools::Registration reg(
       s->add_option("--tile-overlap", o.tile_overlap,
                     "Pixels shared by neighbouring tiles, blended (default 128)")
           ->check(CLI::Range(0, 1024));
+      tools::add_adapt_flags(s, o.adapt);
       return s;
     },
     run_infer);

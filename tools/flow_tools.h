@@ -40,15 +40,16 @@ class Progress {
         what_(std::move(what)),
         tty_(isatty(fileno(stderr))),
         t0_(std::chrono::steady_clock::now()) {}
-  void update(size_t done) {
+  // extra: appended to the line (e.g. "loss 0.1234").
+  void update(size_t done, const std::string& extra = "") {
     double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
     double per = done ? el / double(done) : 0.0;
     const int width = 30;
     int fill = total_ ? int(double(width) * double(done) / double(total_)) : width;
     std::string bar = std::string(size_t(fill), '#') + std::string(size_t(width - fill), '.');
-    std::string line =
-        fmt::format("[{}] {}/{} {}  {:.2f} s/{}  eta {:.0f} s", bar, done, total_, what_, per,
-                    what_.empty() ? "item" : singular(), per * double(total_ - done));
+    std::string line = fmt::format("[{}] {}/{} {}  {:.2f} s/{}  eta {:.0f} s{}{}", bar, done,
+                                   total_, what_, per, what_.empty() ? "item" : singular(),
+                                   per * double(total_ - done), extra.empty() ? "" : "  ", extra);
     if (tty_) {
       fmt::print(stderr, "\r{}", line);
       if (done == total_) fmt::print(stderr, "\n");
@@ -57,13 +58,18 @@ class Progress {
       if (done == total_ || done % step == 0) fmt::print(stderr, "{}\n", line);
     }
     std::fflush(stderr);
+    last_ = done;
+  }
+  // Ends a bar that stopped short of its total (an early stop): the line is kept.
+  void finish() {
+    if (tty_ && last_ != total_) fmt::print(stderr, "\n");
   }
 
  private:
   std::string singular() const {
     return what_.size() > 1 && what_.back() == 's' ? what_.substr(0, what_.size() - 1) : what_;
   }
-  size_t total_;
+  size_t total_, last_ = 0;
   std::string what_;
   bool tty_;
   std::chrono::steady_clock::time_point t0_;

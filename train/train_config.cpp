@@ -7,23 +7,12 @@
 #include <set>
 
 #include "net/json_read.h"
+#include "train/config_json.h"
 
 namespace occ::train {
 
 using net::ConfigError;
 using nlohmann::json;
-
-namespace {
-
-// Reads j[key] into out when present, naming `path.key` and what it must be when the
-// value is not exactly a T (net/json_read.h: no bool as a number, no 1.5 as 1).
-template <class T>
-void field(const json& j, const std::string& path, const char* key, T& out) {
-  if (!j.contains(key)) return;
-  if (!net::json_read(j.at(key), out))
-    throw ConfigError(fmt::format("config field '{}{}' must be {}, is {}", path, key,
-                                  net::JsonKind<T>::name(), j.at(key).dump()));
-}
 
 void only(const json& j, const std::string& path, std::initializer_list<const char*> keys) {
   if (!j.is_object()) throw ConfigError(fmt::format("config field '{}' must be an object", path));
@@ -33,6 +22,48 @@ void only(const json& j, const std::string& path, std::initializer_list<const ch
     if (!ok) throw ConfigError(fmt::format("unknown config field '{}{}'", path, it.key()));
   }
 }
+
+void augment_from_json(const json& a, const std::string& p, AugmentConfig& c) {
+  only(a, p, {"hflip", "vflip", "swap", "brightness", "contrast", "saturation", "hue", "gamma"});
+  field(a, p, "hflip", c.hflip);
+  field(a, p, "vflip", c.vflip);
+  field(a, p, "swap", c.swap);
+  field(a, p, "brightness", c.brightness);
+  field(a, p, "contrast", c.contrast);
+  field(a, p, "saturation", c.saturation);
+  field(a, p, "hue", c.hue);
+  field(a, p, "gamma", c.gamma);
+}
+
+json augment_to_json(const AugmentConfig& a) {
+  return {{"hflip", a.hflip},       {"vflip", a.vflip},
+          {"swap", a.swap},         {"brightness", a.brightness},
+          {"contrast", a.contrast}, {"saturation", a.saturation},
+          {"hue", a.hue},           {"gamma", a.gamma}};
+}
+
+void lambdas_from_json(const json& l, const std::string& p, Lambdas& c) {
+  only(l, p, {"photo", "census", "inpaint", "smooth"});
+  field(l, p, "photo", c.photo);
+  field(l, p, "census", c.census);
+  field(l, p, "inpaint", c.inpaint);
+  field(l, p, "smooth", c.smooth);
+}
+
+json lambdas_to_json(const Lambdas& l) {
+  return {{"photo", l.photo}, {"census", l.census}, {"inpaint", l.inpaint}, {"smooth", l.smooth}};
+}
+
+void check_augment(const AugmentConfig& a, const std::string& what) {
+  for (float v : {a.brightness, a.contrast, a.saturation, a.hue, a.gamma})
+    if (!(v >= 0 && v <= 1))
+      throw ConfigError(fmt::format(
+          "config field '{}': brightness, contrast, saturation, hue and gamma must be in "
+          "[0, 1], one is {}",
+          what, v));
+}
+
+namespace {
 
 DatasetRef dataset_from(const json& j, const std::string& path) {
   DatasetRef d;
@@ -181,19 +212,7 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
   field(j, "", "margin", c.margin);
   field(j, "", "batch", c.batch);
   field(j, "", "seed", c.seed);
-  if (j.contains("augment")) {
-    const json& a = j["augment"];
-    only(a, "augment.",
-         {"hflip", "vflip", "swap", "brightness", "contrast", "saturation", "hue", "gamma"});
-    field(a, "augment.", "hflip", c.augment.hflip);
-    field(a, "augment.", "vflip", c.augment.vflip);
-    field(a, "augment.", "swap", c.augment.swap);
-    field(a, "augment.", "brightness", c.augment.brightness);
-    field(a, "augment.", "contrast", c.augment.contrast);
-    field(a, "augment.", "saturation", c.augment.saturation);
-    field(a, "augment.", "hue", c.augment.hue);
-    field(a, "augment.", "gamma", c.augment.gamma);
-  }
+  if (j.contains("augment")) augment_from_json(j["augment"], "augment.", c.augment);
   field(j, "", "alpha1", c.alpha1);
   field(j, "", "alpha2", c.alpha2);
   field(j, "", "weight_decay", c.weight_decay);
@@ -225,14 +244,7 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
       field(s, p, "bdw", st.bdw);
       field(s, p, "exclude_occlusion", st.exclude_occlusion);
       field(s, p, "inpainting", st.inpainting);
-      if (s.contains("lambdas")) {
-        const json& l = s["lambdas"];
-        only(l, p + "lambdas.", {"photo", "census", "inpaint", "smooth"});
-        field(l, p + "lambdas.", "photo", st.lambdas.photo);
-        field(l, p + "lambdas.", "census", st.lambdas.census);
-        field(l, p + "lambdas.", "inpaint", st.lambdas.inpaint);
-        field(l, p + "lambdas.", "smooth", st.lambdas.smooth);
-      }
+      if (s.contains("lambdas")) lambdas_from_json(s["lambdas"], p + "lambdas.", st.lambdas);
       c.stages.push_back(st);
     }
   }
@@ -265,11 +277,7 @@ json TrainConfig::to_json() const {
                   {"bdw", s.bdw},
                   {"exclude_occlusion", s.exclude_occlusion},
                   {"inpainting", s.inpainting},
-                  {"lambdas",
-                   {{"photo", s.lambdas.photo},
-                    {"census", s.lambdas.census},
-                    {"inpaint", s.lambdas.inpaint},
-                    {"smooth", s.lambdas.smooth}}}});
+                  {"lambdas", lambdas_to_json(s.lambdas)}});
   return {{"model", m},
           {"train", tr},
           {"val", val.kind.empty() ? json(nullptr) : dataset_to(val)},
@@ -277,15 +285,7 @@ json TrainConfig::to_json() const {
           {"margin", margin},
           {"batch", batch},
           {"seed", seed},
-          {"augment",
-           {{"hflip", augment.hflip},
-            {"vflip", augment.vflip},
-            {"swap", augment.swap},
-            {"brightness", augment.brightness},
-            {"contrast", augment.contrast},
-            {"saturation", augment.saturation},
-            {"hue", augment.hue},
-            {"gamma", augment.gamma}}},
+          {"augment", augment_to_json(augment)},
           {"alpha1", alpha1},
           {"alpha2", alpha2},
           {"weight_decay", weight_decay},
@@ -358,13 +358,7 @@ void TrainConfig::validate() const {
   if (keep_last < 1) throw ConfigError("config field 'keep_last' must be at least 1");
   if (loader_threads < 0 || loader_threads > 64)
     throw ConfigError("config field 'loader_threads' must be 0..64");
-  for (float a :
-       {augment.brightness, augment.contrast, augment.saturation, augment.hue, augment.gamma})
-    if (!(a >= 0 && a <= 1))
-      throw ConfigError(fmt::format(
-          "config field 'augment': brightness, contrast, saturation, hue and gamma must be in "
-          "[0, 1], one is {}",
-          a));
+  check_augment(augment, "augment");
   if (!(alpha1 >= 0) || !(alpha2 >= 0))
     throw ConfigError("config fields 'alpha1' / 'alpha2' must be >= 0");
 }

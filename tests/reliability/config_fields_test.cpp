@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "net/config.h"
+#include "train/adapt_config.h"
 #include "train/train_config.h"
 
 namespace occ::train {
@@ -72,6 +73,30 @@ TEST(ConfigFields, EveryTrainingFieldOfTheWrongTypeIsRefusedByName) {
     }
   }
   EXPECT_GT(checked, 80);
+}
+
+TEST(ConfigFields, EveryAdaptationFieldOfTheWrongTypeIsRefusedByName) {
+  AdaptConfig base;
+  base.refine = true;  // a bool, so that its wrong types are tried too
+  const json j = base.to_json();
+  std::vector<std::pair<std::string, json>> fields;
+  leaves(j, "", fields);
+  ASSERT_GT(fields.size(), 25u);
+  int checked = 0;
+  for (const auto& [path, value] : fields)
+    for (const json& bad : wrong_values(value)) {
+      json k = j;
+      at_path(k, path) = bad;
+      SCOPED_TRACE(path + " = " + bad.dump());
+      try {
+        AdaptConfig::from_json(k);
+        ADD_FAILURE() << "accepted";
+      } catch (const net::ConfigError& e) {
+        EXPECT_NE(std::string(e.what()).find("adapt." + path), std::string::npos) << e.what();
+      }
+      ++checked;
+    }
+  EXPECT_GT(checked, 60);
 }
 
 TEST(ConfigFields, EveryModelFieldOfTheWrongTypeIsRefusedByName) {

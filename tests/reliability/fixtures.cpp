@@ -106,6 +106,8 @@ fs::path build() {
   variant("wd-neg.json", "weight_decay", -1);
   variant("crop-huge.json", "crop", {16384, 16384});
   write_text(F / "not-json.json", "{ this is not json");
+  write_text(F / "adapt-unknown.json", R"({"colour": 1})");
+  write_text(F / "adapt-lr-bool.json", R"({"lr": true})");
 
   // A trained run (2 steps, a checkpoint each) and broken copies of it.
   must(run_occflow(fmt::format("train --config {} --quiet", q(F / "train.json")), F), "train");

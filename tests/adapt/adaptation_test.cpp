@@ -1,0 +1,130 @@
+// Test-time adaptation (train/adapter.h) on a real crop of the shared samples, with the
+// shipped model: the test that fails when adaptation breaks. A short adaptation must lower
+// the pair's EPE by a stated factor, must change nothing at learning rate 0, and must give
+// the same flow bit for bit when run again.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+
+#include "data/augment.h"
+#include "data/dataset.h"
+#include "data/metrics.h"
+#include "engine/io/safetensors.h"
+#include "net/inference.h"
+#include "tests/common/test_context.h"
+#include "tests/common/test_data.h"
+#include "train/adapter.h"
+
+namespace occ {
+namespace {
+namespace fs = std::filesystem;
+
+fs::path default_model() {
+  const char* s = std::getenv("OCCFLOW_SOURCE_DIR");
+  return fs::path(s && *s ? s : ".") / "models/default.safetensors";
+}
+
+class OnePair : public data::Dataset {
+ public:
+  explicit OnePair(data::Sample s) : s_(std::move(s)) {}
+  size_t size() const override { return 1; }
+  data::Sample get(size_t) const override { return s_; }
+  std::string name() const override { return "pair"; }
+  bool has_ground_truth() const override { return false; }
+
+ private:
+  data::Sample s_;
+};
+
+// Frames only (no ground truth reaches the adaptation) and the crop's ground truth.
+struct Crop {
+  data::Sample frames;
+  data::FlowField gt;
+};
+
+// The chairs pair's 320 x 256 centre: motion the shipped model gets badly wrong (its EPE on
+// the whole pair is above zero flow's), at a size a step takes a fraction of a second.
+Crop chairs_crop() {
+  const auto ds = data::open_dataset("chairs", testing::shared_data_dir() / "flyingchairs");
+  const data::Sample s = ds->get(0);
+  const int w = 320, h = 256, x = (s.img1.w - w) / 2, y = (s.img1.h - h) / 2;
+  Crop c;
+  c.frames.name = "chairs-crop";
+  c.frames.img1 = data::crop_image(s.img1, x, y, w, h);
+  c.frames.img2 = data::crop_image(s.img2, x, y, w, h);
+  c.gt = data::FlowField(w, h);
+  for (int yy = 0; yy < h; ++yy)
+    for (int xx = 0; xx < w; ++xx) {
+      const size_t i = size_t(yy) * w + xx, j = size_t(y + yy) * s.img1.w + (x + xx);
+      c.gt.u()[i] = s.flow->u()[j];
+      c.gt.v()[i] = s.flow->v()[j];
+      c.gt.valid[i] = s.flow->valid[j];
+    }
+  return c;
+}
+
+struct Outcome {
+  std::vector<float> flow;
+  double epe = 0;
+  train::AdaptResult result;
+};
+
+Outcome predict(const Crop& c, const Graph* weights) {
+  net::FlowPredictor pred(testing::context(), default_model());
+  if (weights) pred.use_weights_of(*weights);
+  const auto& a = c.frames.img1;
+  const auto& b = c.frames.img2;
+  net::FlowPrediction p = pred.predict({a.w, a.h, a.data.data()}, {b.w, b.h, b.data.data()});
+  Outcome o;
+  data::FlowField f(p.w, p.h);
+  f.data = p.flow;
+  o.flow = p.flow;
+  o.epe = data::evaluate_flow(f, c.gt).epe;
+  return o;
+}
+
+Outcome adapt(const Crop& c, int steps, float lr) {
+  train::AdaptConfig cfg;
+  cfg.steps = steps;
+  cfg.lr = lr;
+  cfg.early_stop.enabled = false;
+  train::Adapter ad(testing::context(), read_safetensors(default_model()), default_model(),
+                    std::make_shared<OnePair>(c.frames), cfg);
+  EXPECT_TRUE(ad.crop().whole);
+  const train::AdaptResult r = ad.run();
+  EXPECT_EQ(r.steps, steps);
+  Outcome o = predict(c, &ad.graph());
+  o.result = r;
+  return o;
+}
+
+constexpr int kSteps = 60;
+// The EPE after kSteps at the default learning rate is at most this share of the model's
+// (measured: 4.41 -> 1.73 px, a factor of 0.39).
+constexpr double kFactor = 0.6;
+
+TEST(Adaptation, LowersTheEpeOfARealPairAndNothingAtLearningRateZero) {
+  OCCFLOW_REQUIRE_DATA("flyingchairs");
+  const Crop c = chairs_crop();
+  const Outcome base = predict(c, nullptr);
+  const Outcome adapted = adapt(c, kSteps, train::AdaptConfig{}.lr);
+  std::printf("chairs crop 320x256: EPE %.3f -> %.3f after %d steps (loss %.4f -> %.4f)\n",
+              base.epe, adapted.epe, kSteps, adapted.result.first_loss, adapted.result.last_loss);
+  EXPECT_LT(adapted.epe, kFactor * base.epe);
+  EXPECT_LT(adapted.result.last_loss, adapted.result.first_loss);
+  // Learning rate 0: every Adam update is 0, so the flow is the model's, bit for bit.
+  const Outcome frozen = adapt(c, 5, 0.0f);
+  EXPECT_EQ(frozen.flow, base.flow);
+  EXPECT_DOUBLE_EQ(frozen.epe, base.epe);
+}
+
+TEST(Adaptation, IsDeterministic) {
+  OCCFLOW_REQUIRE_DATA("flyingchairs");
+  const Crop c = chairs_crop();
+  const Outcome a = adapt(c, 6, 2e-4f), b = adapt(c, 6, 2e-4f);
+  EXPECT_EQ(a.flow, b.flow);
+  EXPECT_NE(a.flow, predict(c, nullptr).flow);  // and it did something
+}
+
+}  // namespace
+}  // namespace occ
