@@ -63,4 +63,35 @@ std::unique_ptr<Dataset> open_dataset(const std::string& kind, const fs::path& r
   return ds;
 }
 
+namespace {
+
+class PairRange : public Dataset {
+ public:
+  PairRange(std::shared_ptr<const Dataset> d, size_t first, size_t end)
+      : d_(std::move(d)), first_(first), n_(end - first) {}
+  size_t size() const override { return n_; }
+  Sample get(size_t i) const override {
+    if (i >= n_) throw DataError(fmt::format("{}: pair {} out of range", d_->name(), i));
+    return d_->get(first_ + i);
+  }
+  std::string name() const override { return d_->name(); }
+  bool has_ground_truth() const override { return d_->has_ground_truth(); }
+
+ private:
+  std::shared_ptr<const Dataset> d_;
+  size_t first_, n_;
+};
+
+}  // namespace
+
+std::shared_ptr<const Dataset> pair_range(std::shared_ptr<const Dataset> ds, size_t first,
+                                          size_t end, const std::string& what) {
+  end = std::min(end, ds->size());
+  if (first >= end)
+    throw DataError(
+        fmt::format("{}: pairs {} to {} are outside its {} pairs", what, first, end, ds->size()));
+  if (first == 0 && end == ds->size()) return ds;
+  return std::make_shared<PairRange>(std::move(ds), first, end);
+}
+
 }  // namespace occ::data

@@ -34,6 +34,11 @@ std::unique_ptr<Dataset> open_dataset(const std::string& kind, const std::filesy
 std::unique_ptr<Dataset> open_dataset(const std::string& kind, const std::filesystem::path& root,
                                       const std::string& split, const DatasetOptions& opt);
 
+// Pairs [first, end) of `ds` (end clamped to its size), numbered from 0. Throws DataError
+// naming `what` when the range is empty.
+std::shared_ptr<const Dataset> pair_range(std::shared_ptr<const Dataset> ds, size_t first,
+                                          size_t end, const std::string& what);
+
 // The kinds open_dataset knows, for --help texts.
 std::vector<std::string> dataset_kinds();
 

@@ -18,6 +18,7 @@
 #include "data/image_io.h"
 #include "data/kitti_png.h"
 #include "net/inference.h"
+#include "tools/arg_parse.h"
 #include "tools/cli_checks.h"
 #include "tools/commands.h"
 #include "tools/default_model.h"
@@ -33,7 +34,7 @@ using namespace occ;
 
 struct Opts {
   std::string model, img1, img2, flo, png, kitti, occ, backward, device;
-  std::string frames, video, out_dir, out_video;
+  std::string frames, video, out_dir, out_video, pairs;
   int stride = 1;
   float max_flow = 0, fps = 0;
   bool no_refine = false;
@@ -97,7 +98,8 @@ int run_pair() {
   if (o.img1.empty() || o.img2.empty())
     throw std::invalid_argument("infer: give IMG1 IMG2, or --frames DIR / --video FILE");
   for (const auto& [opt, val] : {std::pair<const char*, const std::string&>{"--out", o.out_dir},
-                                 {"--out-video", o.out_video}})
+                                 {"--out-video", o.out_video},
+                                 {"--pairs", o.pairs}})
     if (!val.empty())
       throw std::invalid_argument(fmt::format("infer: {} is for --frames / --video", opt));
   // Inputs and outputs first (cheap, clear errors), then the model and the device.
@@ -172,6 +174,20 @@ int run_pair() {
   return 0;
 }
 
+// --pairs A:B (A: to the end, :B from the start), 0-based, B exclusive.
+void parse_pairs(const std::string& s, size_t& first, size_t& end) {
+  const size_t colon = s.find(':');
+  int64_t a = 0, b = INT64_MAX;
+  const std::string sa = s.substr(0, colon),
+                    sb = colon == std::string::npos ? "" : s.substr(colon + 1);
+  if (colon == std::string::npos || (!sa.empty() && !tools::parse_int(sa, a)) ||
+      (!sb.empty() && !tools::parse_int(sb, b)) || a < 0 || b <= a)
+    throw std::invalid_argument(fmt::format(
+        "--pairs '{}': expected A:B with 0 <= A < B (A: to the end, :B from the start)", s));
+  first = size_t(a);
+  end = size_t(b);
+}
+
 int run_sequence() {
   if (o.out_dir.empty()) throw std::invalid_argument("infer: --frames / --video need --out DIR");
   for (const auto& [opt, val] : {std::pair<const char*, const std::string&>{"-o", o.flo},
@@ -210,6 +226,13 @@ int run_sequence() {
   std::shared_ptr<const data::Dataset> ds =
       video ? data::open_dataset("video", o.video, fmt::format("stride={}", o.stride))
             : data::open_dataset("frames", o.frames, fmt::format("stride={}", o.stride));
+  size_t first = 0;
+  const size_t all_pairs = ds->size();
+  if (!o.pairs.empty()) {
+    size_t end = 0;
+    parse_pairs(o.pairs, first, end);
+    ds = data::pair_range(ds, first, end, video ? o.video : o.frames);
+  }
   Model model = load_model(ds);
   if (!model.pred) return stopped("during adaptation; nothing written");
   net::FlowPredictor& pred = *model.pred;
@@ -224,8 +247,12 @@ int run_sequence() {
     if (!(fps > 0 && fps < 1000)) fps = 25.0;
   }
   const size_t n = ds->size();
-  fmt::print(stderr, "{} pairs from {} (stride {}), device {}\n", n, video ? o.video : o.frames,
-             o.stride, pred.context().info().name);
+  fmt::print(stderr, "{} pairs from {} (stride {}{}), device {}\n", n, video ? o.video : o.frames,
+             o.stride,
+             n == all_pairs
+                 ? std::string()
+                 : fmt::format("; pairs {} to {} of {}", first, first + n - 1, all_pairs),
+             pred.context().info().name);
   tools::Progress bar(n, "pairs");
   int vw = 0, vh = 0;
   for (size_t i = 0; i < n; ++i) {
@@ -236,7 +263,7 @@ int run_sequence() {
     net::FlowPrediction p = pred.predict(tools::view(s.img1), tools::view(s.img2));
     require_finite_flow(p.flow, fmt::format("flow of pair {} ({})", i, s.name));
     data::FlowField f = tools::to_flow(p.w, p.h, p.flow);
-    std::string stem = video ? fmt::format("{:06d}", i) : s.name;
+    std::string stem = video ? fmt::format("{:06d}", first + i) : s.name;
     data::write_flo(fs::path(o.out_dir) / (stem + ".flo"), f);
     float m = o.max_flow > 0 ? o.max_flow : viz::auto_max_flow(f);
     cv::Mat colour = viz::colorize(pred.context(), f, m);
@@ -293,6 +320,8 @@ occ::tools::Registration reg(
       s->add_option("--stride", o.stride, "Pairs (i, i + S) (default 1)")
           ->check(CLI::Range(1, 100000));
       s->add_option("--out", o.out_dir, "Output folder for --frames / --video");
+      s->add_option("--pairs", o.pairs,
+                    "Only pairs A to B - 1 of --frames / --video (A:B, 0-based; A: or :B)");
       s->add_option("--out-video", o.out_video, "Colour-coded video of the flows (MJPG, .avi)");
       s->add_option("--fps", o.fps, "Frame rate of --out-video (default: the source's, else 25)")
           ->check(CLI::Range(0.01, 1000.0));

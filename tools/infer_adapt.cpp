@@ -123,9 +123,12 @@ std::unique_ptr<train::Adapter> run_adaptation(Context& ctx, const std::string& 
   if (result) *result = res;
   if (res.interrupted) return adapter;
   if (!f.quiet)
-    fmt::print(stderr, "adapted {} steps in {:.1f} s{}: loss {:.4f} -> {:.4f}\n", res.steps,
-               res.seconds, res.early_stopped ? " (early stop: the loss stopped falling)" : "",
-               res.first_loss, res.last_loss);
+    fmt::print(stderr,
+               "adapted {} steps in {:.1f} s{}: loss {:.4f} -> {:.4f} (means over the steps: loss "
+               "{:.5f}, photo {:.5f}, census {:.5f})\n",
+               res.steps, res.seconds,
+               res.early_stopped ? " (early stop: the loss stopped falling)" : "", res.first_loss,
+               res.last_loss, res.mean_loss, res.mean_photo, res.mean_census);
   if (!f.save.empty()) {
     adapter->save(f.save, res.steps);
     fmt::print("wrote {} (adapted model, {} steps from {})\n", f.save, res.steps, model_path);

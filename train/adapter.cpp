@@ -79,7 +79,8 @@ AdaptResult Adapter::run(const AdaptOptions& opt) {
 
   const EarlyStop& es = cfg_.early_stop;
   double window_sum = 0, best = std::numeric_limits<double>::infinity();
-  int in_window = 0, stale = 0, bad = 0;
+  int in_window = 0, stale = 0, bad = 0, finite_steps = 0;
+  double loss_sum = 0, photo_sum = 0, census_sum = 0;
   bool first_window = true;
   for (int k = 0; k < cfg_.steps; ++k) {
     if (stop_requested()) {
@@ -113,6 +114,10 @@ AdaptResult Adapter::run(const AdaptOptions& opt) {
       continue;
     }
     bad = 0;
+    loss_sum += r.total;
+    photo_sum += r.photo;
+    census_sum += r.census;
+    ++finite_steps;
     res.last_loss = r.total;
     window_sum += r.total;
     if (++in_window < es.window) continue;
@@ -131,6 +136,11 @@ AdaptResult Adapter::run(const AdaptOptions& opt) {
     }
   }
   if (first_window) res.first_loss = res.last_loss;
+  if (finite_steps) {
+    res.mean_loss = loss_sum / finite_steps;
+    res.mean_photo = photo_sum / finite_steps;
+    res.mean_census = census_sum / finite_steps;
+  }
   res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   return res;
 }

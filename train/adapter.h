@@ -40,7 +40,9 @@ struct AdaptResult {
   bool interrupted = false;  // SIGINT / SIGTERM: the weights are those of the last step
   int signal = 0;
   float first_loss = 0, last_loss = 0;  // means of the first and last early-stop window
-  double seconds = 0;                   // graph build + steps
+  // Means over every finite step (at lr 0: the model's own losses on the pairs).
+  double mean_loss = 0, mean_photo = 0, mean_census = 0;
+  double seconds = 0;  // graph build + steps
   AdaptCrop crop;
 };
 

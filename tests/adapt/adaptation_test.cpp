@@ -42,14 +42,14 @@ struct Crop {
   data::FlowField gt;
 };
 
-// The chairs pair's 320 x 256 centre: motion the shipped model gets badly wrong (its EPE on
-// the whole pair is above zero flow's), at a size a step takes a fraction of a second.
-Crop chairs_crop() {
-  const auto ds = data::open_dataset("chairs", testing::shared_data_dir() / "flyingchairs");
+// The 320 x 256 centre of a shared pair: a real crop, adapted on as a whole (a step takes a
+// fraction of a second at this size).
+Crop real_crop(const char* kind, const char* folder) {
+  const auto ds = data::open_dataset(kind, testing::shared_data_dir() / folder);
   const data::Sample s = ds->get(0);
   const int w = 320, h = 256, x = (s.img1.w - w) / 2, y = (s.img1.h - h) / 2;
   Crop c;
-  c.frames.name = "chairs-crop";
+  c.frames.name = std::string(kind) + "-crop";
   c.frames.img1 = data::crop_image(s.img1, x, y, w, h);
   c.frames.img2 = data::crop_image(s.img2, x, y, w, h);
   c.gt = data::FlowField(w, h);
@@ -98,17 +98,17 @@ Outcome adapt(const Crop& c, int steps, float lr) {
   return o;
 }
 
-constexpr int kSteps = 60;
-// The EPE after kSteps at the default learning rate is at most this share of the model's
-// (measured: 4.41 -> 1.73 px, a factor of 0.39).
-constexpr double kFactor = 0.6;
+constexpr int kSteps = 40;
+// On Dimetrodon's crop the EPE after kSteps at the default learning rate is at most this
+// share of the model's (measured: 0.461 -> 0.274 px, a factor of 0.59; 0.256 after 60 steps).
+constexpr double kFactor = 0.75;
 
 TEST(Adaptation, LowersTheEpeOfARealPairAndNothingAtLearningRateZero) {
-  OCCFLOW_REQUIRE_DATA("flyingchairs");
-  const Crop c = chairs_crop();
+  OCCFLOW_REQUIRE_DATA("middlebury");
+  const Crop c = real_crop("middlebury", "middlebury");
   const Outcome base = predict(c, nullptr);
   const Outcome adapted = adapt(c, kSteps, train::AdaptConfig{}.lr);
-  std::printf("chairs crop 320x256: EPE %.3f -> %.3f after %d steps (loss %.4f -> %.4f)\n",
+  std::printf("Dimetrodon crop 320x256: EPE %.3f -> %.3f after %d steps (loss %.4f -> %.4f)\n",
               base.epe, adapted.epe, kSteps, adapted.result.first_loss, adapted.result.last_loss);
   EXPECT_LT(adapted.epe, kFactor * base.epe);
   EXPECT_LT(adapted.result.last_loss, adapted.result.first_loss);
@@ -119,8 +119,8 @@ TEST(Adaptation, LowersTheEpeOfARealPairAndNothingAtLearningRateZero) {
 }
 
 TEST(Adaptation, IsDeterministic) {
-  OCCFLOW_REQUIRE_DATA("flyingchairs");
-  const Crop c = chairs_crop();
+  OCCFLOW_REQUIRE_DATA("middlebury");
+  const Crop c = real_crop("middlebury", "middlebury");
   const Outcome a = adapt(c, 6, 2e-4f), b = adapt(c, 6, 2e-4f);
   EXPECT_EQ(a.flow, b.flow);
   EXPECT_NE(a.flow, predict(c, nullptr).flow);  // and it did something
