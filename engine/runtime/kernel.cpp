@@ -6,16 +6,25 @@
 
 #include "engine/runtime/error.h"
 #include "engine/runtime/shader_set.h"
+#include "engine/runtime/task_pool.h"
 
 namespace occ {
 
-KernelCache::KernelCache(VkDevice device, VkPipelineCache pipeline_cache)
-    : device_(device), pipeline_cache_(pipeline_cache) {}
+VkPipeline Kernel::wait() const {
+  if (built_.valid()) built_.get();  // rethrows the build's error
+  return pipeline_;
+}
+
+KernelCache::KernelCache(VkDevice device, VkPipelineCache pipeline_cache, unsigned threads)
+    : device_(device),
+      pipeline_cache_(pipeline_cache),
+      pool_(std::make_unique<TaskPool>(threads)) {}
 
 KernelCache::~KernelCache() {
+  pool_.reset();  // every queued build finishes first
   VkDevice d = device_;
   for (auto& [key, k] : kernels_) {
-    vkDestroyPipeline(d, k->pipeline, nullptr);
+    if (k->pipeline_) vkDestroyPipeline(d, k->pipeline_, nullptr);
     vkDestroyPipelineLayout(d, k->layout, nullptr);
     vkDestroyDescriptorSetLayout(d, k->set_layout, nullptr);
   }
@@ -70,24 +79,35 @@ const Kernel& KernelCache::get(const ShaderBlob& shader, uint32_t bindings,
   pli.pPushConstantRanges = &pcr;
   vk_check(vkCreatePipelineLayout(d, &pli, nullptr, &k->layout), "vkCreatePipelineLayout");
 
-  std::vector<VkSpecializationMapEntry> entries(spec.size());
-  for (uint32_t i = 0; i < spec.size(); ++i) entries[i] = {i, i * 4, 4};
-  VkSpecializationInfo si{static_cast<uint32_t>(entries.size()), entries.data(), spec.size() * 4,
-                          spec.data()};
-  VkComputePipelineCreateInfo ci{};
-  ci.sType = VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO;
-  ci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
-  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
-  ci.stage.module = module;
-  ci.stage.pName = "main";
-  ci.stage.pSpecializationInfo = spec.empty() ? nullptr : &si;
-  ci.layout = k->layout;
-  VkResult r = vkCreateComputePipelines(d, pipeline_cache_, 1, &ci, nullptr, &k->pipeline);
-  if (r != VK_SUCCESS) {
-    vkDestroyPipelineLayout(d, k->layout, nullptr);
-    vkDestroyDescriptorSetLayout(d, k->set_layout, nullptr);
-    throw VulkanError(r, fmt::format("creating the pipeline for shader '{}'", shader.name));
-  }
+  // The build runs on the pool; what it reads lives in the kernel (spec) or as long as
+  // the cache (module, layout, pipeline cache).
+  Kernel* kp = k.get();
+  auto done = std::make_shared<std::promise<void>>();
+  kp->built_ = done->get_future().share();
+  pool_->submit([this, kp, module, done] {
+    try {
+      std::vector<VkSpecializationMapEntry> entries(kp->spec.size());
+      for (uint32_t i = 0; i < kp->spec.size(); ++i) entries[i] = {i, i * 4, 4};
+      VkSpecializationInfo si{static_cast<uint32_t>(entries.size()), entries.data(),
+                              kp->spec.size() * 4, kp->spec.data()};
+      VkComputePipelineCreateInfo ci{};
+      ci.sType = VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO;
+      ci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+      ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+      ci.stage.module = module;
+      ci.stage.pName = "main";
+      ci.stage.pSpecializationInfo = kp->spec.empty() ? nullptr : &si;
+      ci.layout = kp->layout;
+      VkPipeline p = VK_NULL_HANDLE;
+      VkResult r = vkCreateComputePipelines(device_, pipeline_cache_, 1, &ci, nullptr, &p);
+      if (r != VK_SUCCESS)
+        throw VulkanError(r, fmt::format("creating the pipeline for shader '{}'", kp->name));
+      kp->pipeline_ = p;
+      done->set_value();
+    } catch (...) {
+      done->set_exception(std::current_exception());
+    }
+  });
   const Kernel& ref = *k;
   kernels_.emplace(std::move(key), std::move(k));
   return ref;

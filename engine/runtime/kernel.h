@@ -8,6 +8,7 @@
 #include <vulkan/vulkan.h>
 
 #include <cstdint>
+#include <future>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -29,14 +30,25 @@ struct Kernel {
   uint32_t texel_mask = 0;  // bit i: binding i is a uniform texel buffer
   VkDescriptorSetLayout set_layout = VK_NULL_HANDLE;
   VkPipelineLayout layout = VK_NULL_HANDLE;
-  VkPipeline pipeline = VK_NULL_HANDLE;
+  // Built on the cache's task pool: wait() blocks until it is made (rethrowing a failed
+  // build's VulkanError) and returns it. The recorder calls it when it writes the command
+  // buffer, so that pipelines compile side by side while recording goes on.
+  VkPipeline wait() const;
+
+ private:
+  friend class KernelCache;
+  VkPipeline pipeline_ = VK_NULL_HANDLE;
+  std::shared_future<void> built_;
 };
+
+class TaskPool;
 
 class KernelCache {
  public:
-  // Pipelines of `device`, created through `pipeline_cache` (may be VK_NULL_HANDLE).
-  KernelCache(VkDevice device, VkPipelineCache pipeline_cache);
-  ~KernelCache();
+  // Pipelines of `device`, created through `pipeline_cache` (may be VK_NULL_HANDLE) on
+  // `threads` threads (0: one a core).
+  KernelCache(VkDevice device, VkPipelineCache pipeline_cache, unsigned threads = 0);
+  ~KernelCache();  // waits for the builds in flight
   const Kernel& get(const ShaderBlob& shader, uint32_t bindings,
                     const std::vector<int32_t>& spec = {}, uint32_t texel_mask = 0);
   size_t size() const { return kernels_.size(); }
@@ -48,6 +60,7 @@ class KernelCache {
   std::map<Key, std::unique_ptr<Kernel>> kernels_;
   std::map<const ShaderBlob*, VkShaderModule> modules_;
   std::mutex mutex_;
+  std::unique_ptr<TaskPool> pool_;  // last member: joined first, while the rest is alive
 };
 
 }  // namespace occ

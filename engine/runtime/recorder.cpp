@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
@@ -61,29 +62,30 @@ void Recorder::segment(const std::string& name) {
   ai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
   ai.commandBufferCount = 1;
   vk_check(vkAllocateCommandBuffers(ctx_.device(), &ai, &s.cb), "vkAllocateCommandBuffers");
-  VkCommandBufferBeginInfo bi{};
-  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
-  vk_check(vkBeginCommandBuffer(s.cb, &bi), "vkBeginCommandBuffer");
   if (ctx_.timestamps_supported()) {
     VkQueryPoolCreateInfo qi{};
     qi.sType = VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO;
     qi.queryType = VK_QUERY_TYPE_TIMESTAMP;
     qi.queryCount = 2;
     vk_check(vkCreateQueryPool(ctx_.device(), &qi, nullptr, &s.queries), "vkCreateQueryPool");
-    vkCmdResetQueryPool(s.cb, s.queries, 0, 2);
-    vkCmdWriteTimestamp(s.cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, s.queries, 0);
+    s.cmds.push_back([q = s.queries](VkCommandBuffer cb) {
+      vkCmdResetQueryPool(cb, q, 0, 2);
+      vkCmdWriteTimestamp(cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, q, 0);
+    });
   }
-  segments_.push_back(s);
-  open_ = true;
-  if (segments_.size() == 1) {
+  if (segments_.empty()) {
     // Results of the previous replay (or of host uploads) must be visible to this one.
-    VkMemoryBarrier mb{};
-    mb.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
-    mb.srcAccessMask = VK_ACCESS_MEMORY_WRITE_BIT;
-    mb.dstAccessMask = VK_ACCESS_MEMORY_READ_BIT | VK_ACCESS_MEMORY_WRITE_BIT;
-    vkCmdPipelineBarrier(segments_[0].cb, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT,
-                         VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, 0, 1, &mb, 0, nullptr, 0, nullptr);
+    s.cmds.push_back([](VkCommandBuffer cb) {
+      VkMemoryBarrier mb{};
+      mb.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
+      mb.srcAccessMask = VK_ACCESS_MEMORY_WRITE_BIT;
+      mb.dstAccessMask = VK_ACCESS_MEMORY_READ_BIT | VK_ACCESS_MEMORY_WRITE_BIT;
+      vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT,
+                           VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, 0, 1, &mb, 0, nullptr, 0, nullptr);
+    });
   }
+  segments_.push_back(std::move(s));
+  open_ = true;
 }
 
 void Recorder::ensure_segment() {
@@ -93,21 +95,37 @@ void Recorder::ensure_segment() {
 
 void Recorder::end_segment() {
   if (!open_) return;
-  Segment& s = segments_.back();
-  if (s.queries) vkCmdWriteTimestamp(s.cb, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, s.queries, 1);
-  vk_check(vkEndCommandBuffer(s.cb), "vkEndCommandBuffer");
   open_ = false;
+  Segment& s = segments_.back();
+  if (s.queries)
+    s.cmds.push_back([q = s.queries](VkCommandBuffer cb) {
+      vkCmdWriteTimestamp(cb, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, q, 1);
+    });
+}
+
+void Recorder::write_command_buffers() {
+  for (Segment& s : segments_) {
+    VkCommandBufferBeginInfo bi{};
+    bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
+    vk_check(vkBeginCommandBuffer(s.cb, &bi), "vkBeginCommandBuffer");
+    for (const auto& cmd : s.cmds) cmd(s.cb);  // waits for each pipeline as it binds it
+    s.cmds.clear();
+    s.cmds.shrink_to_fit();
+    vk_check(vkEndCommandBuffer(s.cb), "vkEndCommandBuffer");
+  }
 }
 
 void Recorder::barrier() {
   Segment& s = segments_.back();
-  VkMemoryBarrier mb{};
-  mb.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
-  mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
-  mb.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT |
-                     VK_ACCESS_TRANSFER_READ_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
-  const auto stages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
-  vkCmdPipelineBarrier(s.cb, stages, stages, 0, 1, &mb, 0, nullptr, 0, nullptr);
+  s.cmds.push_back([](VkCommandBuffer cb) {
+    VkMemoryBarrier mb{};
+    mb.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
+    mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+    mb.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT |
+                       VK_ACCESS_TRANSFER_READ_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+    const auto stages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
+    vkCmdPipelineBarrier(cb, stages, stages, 0, 1, &mb, 0, nullptr, 0, nullptr);
+  });
   pending_reads_.clear();
   pending_writes_.clear();
   ++s.barriers;
@@ -279,12 +297,15 @@ void Recorder::dispatch(const Kernel& requested, std::initializer_list<Access> b
     }
   }
   vkUpdateDescriptorSets(ctx_.device(), static_cast<uint32_t>(w.size()), w.data(), 0, nullptr);
-  vkCmdBindPipeline(s.cb, VK_PIPELINE_BIND_POINT_COMPUTE, k.pipeline);
-  vkCmdBindDescriptorSets(s.cb, VK_PIPELINE_BIND_POINT_COMPUTE, k.layout, 0, 1, &set, 0, nullptr);
   // Always push the full block so the validation layer never sees unset push constants.
-  uint8_t block[kMaxPushConstantBytes] = {};
-  if (pc_size) std::memcpy(block, pc, pc_size);
-  vkCmdPushConstants(s.cb, k.layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, kMaxPushConstantBytes, block);
+  std::array<uint8_t, kMaxPushConstantBytes> block{};
+  if (pc_size) std::memcpy(block.data(), pc, pc_size);
+  s.cmds.push_back([kp = &k, set, block](VkCommandBuffer cb) {
+    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, kp->wait());
+    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, kp->layout, 0, 1, &set, 0, nullptr);
+    vkCmdPushConstants(cb, kp->layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, kMaxPushConstantBytes,
+                       block.data());
+  });
   if (profile_) {
     if (probe_pools_.empty() || probe_used_ + 2 > kProbeQueriesPerPool) {
       VkQueryPoolCreateInfo qi{};
@@ -297,14 +318,16 @@ void Recorder::dispatch(const Kernel& requested, std::initializer_list<Access> b
       probe_used_ = 0;
     }
     VkQueryPool pool = probe_pools_.back();
-    vkCmdResetQueryPool(s.cb, pool, probe_used_, 2);
-    vkCmdWriteTimestamp(s.cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, pool, probe_used_);
-    vkCmdDispatch(s.cb, gx, gy, gz);
-    vkCmdWriteTimestamp(s.cb, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, pool, probe_used_ + 1);
+    s.cmds.push_back([pool, q = probe_used_, gx, gy, gz](VkCommandBuffer cb) {
+      vkCmdResetQueryPool(cb, pool, q, 2);
+      vkCmdWriteTimestamp(cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, pool, q);
+      vkCmdDispatch(cb, gx, gy, gz);
+      vkCmdWriteTimestamp(cb, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, pool, q + 1);
+    });
     probes_.push_back({k.name, segments_.size() - 1, pool, probe_used_, gx * gy * gz});
     probe_used_ += 2;
   } else {
-    vkCmdDispatch(s.cb, gx, gy, gz);
+    s.cmds.push_back([gx, gy, gz](VkCommandBuffer cb) { vkCmdDispatch(cb, gx, gy, gz); });
   }
   ++s.dispatches;
   ++total_dispatches_;
@@ -341,20 +364,23 @@ void Recorder::fill(const Tensor& t, float value) {
   invalidate_derived({{t.buffer()->handle(), lo, lo + size}});
   uint32_t bits;
   std::memcpy(&bits, &value, 4);
-  vkCmdFillBuffer(segments_.back().cb, t.buffer()->handle(), lo, size, bits);
+  segments_.back().cmds.push_back([buf = t.buffer()->handle(), lo, size, bits](VkCommandBuffer cb) {
+    vkCmdFillBuffer(cb, buf, lo, size, bits);
+  });
 }
 
 void Recorder::host_barrier() {
   if (finished_) throw std::logic_error("Recorder::host_barrier after finish()");
   ensure_segment();
-  VkMemoryBarrier mb{};
-  mb.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
-  mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
-  mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT;
-  vkCmdPipelineBarrier(segments_.back().cb,
-                       VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
-                       VK_PIPELINE_STAGE_HOST_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &mb, 0,
-                       nullptr, 0, nullptr);
+  segments_.back().cmds.push_back([](VkCommandBuffer cb) {
+    VkMemoryBarrier mb{};
+    mb.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
+    mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+    mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT;
+    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+                         VK_PIPELINE_STAGE_HOST_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &mb, 0,
+                         nullptr, 0, nullptr);
+  });
 }
 
 void Recorder::finish() {
@@ -362,6 +388,12 @@ void Recorder::finish() {
   host_barrier();  // the last writes, visible to the host before run() returns
   end_segment();
   finished_ = true;
+  try {
+    write_command_buffers();
+  } catch (...) {
+    broken_ = true;  // a pipeline failed to build: the command buffers are incomplete
+    throw;
+  }
 }
 
 void Recorder::run() {
@@ -371,6 +403,8 @@ void Recorder::run() {
 
 void Recorder::run(size_t first, size_t end) {
   finish();
+  if (broken_)
+    throw std::logic_error("Recorder::run: the recording failed (a pipeline did not build)");
   if (first > end || end > segments_.size())
     throw std::out_of_range("Recorder::run: segment range out of range");
   std::vector<VkCommandBuffer> cbs;

@@ -7,6 +7,7 @@
 #include <vulkan/vulkan.h>
 
 #include <cstdint>
+#include <functional>
 #include <initializer_list>
 #include <map>
 #include <memory>
@@ -138,6 +139,9 @@ class Recorder {
   struct Segment {
     std::string name;
     VkCommandBuffer cb = VK_NULL_HANDLE;
+    // The segment's commands, written into cb at finish(): a dispatch's pipeline may still
+    // be compiling on KernelCache's threads while later ones are recorded.
+    std::vector<std::function<void(VkCommandBuffer)>> cmds;
     VkQueryPool queries = VK_NULL_HANDLE;
     uint32_t dispatches = 0, barriers = 0;
     double flops = 0;
@@ -150,6 +154,8 @@ class Recorder {
   };
   void ensure_segment();
   void end_segment();
+  // At finish(): every segment's commands into its command buffer, in order.
+  void write_command_buffers();
   void hazard_check(const std::vector<Range>& reads, const std::vector<Range>& writes);
   void barrier();
   VkDescriptorSet allocate_set(VkDescriptorSetLayout layout);
@@ -159,7 +165,7 @@ class Recorder {
 
   Context& ctx_;
   std::vector<Segment> segments_;
-  bool open_ = false, finished_ = false;
+  bool open_ = false, finished_ = false, broken_ = false;
   std::vector<Range> pending_reads_, pending_writes_;
   std::vector<VkDescriptorPool> pools_;
   std::map<std::tuple<VkBuffer, uint64_t, uint64_t, uint32_t>, VkBufferView> views_;
