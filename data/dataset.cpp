@@ -88,8 +88,8 @@ std::shared_ptr<const Dataset> pair_range(std::shared_ptr<const Dataset> ds, siz
                                           size_t end, const std::string& what) {
   end = std::min(end, ds->size());
   if (first >= end)
-    throw DataError(
-        fmt::format("{}: pairs {} to {} are outside its {} pairs", what, first, end, ds->size()));
+    throw DataError(fmt::format("{}: the range selects no pair (it has {} pairs, numbered 0 to {})",
+                                what, ds->size(), ds->size() - 1));
   if (first == 0 && end == ds->size()) return ds;
   return std::make_shared<PairRange>(std::move(ds), first, end);
 }

@@ -116,7 +116,7 @@ endforeach()
 
 # ctest -j starts the longest first (seconds on this 2-core machine), so that a fresh clone,
 # with no timings of its own yet, does not end on one long test running alone.
-foreach(t_cost dist:110 reliability_faults:170 reliability:100 infer:95 net:90 learning:85 ops:80
+foreach(t_cost dist:110 reliability_faults:170 adapt:130 reliability:100 infer:95 net:90 learning:85 ops:80
         train:65 ops_min_limits:60 ops_validated:55 swiftshader_net:55 swiftshader_train:35
         engine_staging:30 swiftshader_ops:30)
   string(REPLACE ":" ";" pair ${t_cost})

@@ -31,7 +31,7 @@ struct Opts {
   std::vector<std::string> methods;
   size_t max_pairs = 0;
   bool no_refine = false;
-  std::string adapt;
+  std::string adapt, adapt_log;
   tools::AdaptFlags adapt_flags;
 } o;
 
@@ -74,6 +74,7 @@ int run_eval() {
     tools::check_adapt_flags(check);
   } else {
     tools::check_adapt_flags(o.adapt_flags);  // recipe flags without --adapt are an error
+    if (!o.adapt_log.empty()) throw std::invalid_argument("--adapt-log needs --adapt N");
   }
   std::unique_ptr<data::Dataset> ds = data::open_dataset(o.dataset, o.root, o.split);
   if (!ds->has_ground_truth())
@@ -85,8 +86,8 @@ int run_eval() {
     data::FlowEstimator fn;
   };
   std::vector<Job> jobs;
+  std::unique_ptr<Context> ctx;  // first: destroyed after what runs on it
   std::unique_ptr<net::FlowPredictor> pred;
-  std::unique_ptr<Context> ctx;
   std::unique_ptr<tools::AdaptedFlows> adapted;
   const std::string model_name = "model:" + fs::path(o.model).filename().string();
   if (!o.model.empty()) {
@@ -103,7 +104,8 @@ int run_eval() {
                         return tools::to_flow(p.w, p.h, p.flow);
                       }});
     } else {
-      adapted = std::make_unique<tools::AdaptedFlows>(*ctx, o.model, counts, o.adapt_flags, po);
+      adapted = std::make_unique<tools::AdaptedFlows>(*ctx, o.model, counts, o.adapt_flags, po,
+                                                      o.adapt_log);
       for (int k : counts)
         jobs.push_back({fmt::format("{} adapt {}", model_name, k),
                         [&adapted, k](const data::Sample& s) { return adapted->flow(s, k); }});
@@ -201,6 +203,8 @@ occ::tools::Registration reg(
                     "Adapt the model to each pair alone before predicting it: N steps, or "
                     "N1,N2,... to report each count from one run (e.g. 0,50,200,1000)");
       tools::add_adapt_recipe_flags(s, o.adapt_flags);
+      s->add_option("--adapt-log", o.adapt_log,
+                    "Write every adaptation step's losses as JSON lines (pair, step, loss, ...)");
       return s;
     },
     run_eval);

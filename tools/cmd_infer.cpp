@@ -294,6 +294,8 @@ int run_sequence() {
 }
 
 int run_infer() {
+  // SIGINT / SIGTERM end the run between pairs (or adaptation steps) with what is whole.
+  train::install_stop_handlers();
   if (!o.frames.empty() || !o.video.empty()) return run_sequence();
   return run_pair();
 }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "tools/arg_parse.h"
@@ -49,8 +50,13 @@ std::vector<int> parse_adapt_counts(const std::string& s) {
 }
 
 AdaptedFlows::AdaptedFlows(Context& ctx, std::string model_path, std::vector<int> counts,
-                           AdaptFlags flags, const net::PredictorOptions& po)
+                           AdaptFlags flags, const net::PredictorOptions& po,
+                           const std::string& log)
     : ctx_(ctx), model_(std::move(model_path)), counts_(std::move(counts)), flags_(flags), po_(po) {
+  if (!log.empty()) {
+    log_ = std::make_unique<std::ofstream>(log);
+    if (!*log_) throw std::invalid_argument(log + ": cannot open the adaptation log for writing");
+  }
   flags_.steps = counts_.back();
   flags_.quiet = true;
   if (flags_.steps > 0 && counts_.size() > 1 && adapt_config(flags_).lr_schedule != "constant")
@@ -105,7 +111,12 @@ void AdaptedFlows::adapt(const data::Sample& s) {
     out[k] = std::move(snap);
   };
   train::AdaptOptions opt;
-  opt.on_step = [&](int k, const train::StepResult&) {
+  opt.on_step = [&](int k, const train::StepResult& r) {
+    if (log_)
+      *log_ << nlohmann::json{{"pair", s.name},   {"step", k},          {"loss", r.total},
+                              {"photo", r.photo}, {"census", r.census}, {"smooth", r.smooth}}
+                   .dump()
+            << "\n";
     if (std::binary_search(counts_.begin(), counts_.end(), k)) take(k, k);
   };
   const train::AdaptResult r = adapter.run(opt);

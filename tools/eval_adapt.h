@@ -4,6 +4,7 @@
 // from one adaptation run, so 0,50,200,1000 costs 1,000 steps a pair, not 1,250. The
 // seconds of a count are the adaptation's up to it (graph build included) plus its
 // prediction.
+#include <fstream>
 #include <map>
 #include <memory>
 #include <string>
@@ -17,8 +18,10 @@ namespace occ::tools {
 
 class AdaptedFlows {
  public:
+  // log: when not empty, a JSON line per adaptation step ({"pair", "step", "loss", "photo",
+  // "census", "smooth"}) is written there, for studying the loss curve against the EPE.
   AdaptedFlows(Context& ctx, std::string model_path, std::vector<int> counts, AdaptFlags flags,
-               const net::PredictorOptions& po);
+               const net::PredictorOptions& po, const std::string& log = "");
   // The flow of `s` after `k` steps (k one of the counts); adapts s on the first request.
   data::FlowField flow(const data::Sample& s, int k);
   double seconds(const std::string& pair, int k) const { return at(pair, k).seconds; }
@@ -39,6 +42,7 @@ class AdaptedFlows {
   AdaptFlags flags_;
   net::PredictorOptions po_;
   std::map<std::string, std::map<int, Snapshot>> done_;
+  std::unique_ptr<std::ofstream> log_;
 };
 
 // "0,50,200" -> {0, 50, 200}: sorted, distinct, each 0..1000000. Throws naming the flag.

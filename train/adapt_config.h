@@ -15,9 +15,9 @@ namespace occ::train {
 struct EarlyStop {
   // The loss is averaged over windows of this many steps; the run stops once `patience`
   // windows in a row have not lowered the best window mean by `min_fall` (relative).
-  int window = 25;
-  int patience = 2;
-  float min_fall = 0.005f;
+  int window = 50;
+  int patience = 3;
+  float min_fall = 0.001f;
   bool enabled = true;
 };
 
@@ -29,7 +29,7 @@ struct AdaptConfig {
   int batch = 1;
   // Crop policy: the whole frame (each side rounded down to a multiple of 64) while it has
   // at most this many pixels, else random crops of about this area in the frame's aspect.
-  int max_crop_pixels = 576 * 384;
+  int max_crop_pixels = 320 * 320;
   int margin = 8;  // raw window around the crop (SPEC §6, the boundary dilated warp)
   uint64_t seed = 1;
   // SPEC §6 stage switches for the adaptation's stage. refine: unset = the model's own

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -81,7 +82,7 @@ AdaptResult Adapter::run(const AdaptOptions& opt) {
   double window_sum = 0, best = std::numeric_limits<double>::infinity();
   int in_window = 0, stale = 0, bad = 0, finite_steps = 0;
   double loss_sum = 0, photo_sum = 0, census_sum = 0;
-  bool first_window = true;
+  std::vector<float> losses;  // of the finite steps
   for (int k = 0; k < cfg_.steps; ++k) {
     if (stop_requested()) {
       res.interrupted = true;
@@ -118,13 +119,10 @@ AdaptResult Adapter::run(const AdaptOptions& opt) {
     photo_sum += r.photo;
     census_sum += r.census;
     ++finite_steps;
-    res.last_loss = r.total;
+    losses.push_back(r.total);
     window_sum += r.total;
     if (++in_window < es.window) continue;
     const double mean = window_sum / in_window;
-    if (first_window) res.first_loss = float(mean);
-    first_window = false;
-    res.last_loss = float(mean);
     window_sum = 0;
     in_window = 0;
     if (mean < best * (1.0 - es.min_fall)) {
@@ -135,7 +133,18 @@ AdaptResult Adapter::run(const AdaptOptions& opt) {
       break;
     }
   }
-  if (first_window) res.first_loss = res.last_loss;
+  // The loss before and after: means of the first and the last window (of halves, if the
+  // run is shorter than two windows).
+  const size_t w = std::min(size_t(es.window), std::max<size_t>(1, losses.size() / 2));
+  if (!losses.empty()) {
+    double a = 0, b = 0;
+    for (size_t i = 0; i < w; ++i) {
+      a += losses[i];
+      b += losses[losses.size() - 1 - i];
+    }
+    res.first_loss = float(a / double(w));
+    res.last_loss = float(b / double(w));
+  }
   if (finite_steps) {
     res.mean_loss = loss_sum / finite_steps;
     res.mean_photo = photo_sum / finite_steps;

@@ -39,7 +39,8 @@ struct AdaptResult {
   bool early_stopped = false;
   bool interrupted = false;  // SIGINT / SIGTERM: the weights are those of the last step
   int signal = 0;
-  float first_loss = 0, last_loss = 0;  // means of the first and last early-stop window
+  // Means of the first and the last early-stop window of steps (halves of a shorter run).
+  float first_loss = 0, last_loss = 0;
   // Means over every finite step (at lr 0: the model's own losses on the pairs).
   double mean_loss = 0, mean_photo = 0, mean_census = 0;
   double seconds = 0;  // graph build + steps

@@ -160,6 +160,7 @@ std::vector<std::string> table_rows(const std::string& md) {
       std::string key = c.rfind("mpirun", 0) == 0 ? "mpirun " : "";
       for (const auto& s : subs) key += (key.empty() || key == "mpirun " ? "" : " ") + s;
       if (key == "infer" && flags.count("--frames")) key += " --frames";
+      if ((key == "infer" || key == "eval") && flags.count("--adapt")) key += " --adapt";
       rows.push_back(key);
     } else {
       rows.push_back(c);  // a script
@@ -255,6 +256,27 @@ TEST_F(ReadmeRuns, EveryTableRowRunsAtATinySize) {
          sh("infer --model " + model + " --frames " + d("frames").string() + " --stride 1 --out " +
             d("seq").string() + " --out-video " + d("seq.avi").string());
          exists(d("seq.avi"));
+       }},
+      {"infer --adapt",
+       [&] {
+         std::ofstream(d("adapt.json")) << R"({"max_crop_pixels": 4096})";
+         sh("infer --model " + model + " " + img1 + " " + img2 +
+            " --adapt 2 --adapt-lr 1e-4 --adapt-config " + d("adapt.json").string() +
+            " --adapt-seed 3 --no-early-stop --save-adapted " + d("adapted.safetensors").string() +
+            " -o " + d("fa.flo").string());
+         exists(d("adapted.safetensors"));
+         exists(d("fa.flo"));
+         sh("infer --model " + d("adapted.safetensors").string() + " --frames " +
+            d("frames").string() + " --pairs 0:1 --adapt 1 --out " + d("seq-adapted").string());
+         exists(d("seq-adapted/f1.flo"));
+       }},
+      {"eval --adapt",
+       [&] {
+         sh("eval --dataset synth --root " + d("synth").string() + " --model " + model +
+            " --max-pairs 1 --adapt 0,2 --no-early-stop --adapt-log " +
+            d("adapt.jsonl").string() + " --json " + d("eval-adapt.json").string());
+         exists(d("adapt.jsonl"));
+         exists(d("eval-adapt.json"));
        }},
       {"eval",
        [&] {
