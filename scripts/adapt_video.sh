@@ -43,7 +43,7 @@ read -r bs_l bs_p bs_c <<< "$(loss_of "$model" "$seen" $n_seen)"
 read -r as_l as_p as_c <<< "$(loss_of "$out/adapted.safetensors" "$seen" $n_seen)"
 pct() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%+.1f", 100 * (b - a) / a }'; }
 {
-  echo "Adaptation on $(basename "$video") pairs $seen ($steps steps at most, $secs s with prediction), losses at lr 0 on whole frames:"
+  echo "Adaptation on $(basename "$video") pairs $seen ($steps steps at most, $secs s with prediction), losses at lr 0, one step a pair on the crop adaptation uses (each side of the frame rounded down to 64):"
   echo
   echo "| pairs | model | loss | photometric | census |"
   echo "|---|---|---:|---:|---:|"
