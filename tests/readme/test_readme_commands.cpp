@@ -273,8 +273,8 @@ TEST_F(ReadmeRuns, EveryTableRowRunsAtATinySize) {
       {"eval --adapt",
        [&] {
          sh("eval --dataset synth --root " + d("synth").string() + " --model " + model +
-            " --max-pairs 1 --adapt 0,2 --no-early-stop --adapt-log " +
-            d("adapt.jsonl").string() + " --json " + d("eval-adapt.json").string());
+            " --max-pairs 1 --adapt 0,2 --no-early-stop --adapt-log " + d("adapt.jsonl").string() +
+            " --json " + d("eval-adapt.json").string());
          exists(d("adapt.jsonl"));
          exists(d("eval-adapt.json"));
        }},
