@@ -82,7 +82,27 @@ class PairRange : public Dataset {
   size_t first_, n_;
 };
 
+class FramesOnly : public Dataset {
+ public:
+  explicit FramesOnly(const Sample& s) {
+    s_.name = s.name;
+    s_.img1 = s.img1;
+    s_.img2 = s.img2;
+  }
+  size_t size() const override { return 1; }
+  Sample get(size_t) const override { return s_; }
+  std::string name() const override { return "pair"; }
+  bool has_ground_truth() const override { return false; }
+
+ private:
+  Sample s_;
+};
+
 }  // namespace
+
+std::shared_ptr<const Dataset> frames_only(const Sample& s) {
+  return std::make_shared<FramesOnly>(s);
+}
 
 std::shared_ptr<const Dataset> pair_range(std::shared_ptr<const Dataset> ds, size_t first,
                                           size_t end, const std::string& what) {

@@ -39,6 +39,10 @@ std::unique_ptr<Dataset> open_dataset(const std::string& kind, const std::filesy
 std::shared_ptr<const Dataset> pair_range(std::shared_ptr<const Dataset> ds, size_t first,
                                           size_t end, const std::string& what);
 
+// One pair held in memory, its frames only (its name, img1 and img2; no ground truth):
+// what test-time adaptation trains on, so that no ground truth can reach it.
+std::shared_ptr<const Dataset> frames_only(const Sample& s);
+
 // The kinds open_dataset knows, for --help texts.
 std::vector<std::string> dataset_kinds();
 

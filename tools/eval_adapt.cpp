@@ -12,26 +12,7 @@
 #include "train/signals.h"
 
 namespace occ::tools {
-namespace {
-
-// One pair held in memory, its frames only: adaptation must never see ground truth.
-class FramesOnly : public data::Dataset {
- public:
-  explicit FramesOnly(const data::Sample& s) {
-    s_.name = s.name;
-    s_.img1 = s.img1;
-    s_.img2 = s.img2;
-  }
-  size_t size() const override { return 1; }
-  data::Sample get(size_t) const override { return s_; }
-  std::string name() const override { return "pair"; }
-  bool has_ground_truth() const override { return false; }
-
- private:
-  data::Sample s_;
-};
-
-}  // namespace
+namespace {}  // namespace
 
 std::vector<int> parse_adapt_counts(const std::string& s) {
   std::vector<int> out;
@@ -93,8 +74,7 @@ void AdaptedFlows::adapt(const data::Sample& s) {
   if (counts_.back() == 0) return;
   const train::AdaptConfig cfg = adapt_config(flags_);
   train::install_stop_handlers();
-  train::Adapter adapter(ctx_, read_safetensors(model_), model_, std::make_shared<FramesOnly>(s),
-                         cfg);
+  train::Adapter adapter(ctx_, read_safetensors(model_), model_, data::frames_only(s), cfg);
   if (!po.refine) po.refine = adapter.refine();
   net::FlowPredictor pred(ctx_, model_, po);
   double predicting = 0;  // time spent on snapshots, kept out of the adaptation's

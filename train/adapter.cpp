@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "engine/io/checkpoint.h"
+#include "train/datasets.h"
 #include "train/signals.h"
 
 namespace occ::train {
@@ -21,25 +22,9 @@ bool model_refine(const net::CheckpointInfo& info) {
 }
 
 data::LoaderConfig adapt_loader(const TrainConfig& c) {
-  data::LoaderConfig lc;
-  lc.batch = c.batch;
-  lc.seed = c.seed;
+  data::LoaderConfig lc = loader_config(c);
   lc.threads = 1;  // one batch ahead is plenty: a step takes far longer than a load
   lc.queue_depth = 2;
-  lc.augment.crop_h = c.crop_h;
-  lc.augment.crop_w = c.crop_w;
-  lc.augment.margin = c.margin;
-  lc.augment.hflip_prob = c.augment.hflip ? 0.5 : 0.0;
-  lc.augment.vflip_prob = c.augment.vflip ? 0.1 : 0.0;
-  lc.augment.swap_prob = c.augment.swap ? 0.5 : 0.0;
-  lc.augment.jitter.brightness = c.augment.brightness;
-  lc.augment.jitter.contrast = c.augment.contrast;
-  lc.augment.jitter.saturation = c.augment.saturation;
-  lc.augment.jitter.hue = c.augment.hue;
-  lc.augment.jitter.gamma = c.augment.gamma;
-  lc.augment.jitter_enabled = c.augment.brightness > 0 || c.augment.contrast > 0 ||
-                              c.augment.saturation > 0 || c.augment.hue > 0 || c.augment.gamma > 0;
-  lc.interrupted = stop_requested;
   return lc;
 }
 

@@ -42,29 +42,9 @@ std::string duration(double s) {
 }
 
 data::LoaderConfig loader_config(const TrainConfig& cfg, const dist::Communicator& comm) {
-  data::LoaderConfig lc;
-  lc.batch = cfg.batch;
+  data::LoaderConfig lc = loader_config(cfg);
   lc.shard = comm.rank();
   lc.shards = comm.size();
-  lc.seed = cfg.seed;
-  lc.threads = cfg.loader_threads;
-  lc.augment.crop_h = cfg.crop_h;
-  lc.augment.crop_w = cfg.crop_w;
-  lc.augment.margin = cfg.margin;
-  lc.augment.hflip_prob = cfg.augment.hflip ? 0.5 : 0.0;
-  lc.augment.vflip_prob = cfg.augment.vflip ? 0.1 : 0.0;
-  lc.augment.swap_prob = cfg.augment.swap ? 0.5 : 0.0;
-  lc.augment.jitter.brightness = cfg.augment.brightness;
-  lc.augment.jitter.contrast = cfg.augment.contrast;
-  lc.augment.jitter.saturation = cfg.augment.saturation;
-  lc.augment.jitter.hue = cfg.augment.hue;
-  lc.augment.jitter.gamma = cfg.augment.gamma;
-  lc.skip_bad_samples = cfg.skip_bad_samples;
-  // A stop signal ends a wait for a batch (a stuck read), not only the step loop.
-  lc.interrupted = stop_requested;
-  lc.augment.jitter_enabled = cfg.augment.brightness > 0 || cfg.augment.contrast > 0 ||
-                              cfg.augment.saturation > 0 || cfg.augment.hue > 0 ||
-                              cfg.augment.gamma > 0;
   return lc;
 }
 

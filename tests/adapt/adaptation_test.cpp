@@ -24,18 +24,6 @@ fs::path default_model() {
   return fs::path(s && *s ? s : ".") / "models/default.safetensors";
 }
 
-class OnePair : public data::Dataset {
- public:
-  explicit OnePair(data::Sample s) : s_(std::move(s)) {}
-  size_t size() const override { return 1; }
-  data::Sample get(size_t) const override { return s_; }
-  std::string name() const override { return "pair"; }
-  bool has_ground_truth() const override { return false; }
-
- private:
-  data::Sample s_;
-};
-
 // Frames only (no ground truth reaches the adaptation) and the crop's ground truth.
 struct Crop {
   data::Sample frames;
@@ -89,7 +77,7 @@ Outcome adapt(const Crop& c, int steps, float lr) {
   cfg.lr = lr;
   cfg.early_stop.enabled = false;
   train::Adapter ad(testing::context(), read_safetensors(default_model()), default_model(),
-                    std::make_shared<OnePair>(c.frames), cfg);
+                    data::frames_only(c.frames), cfg);
   EXPECT_TRUE(ad.crop().whole);
   const train::AdaptResult r = ad.run();
   EXPECT_EQ(r.steps, steps);
