@@ -8,9 +8,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "loss/unsupervised.h"
 #include "net/config.h"
 #include "net/json_read.h"
-#include "train/train_config.h"
 
 namespace occ::train {
 
@@ -27,12 +27,8 @@ void field(const nlohmann::json& j, const std::string& path, const char* key, T&
 void only(const nlohmann::json& j, const std::string& path,
           std::initializer_list<const char*> keys);
 
-// The "augment" and "lambdas" objects; `path` ends in '.' ("augment.", "stages[0].lambdas.").
-void augment_from_json(const nlohmann::json& j, const std::string& path, AugmentConfig& a);
-nlohmann::json augment_to_json(const AugmentConfig& a);
-void lambdas_from_json(const nlohmann::json& j, const std::string& path, Lambdas& l);
-nlohmann::json lambdas_to_json(const Lambdas& l);
-// Colour jitter amplitudes in [0, 1]; `what` names the field in the error.
-void check_augment(const AugmentConfig& a, const std::string& what);
+// The "lambdas" object; `path` ends in '.' ("stages[0].lambdas.").
+void lambdas_from_json(const nlohmann::json& j, const std::string& path, loss::Lambdas& l);
+nlohmann::json lambdas_to_json(const loss::Lambdas& l);
 
 }  // namespace occ::train

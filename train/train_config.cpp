@@ -14,55 +14,6 @@ namespace occ::train {
 using net::ConfigError;
 using nlohmann::json;
 
-void only(const json& j, const std::string& path, std::initializer_list<const char*> keys) {
-  if (!j.is_object()) throw ConfigError(fmt::format("config field '{}' must be an object", path));
-  for (auto it = j.begin(); it != j.end(); ++it) {
-    bool ok = false;
-    for (const char* k : keys) ok = ok || it.key() == k;
-    if (!ok) throw ConfigError(fmt::format("unknown config field '{}{}'", path, it.key()));
-  }
-}
-
-void augment_from_json(const json& a, const std::string& p, AugmentConfig& c) {
-  only(a, p, {"hflip", "vflip", "swap", "brightness", "contrast", "saturation", "hue", "gamma"});
-  field(a, p, "hflip", c.hflip);
-  field(a, p, "vflip", c.vflip);
-  field(a, p, "swap", c.swap);
-  field(a, p, "brightness", c.brightness);
-  field(a, p, "contrast", c.contrast);
-  field(a, p, "saturation", c.saturation);
-  field(a, p, "hue", c.hue);
-  field(a, p, "gamma", c.gamma);
-}
-
-json augment_to_json(const AugmentConfig& a) {
-  return {{"hflip", a.hflip},       {"vflip", a.vflip},
-          {"swap", a.swap},         {"brightness", a.brightness},
-          {"contrast", a.contrast}, {"saturation", a.saturation},
-          {"hue", a.hue},           {"gamma", a.gamma}};
-}
-
-void lambdas_from_json(const json& l, const std::string& p, Lambdas& c) {
-  only(l, p, {"photo", "census", "inpaint", "smooth"});
-  field(l, p, "photo", c.photo);
-  field(l, p, "census", c.census);
-  field(l, p, "inpaint", c.inpaint);
-  field(l, p, "smooth", c.smooth);
-}
-
-json lambdas_to_json(const Lambdas& l) {
-  return {{"photo", l.photo}, {"census", l.census}, {"inpaint", l.inpaint}, {"smooth", l.smooth}};
-}
-
-void check_augment(const AugmentConfig& a, const std::string& what) {
-  for (float v : {a.brightness, a.contrast, a.saturation, a.hue, a.gamma})
-    if (!(v >= 0 && v <= 1))
-      throw ConfigError(fmt::format(
-          "config field '{}': brightness, contrast, saturation, hue and gamma must be in "
-          "[0, 1], one is {}",
-          what, v));
-}
-
 namespace {
 
 DatasetRef dataset_from(const json& j, const std::string& path) {
@@ -94,6 +45,34 @@ TrainConfig TrainConfig::defaults() {
   c.val = {"chairs", "data/FlyingChairs_release", "val", 64};
   c.stages = paper_stages(200000, 100000, 100000);
   return c;
+}
+
+void augment_from_json(const json& a, const std::string& p, AugmentConfig& c) {
+  only(a, p, {"hflip", "vflip", "swap", "brightness", "contrast", "saturation", "hue", "gamma"});
+  field(a, p, "hflip", c.hflip);
+  field(a, p, "vflip", c.vflip);
+  field(a, p, "swap", c.swap);
+  field(a, p, "brightness", c.brightness);
+  field(a, p, "contrast", c.contrast);
+  field(a, p, "saturation", c.saturation);
+  field(a, p, "hue", c.hue);
+  field(a, p, "gamma", c.gamma);
+}
+
+json augment_to_json(const AugmentConfig& a) {
+  return {{"hflip", a.hflip},       {"vflip", a.vflip},
+          {"swap", a.swap},         {"brightness", a.brightness},
+          {"contrast", a.contrast}, {"saturation", a.saturation},
+          {"hue", a.hue},           {"gamma", a.gamma}};
+}
+
+void check_augment(const AugmentConfig& a, const std::string& what) {
+  for (float v : {a.brightness, a.contrast, a.saturation, a.hue, a.gamma})
+    if (!(v >= 0 && v <= 1))
+      throw ConfigError(fmt::format(
+          "config field '{}': brightness, contrast, saturation, hue and gamma must be in "
+          "[0, 1], one is {}",
+          what, v));
 }
 
 namespace {

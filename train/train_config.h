@@ -39,6 +39,12 @@ struct AugmentConfig {
   float brightness = 0.2f, contrast = 0.2f, saturation = 0.2f, hue = 0.05f, gamma = 0.1f;
 };
 
+// The "augment" object of a config (`path` ends in '.': "augment.", "adapt.augment."),
+// read strictly; check_augment holds the colour jitter amplitudes to [0, 1], naming `what`.
+void augment_from_json(const nlohmann::json& j, const std::string& path, AugmentConfig& a);
+nlohmann::json augment_to_json(const AugmentConfig& a);
+void check_augment(const AugmentConfig& a, const std::string& what);
+
 // Steps of the demo's single stage: about 4.5 minutes on an idle 2-core lavapipe machine,
 // so the whole `occflow demo` stays well within 10 (docs/TRAINING.md).
 inline constexpr int kDemoSteps = 960;
