@@ -9,7 +9,8 @@ set(fuzz_parser_srcs
     ${CMAKE_SOURCE_DIR}/data/types.cpp ${CMAKE_SOURCE_DIR}/data/io_util.cpp
     ${CMAKE_SOURCE_DIR}/data/image_io.cpp ${CMAKE_SOURCE_DIR}/data/flo_io.cpp
     ${CMAKE_SOURCE_DIR}/data/kitti_png.cpp ${CMAKE_SOURCE_DIR}/engine/io/safetensors.cpp
-    ${CMAKE_SOURCE_DIR}/net/config.cpp ${CMAKE_SOURCE_DIR}/train/train_config.cpp)
+    ${CMAKE_SOURCE_DIR}/net/config.cpp ${CMAKE_SOURCE_DIR}/train/train_config.cpp
+    ${CMAKE_SOURCE_DIR}/train/config_json.cpp)
 add_library(occflow_fuzz_parsers STATIC ${fuzz_parser_srcs})
 target_include_directories(occflow_fuzz_parsers PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_options(occflow_fuzz_parsers PRIVATE -fsanitize=fuzzer-no-link,address)

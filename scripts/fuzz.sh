@@ -10,7 +10,12 @@ if [ ! -f build-fuzz/build.ninja ]; then
   cmake --preset fuzz >/dev/null
 fi
 targets=(flo kitti_png image safetensors train_config)
-cmake --build build-fuzz -j"$(nproc)" --target "${targets[@]/#/fuzz_}" >/dev/null
+# Quiet when it works; ninja prints compile and link errors on stdout, so show them if not.
+if ! cmake --build build-fuzz -j"$(nproc)" --target "${targets[@]/#/fuzz_}" >build-fuzz/build.log 2>&1; then
+  echo "fuzz: building the targets failed:" >&2
+  grep -E "error|FAILED|undefined" build-fuzz/build.log | head -40 >&2
+  exit 1
+fi
 mkdir -p build-fuzz/artifacts
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
