@@ -14,6 +14,7 @@
 # run it would be alone. Resumes when rerun: finished stages are skipped, an interrupted
 # one continues from its last checkpoint.
 # Usage: scripts/ablation.sh      (env: SEEDS="1 2 3", OUT=out/ablation, STEPS=800,400,400,
+#                                   OCCFLOW_BIN=build/occflow,
 #                                   COUNT=1000 training pairs, SIZE=160x160)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,7 +24,7 @@ steps=${STEPS:-800,400,400}
 count=${COUNT:-1000}
 size=${SIZE:-160x160}
 IFS=, read -r s1 s2 s3 <<<"$steps"
-B=build/occflow
+B=${OCCFLOW_BIN:-build/occflow}  # a copy keeps a long run safe from rebuilds
 [ -x "$B" ] || scripts/setup.sh
 photos=${OCCFLOW_PHOTO_DIR:-$HOME/.cache/occflow/photos}
 [ -d "$photos" ] || scripts/fetch_photos.sh
