@@ -18,6 +18,8 @@ nlohmann::json fields(const FlowMetrics& m, const FlowMetrics& zero, double seco
   j["epe"] = num_or_null(m.n_valid > 0, m.epe);
   j["epe_noc"] = num_or_null(m.has_occ && m.n_noc > 0, m.epe_noc);
   j["epe_occ"] = num_or_null(m.has_occ && m.n_occ > 0, m.epe_occ);
+  j["epe_oof"] = num_or_null(m.has_oof && m.n_oof > 0, m.epe_oof);
+  j["epe_occ_in"] = num_or_null(m.has_occ && m.has_oof && m.n_occ_in > 0, m.epe_occ_in);
   j["fl_all"] = num_or_null(kitti && m.n_valid > 0, m.fl_all);
   j["zero_epe"] = num_or_null(zero.n_valid > 0, zero.epe);
   j["valid_pixels"] = m.n_valid;
@@ -31,14 +33,14 @@ std::string cell(const nlohmann::json& v, int decimals) {
 }
 
 std::string row(const std::string& name, const nlohmann::json& j) {
-  return fmt::format("| {} | {} | {} | {} | {} | {} | {} |\n", name, cell(j["epe"], 4),
-                     cell(j["epe_noc"], 4), cell(j["epe_occ"], 4), cell(j["fl_all"], 2),
-                     cell(j["zero_epe"], 4), cell(j["seconds"], 3));
+  return fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} |\n", name, cell(j["epe"], 4),
+                     cell(j["epe_noc"], 4), cell(j["epe_occ"], 4), cell(j["epe_oof"], 4),
+                     cell(j["fl_all"], 2), cell(j["zero_epe"], 4), cell(j["seconds"], 3));
 }
 
 const char* kHeader =
-    "| {} | EPE | EPE noc | EPE occ | Fl-all % | zero-flow EPE | s/pair |\n"
-    "|---|---:|---:|---:|---:|---:|---:|\n";
+    "| {} | EPE | EPE noc | EPE occ | EPE oof | Fl-all % | zero-flow EPE | s/pair |\n"
+    "|---|---:|---:|---:|---:|---:|---:|---:|\n";
 
 }  // namespace
 
@@ -63,6 +65,7 @@ Evaluation evaluate_dataset(const Dataset& ds, const std::string& kind, const st
     if (!s.flow) throw DataError(fmt::format("{}: pair {} has no ground-truth flow", kind, s.name));
     const FlowField& gt = *s.flow;
     const Mask* occ = s.occ ? &*s.occ : nullptr;
+    const Mask* oof = s.oof ? &*s.oof : nullptr;
     auto t0 = std::chrono::steady_clock::now();
     FlowField est = estimate(s);
     double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -71,12 +74,12 @@ Evaluation evaluate_dataset(const Dataset& ds, const std::string& kind, const st
                                   est.w, est.h, gt.w, gt.h, s.name));
     PairEvaluation p;
     p.name = s.name;
-    p.metrics = evaluate_flow(est, gt, occ);
-    p.zero = zero_flow_metrics(gt, occ);
+    p.metrics = evaluate_flow(est, gt, occ, oof);
+    p.zero = zero_flow_metrics(gt, occ, oof);
     p.seconds = sec;
     if (p.metrics.n_valid == 0) e.empty_pairs.push_back(s.name);
-    all.add(est, gt, occ);
-    zero_all.add(FlowField(gt.w, gt.h), gt, occ);
+    all.add(est, gt, occ, oof);
+    zero_all.add(FlowField(gt.w, gt.h), gt, occ, oof);
     total_s += sec;
     e.pairs.push_back(std::move(p));
     if (progress) progress(i + 1, n);

@@ -47,9 +47,11 @@ Evaluation evaluate_dataset(const Dataset& ds, const std::string& dataset_kind,
                             size_t max_pairs = 0,
                             const std::function<void(size_t, size_t)>& progress = {});
 
-// {"dataset", "method", "pairs": [{"name", "epe", "epe_noc", "epe_occ", "fl_all", "zero_epe",
-// "valid_pixels", "seconds"}], "overall": {the same fields but "name"}}. epe_noc / epe_occ
-// are null where the dataset has no occlusion mask (or the mask leaves that class empty),
+// {"dataset", "method", "pairs": [{"name", "epe", "epe_noc", "epe_occ", "epe_oof",
+// "epe_occ_in", "fl_all", "zero_epe", "valid_pixels", "seconds"}], "overall": {the same
+// fields but "name"}}. epe_noc / epe_occ are null where the dataset has no occlusion mask
+// (or the mask leaves that class empty), epe_oof / epe_occ_in where it has no out-of-frame
+// mask (synth and layered sets have one),
 // fl_all is null unless the dataset is KITTI; every EPE is null over 0 valid pixels.
 nlohmann::json evaluation_json(const Evaluation& e);
 // A Markdown table: one row per pair and the overall row.

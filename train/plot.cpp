@@ -160,8 +160,10 @@ std::vector<std::filesystem::path> plot_log(const std::filesystem::path& log,
                               {"lambda_c x census", {0, 150, 0}, {}},
                               {"inpaint", {0, 0, 200}, {}},
                               {"lambda_s x smooth", {160, 0, 160}, {}}};
-  std::vector<Series> val = {
-      {"EPE all", {0, 0, 0}, {}}, {"EPE noc", {200, 80, 0}, {}}, {"EPE occ", {0, 0, 200}, {}}};
+  std::vector<Series> val = {{"EPE all", {0, 0, 0}, {}},
+                             {"EPE noc", {200, 80, 0}, {}},
+                             {"EPE occ", {0, 0, 200}, {}},
+                             {"EPE out of frame", {0, 150, 0}, {}}};
   std::vector<Series> frame = {{"out of frame", {0, 0, 200}, {}}};
   double zero_epe = NAN;
   std::string line;
@@ -192,6 +194,7 @@ std::vector<std::filesystem::path> plot_log(const std::filesystem::path& log,
       val[0].pts.push_back({step, num("epe")});
       val[1].pts.push_back({step, num("epe_noc")});
       val[2].pts.push_back({step, num("epe_occ")});
+      val[3].pts.push_back({step, num("epe_oof")});
       if (std::isfinite(num("zero_epe"))) zero_epe = num("zero_epe");  // one set: a constant
     }
   }

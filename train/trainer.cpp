@@ -399,6 +399,12 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
             rec["epe_noc"] = v.metrics.epe_noc;
             rec["epe_occ"] = v.metrics.epe_occ;
           }
+          if (v.metrics.has_oof) {
+            rec["epe_oof"] = v.metrics.n_oof ? nlohmann::json(v.metrics.epe_oof) : nullptr;
+            rec["epe_occ_in"] = v.metrics.has_occ && v.metrics.n_occ_in
+                                    ? nlohmann::json(v.metrics.epe_occ_in)
+                                    : nullptr;
+          }
           log_write(rec);
           if (!quiet)
             fmt::print(

@@ -36,10 +36,11 @@ ValidationResult Validator::run(const Graph& trained, bool refine) {
     if (!s.flow) continue;
     data::FlowField est = predict(s.img1, s.img2);
     const data::Mask* occ = s.occ ? &*s.occ : nullptr;
-    acc.add(est, *s.flow, occ);
+    const data::Mask* oof = s.oof ? &*s.oof : nullptr;
+    acc.add(est, *s.flow, occ, oof);
     data::FlowField z = est;
     std::fill(z.data.begin(), z.data.end(), 0.0f);
-    zero.add(z, *s.flow, occ);
+    zero.add(z, *s.flow, occ, oof);
     ++r.pairs;
   }
   r.metrics = acc.result();

@@ -82,6 +82,45 @@ TEST(Metrics, EpeAndFlAll) {
   FlowMetrics z = zero_flow_metrics(gt);
   EXPECT_DOUBLE_EQ(z.epe, 35.0);
   EXPECT_DOUBLE_EQ(z.fl_all, 200.0 / 3);
+  EXPECT_FALSE(m.has_oof);
+  EXPECT_EQ(m.n_oof, 0u);
+}
+
+TEST(Metrics, OutOfFrameSplitsTheOccludedPixels) {
+  // errors 1, 2, 4, 8, 16 (u only) and an invalid pixel; occluded: 2, 4, 8 and the invalid
+  // one; out of frame: 4, 8 (occluded) and 16 (not occluded: counted in oof and noc).
+  FlowField gt(6, 1), est(6, 1);
+  const float err[6] = {1, 2, 4, 8, 16, 100};
+  for (int i = 0; i < 6; ++i) est.u()[i] = err[i];
+  gt.valid[5] = 0;
+  Mask occ(6, 1), oof(6, 1);
+  for (int i : {1, 2, 3, 5}) occ.data[i] = 1;
+  for (int i : {2, 3, 4, 5}) oof.data[i] = 1;
+  FlowMetrics m = evaluate_flow(est, gt, &occ, &oof);
+  EXPECT_TRUE(m.has_occ);
+  EXPECT_TRUE(m.has_oof);
+  EXPECT_EQ(m.n_valid, 5u);
+  EXPECT_EQ(m.n_occ, 3u);
+  EXPECT_EQ(m.n_oof, 3u);
+  EXPECT_EQ(m.n_occ_in, 1u);
+  EXPECT_DOUBLE_EQ(m.epe_occ, 14.0 / 3);
+  EXPECT_DOUBLE_EQ(m.epe_oof, 28.0 / 3);
+  EXPECT_DOUBLE_EQ(m.epe_occ_in, 2.0);
+  EXPECT_DOUBLE_EQ(m.epe_noc, 17.0 / 2);
+  // Without the occlusion mask the out-of-frame figure stands alone.
+  FlowMetrics o = evaluate_flow(est, gt, nullptr, &oof);
+  EXPECT_FALSE(o.has_occ);
+  EXPECT_DOUBLE_EQ(o.epe_oof, 28.0 / 3);
+  EXPECT_EQ(o.n_occ_in, 0u);
+  // Sums over several fields are pixel-weighted, as for the other classes.
+  MetricsAccumulator acc;
+  acc.add(est, gt, &occ, &oof);
+  FlowField est2(6, 1), gt2(6, 1);
+  est2.u()[4] = 1;
+  acc.add(est2, gt2, &occ, &oof);  // all valid: oof errors 0, 0, 1, 0 at pixels 2-5
+  EXPECT_DOUBLE_EQ(acc.result().epe_oof, 29.0 / 7);
+  Mask small(5, 1);
+  EXPECT_THROW(evaluate_flow(est, gt, &occ, &small), std::invalid_argument);
 }
 
 }  // namespace

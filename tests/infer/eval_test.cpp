@@ -149,8 +149,9 @@ TEST_F(EvalCli, GroundTruthAndTheJsonSchemaOnSynth) {
       eval("--dataset synth --root " + q(dir / "synth") + " --method gt --max-pairs 2");
   ASSERT_TRUE(j.is_object()) << last;
   const std::set<std::string> top = {"dataset", "method", "pairs", "overall"};
-  const std::set<std::string> fields = {"epe",      "epe_noc", "epe_occ",     "fl_all",
-                                        "zero_epe", "seconds", "valid_pixels"};
+  const std::set<std::string> fields = {"epe",      "epe_noc",    "epe_occ",
+                                        "epe_oof",  "epe_occ_in", "fl_all",
+                                        "zero_epe", "seconds",    "valid_pixels"};
   std::set<std::string> keys;
   for (auto it = j.begin(); it != j.end(); ++it) keys.insert(it.key());
   EXPECT_EQ(keys, top);
@@ -172,6 +173,8 @@ TEST_F(EvalCli, GroundTruthAndTheJsonSchemaOnSynth) {
   for (auto it = j["overall"].begin(); it != j["overall"].end(); ++it) keys.insert(it.key());
   EXPECT_EQ(keys, fields);
   EXPECT_EQ(j["overall"]["epe_noc"].get<double>(), 0.0);  // synth has occlusion masks
+  EXPECT_EQ(j["overall"]["epe_oof"].get<double>(), 0.0);  // and out-of-frame masks
+  EXPECT_EQ(j["overall"]["epe_occ_in"].get<double>(), 0.0);
 }
 
 TEST_F(EvalCli, NoOcclusionMaskGivesNulls) {
@@ -182,6 +185,8 @@ TEST_F(EvalCli, NoOcclusionMaskGivesNulls) {
   for (const auto* r : {&j["overall"], &j["pairs"][0]}) {
     EXPECT_TRUE((*r)["epe_noc"].is_null());
     EXPECT_TRUE((*r)["epe_occ"].is_null());
+    EXPECT_TRUE((*r)["epe_oof"].is_null());
+    EXPECT_TRUE((*r)["epe_occ_in"].is_null());
     EXPECT_TRUE((*r)["fl_all"].is_null());
   }
   // Overall is pixel-weighted: sum |gt| over both scenes / their valid pixels.

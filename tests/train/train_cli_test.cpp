@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "engine/io/safetensors.h"
@@ -116,6 +117,40 @@ TEST(TrainCli, ResumeIsBitIdenticalAndStagesCarryState) {
   EXPECT_EQ(param(ck / "step-00000004.safetensors", "context.3.weight"), after4);
   EXPECT_EQ(param(ck / "last.safetensors", "adam.v.pyramid.0.0.weight"),
             param(ck / "step-00000006.safetensors", "adam.v.pyramid.0.0.weight"));
+}
+
+// scripts/ablation.sh trains each stage as its own run (--steps S1,0 then S1,S2 --resume)
+// and copies a row to its siblings at the boundary: that must be the straight run.
+TEST(TrainCli, AStageRunResumedUnderLongerStagesIsTheStraightRun) {
+  fs::path d = make_data();
+  const std::string stages =
+      R"([{"name": "stage1", "steps": 3, "lr": 1e-3, "lr_schedule": "cosine"},
+          {"name": "stage2", "steps": 2, "lr": 5e-4, "exclude_occlusion": true}])";
+  std::string cfg = tiny_config(d, stages) + " --quiet --set val_interval=2";
+  fs::path ck = d / "run" / "checkpoints";
+  fs::remove_all(d / "run");
+  std::string out;
+  ASSERT_EQ(sh(binary() + " train --config " + cfg, &out), 0) << out;
+  const auto straight = param(ck / "last.safetensors", "context.3.weight");
+  const auto straight_v = param(ck / "last.safetensors", "adam.v.context.3.weight");
+  fs::remove_all(d / "run");
+  ASSERT_EQ(sh(binary() + " train --config " + cfg + " --steps 3,0", &out), 0) << out;
+  ASSERT_EQ(sh(binary() + " train --config " + cfg + " --steps 3,2 --resume", &out), 0) << out;
+  ASSERT_FALSE(straight.empty());
+  EXPECT_EQ(param(ck / "last.safetensors", "context.3.weight"), straight);
+  EXPECT_EQ(param(ck / "last.safetensors", "adam.v.context.3.weight"), straight_v);
+  // The validation records of a synth set split the occluded pixels by the frame.
+  std::ifstream log(d / "run" / "log.jsonl");
+  int vals = 0;
+  for (std::string line; std::getline(log, line);) {
+    auto j = nlohmann::json::parse(line);
+    if (j["type"] != "val") continue;
+    ++vals;
+    for (const char* k : {"epe", "epe_noc", "epe_occ", "epe_oof", "epe_occ_in"})
+      EXPECT_TRUE(j.contains(k) && (j[k].is_number() || j[k].is_null())) << k << ": " << line;
+    EXPECT_TRUE(j["epe_oof"].is_number()) << line;
+  }
+  EXPECT_GE(vals, 2);
 }
 
 TEST(TrainCli, StepDumpRoundTrip) {
