@@ -279,21 +279,4 @@ occ::tools::Registration reg(
     },
     run_train);
 
-std::string g_log, g_prefix;
-occ::tools::Registration plot_reg(
-    [](CLI::App& app) {
-      auto* s =
-          app.add_subcommand("plot", "PNG plots of a training log (loss terms, validation EPE)");
-      s->add_option("log", g_log, "log.jsonl of a run")->required();
-      s->add_option("-o,--out", g_prefix, "Output prefix (default: beside the log)");
-      return s;
-    },
-    [] {
-      std::filesystem::path prefix = g_prefix.empty()
-                                         ? std::filesystem::path(g_log).parent_path() / "plot"
-                                         : std::filesystem::path(g_prefix);
-      for (auto& p : occ::train::plot_log(g_log, prefix)) fmt::print("{}\n", p.string());
-      return 0;
-    });
-
 }  // namespace

@@ -288,6 +288,9 @@ TEST_F(ReadmeRuns, EveryTableRowRunsAtATinySize) {
        [&] {
          sh("plot " + d("run/log.jsonl").string());
          exists(d("run/plot_loss.png"));
+         sh("plot --compare a=" + d("run").string() + " b=" + d("run/log.jsonl").string() +
+            " --out " + d("compare.png").string());
+         exists(d("compare.png"));
        }},
       {"render",
        [&] {
