@@ -69,14 +69,35 @@ branch() {
   cp -r "$from" "$to.tmp"
   mv "$to.tmp" "$to"
 }
+# lane SEED BDW: the four rows of one BDW value, which share nothing with the other four.
+lane() {
+  local seed=$1 b=$2 o
+  train "$seed" "$b" 0 0 1
+  branch "$seed" "bdw$b-occ0-inp0" "bdw$b-occ1-inp0"
+  for o in 0 1; do train "$seed" "$b" "$o" 0 2; done
+  for o in 0 1; do branch "$seed" "bdw$b-occ$o-inp0" "bdw$b-occ$o-inp1"; done
+  for m in 0 1 2 3; do train "$seed" "$b" $((m & 1)) $((m >> 1)) 3; done
+}
+# Two lanes side by side, one lavapipe thread each: on 2 cores that trains ~1.75x the steps
+# of one process on two threads (docs/TRAINING.md), and the rows stay bit-identical.
+lanes=${LANES:-2}
 start=$(date +%s)
-for seed in $seeds; do
-  for b in 0 1; do train "$seed" "$b" 0 0 1; done
-  for b in 0 1; do branch "$seed" "bdw$b-occ0-inp0" "bdw$b-occ1-inp0"; done
-  for b in 0 1; do for o in 0 1; do train "$seed" "$b" "$o" 0 2; done; done
-  for b in 0 1; do for o in 0 1; do
-    branch "$seed" "bdw$b-occ$o-inp0" "bdw$b-occ$o-inp1"
-  done; done
-  for m in 0 1 2 3 4 5 6 7; do train "$seed" $((m & 1)) $(((m >> 1) & 1)) $(((m >> 2) & 1)) 3; done
+jobs=()
+for seed in $seeds; do for b in 0 1; do jobs+=("$seed $b"); done; done
+failed() {
+  echo "ablation: a lane failed (its log: $out/lane-*.log); stopping the others" >&2
+  kill $(jobs -rp) 2>/dev/null
+  wait
+  exit 1
+}
+for j in "${jobs[@]}"; do
+  while [ "$(jobs -rp | wc -l)" -ge "$lanes" ]; do wait -n || failed; done
+  echo "ablation: lane seed ${j% *}, bdw ${j#* } (log $out/lane-${j/ /-}.log)"
+  # shellcheck disable=SC2086
+  (
+    [ "$lanes" -gt 1 ] && export LP_NUM_THREADS=1
+    lane $j
+  ) > "$out/lane-${j/ /-}.log" 2>&1 &
 done
+while [ "$(jobs -rp | wc -l)" -gt 0 ]; do wait -n || failed; done
 echo "ablation: all rows trained ($(( ($(date +%s) - start) / 60 )) minutes this run); checkpoints under $out/runs"
