@@ -26,9 +26,7 @@ std::pair<std::string, fs::path> labelled_log(const std::string& arg) {
   const size_t eq = arg.find('=');
   const bool labelled = eq != std::string::npos && eq > 0 && arg.find('/') > eq;
   fs::path path = labelled ? fs::path(arg.substr(eq + 1)) : fs::path(arg);
-  if (fs::is_directory(path)) path /= "log.jsonl";
-  if (!fs::exists(path))
-    throw std::runtime_error(fmt::format("{}: no training log there", path.string()));
+  if (fs::is_directory(path)) path /= "log.jsonl";  // a missing log is named when it is read
   return {labelled ? arg.substr(0, eq) : arg, path};
 }
 
