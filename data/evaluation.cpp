@@ -23,6 +23,9 @@ nlohmann::json fields(const FlowMetrics& m, const FlowMetrics& zero, double seco
   j["fl_all"] = num_or_null(kitti && m.n_valid > 0, m.fl_all);
   j["zero_epe"] = num_or_null(zero.n_valid > 0, zero.epe);
   j["valid_pixels"] = m.n_valid;
+  // How many pixels each class holds: what a class's EPE stands on.
+  j["occ_pixels"] = m.has_occ ? nlohmann::json(m.n_occ) : nlohmann::json(nullptr);
+  j["oof_pixels"] = m.has_oof ? nlohmann::json(m.n_oof) : nlohmann::json(nullptr);
   j["seconds"] = seconds;
   return j;
 }

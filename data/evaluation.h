@@ -48,11 +48,12 @@ Evaluation evaluate_dataset(const Dataset& ds, const std::string& dataset_kind,
                             const std::function<void(size_t, size_t)>& progress = {});
 
 // {"dataset", "method", "pairs": [{"name", "epe", "epe_noc", "epe_occ", "epe_oof",
-// "epe_occ_in", "fl_all", "zero_epe", "valid_pixels", "seconds"}], "overall": {the same
-// fields but "name"}}. epe_noc / epe_occ are null where the dataset has no occlusion mask
-// (or the mask leaves that class empty), epe_oof / epe_occ_in where it has no out-of-frame
-// mask (synth and layered sets have one),
-// fl_all is null unless the dataset is KITTI; every EPE is null over 0 valid pixels.
+// "epe_occ_in", "fl_all", "zero_epe", "valid_pixels", "occ_pixels", "oof_pixels",
+// "seconds"}], "overall": {the same fields but "name"}}. occ_pixels / oof_pixels count the
+// valid pixels of those classes (null without the mask). epe_noc / epe_occ are null where the
+// dataset has no occlusion mask (or the mask leaves that class empty), epe_oof / epe_occ_in where
+// it has no out-of-frame mask (synth and layered sets have one), fl_all is null unless the dataset
+// is KITTI; every EPE is null over 0 valid pixels.
 nlohmann::json evaluation_json(const Evaluation& e);
 // A Markdown table: one row per pair and the overall row.
 std::string evaluation_markdown(const Evaluation& e);

@@ -149,9 +149,9 @@ TEST_F(EvalCli, GroundTruthAndTheJsonSchemaOnSynth) {
       eval("--dataset synth --root " + q(dir / "synth") + " --method gt --max-pairs 2");
   ASSERT_TRUE(j.is_object()) << last;
   const std::set<std::string> top = {"dataset", "method", "pairs", "overall"};
-  const std::set<std::string> fields = {"epe",      "epe_noc",    "epe_occ",
-                                        "epe_oof",  "epe_occ_in", "fl_all",
-                                        "zero_epe", "seconds",    "valid_pixels"};
+  const std::set<std::string> fields = {"epe",          "epe_noc",    "epe_occ",   "epe_oof",
+                                        "epe_occ_in",   "fl_all",     "zero_epe",  "seconds",
+                                        "valid_pixels", "occ_pixels", "oof_pixels"};
   std::set<std::string> keys;
   for (auto it = j.begin(); it != j.end(); ++it) keys.insert(it.key());
   EXPECT_EQ(keys, top);
@@ -175,6 +175,17 @@ TEST_F(EvalCli, GroundTruthAndTheJsonSchemaOnSynth) {
   EXPECT_EQ(j["overall"]["epe_noc"].get<double>(), 0.0);  // synth has occlusion masks
   EXPECT_EQ(j["overall"]["epe_oof"].get<double>(), 0.0);  // and out-of-frame masks
   EXPECT_EQ(j["overall"]["epe_occ_in"].get<double>(), 0.0);
+  // The class counts add up: out of frame is part of occluded, both part of valid.
+  size_t occ_px = 0, oof_px = 0, valid_px = 0;
+  for (const auto& p : j["pairs"]) {
+    occ_px += p["occ_pixels"].get<size_t>();
+    oof_px += p["oof_pixels"].get<size_t>();
+    valid_px += p["valid_pixels"].get<size_t>();
+  }
+  EXPECT_EQ(j["overall"]["occ_pixels"].get<size_t>(), occ_px);
+  EXPECT_EQ(j["overall"]["oof_pixels"].get<size_t>(), oof_px);
+  EXPECT_LE(oof_px, occ_px);
+  EXPECT_LT(occ_px, valid_px);
 }
 
 TEST_F(EvalCli, NoOcclusionMaskGivesNulls) {
@@ -187,6 +198,8 @@ TEST_F(EvalCli, NoOcclusionMaskGivesNulls) {
     EXPECT_TRUE((*r)["epe_occ"].is_null());
     EXPECT_TRUE((*r)["epe_oof"].is_null());
     EXPECT_TRUE((*r)["epe_occ_in"].is_null());
+    EXPECT_TRUE((*r)["occ_pixels"].is_null());
+    EXPECT_TRUE((*r)["oof_pixels"].is_null());
     EXPECT_TRUE((*r)["fl_all"].is_null());
   }
   // Overall is pixel-weighted: sum |gt| over both scenes / their valid pixels.
