@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
-# The ablation's inpainting panel (issue 33): one held-out layered pair predicted by the
-# rows with BDW and occlusion exclusion, without and with inpainting (seed SEED), each as
+# The ablation's inpainting panel (issue 33): one held-out layered pair predicted by two
+# rows that differ in inpainting alone (default: BDW on, exclusion off; seed SEED), each as
 # `occflow render`'s panel (frame | flow | ground truth | error | occlusion), at one colour
 # scale. The pair is the one with the most occluded pixels that stay in the frame (the
 # pixels inpainting is for), chosen from the ground truth alone, not from the results.
 # Writes OUT/panel/*.png; with ImageMagick installed, also the two rows stacked (doc image).
-# Usage: scripts/ablation_panel.sh [SEED]   (env: OUT=out/ablation, OCCFLOW_BIN)
+# Usage: scripts/ablation_panel.sh [SEED [ROW_WITHOUT ROW_WITH]]
+#        (rows as bdw1-occ0-inp0; env: OUT=out/ablation, OCCFLOW_BIN)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${OUT:-out/ablation}
 seed=${1:-1}
+without=${2:-bdw1-occ0-inp0}
+with=${3:-bdw1-occ0-inp1}
 B=${OCCFLOW_BIN:-build/occflow}
 runs="$out/runs/seed$seed"
 base="$out/eval-val-baselines.json"
@@ -31,7 +34,7 @@ d="$out/data/val/data"
 mkdir -p "$out/panel"
 echo "ablation_panel: pair $pair (max flow $maxflow px)"
 rows=()
-for r in bdw1-occ1-inp0 bdw1-occ1-inp1; do
+for r in "$without" "$with"; do
   ck="$runs/$r/checkpoints/last.safetensors"
   [ -f "$ck" ] || { echo "ablation_panel: $ck missing" >&2; exit 1; }
   $B infer --model "$ck" "$d/${pair}_img1.ppm" "$d/${pair}_img2.ppm" -o "$out/panel/$r.flo" > /dev/null
@@ -41,11 +44,11 @@ for r in bdw1-occ1-inp0 bdw1-occ1-inp1; do
 done
 if command -v convert > /dev/null; then
   convert \( "${rows[0]}" -filter point -resize 200% -background white -gravity north \
-      -splice 0x26 -pointsize 20 -annotate +0+3 "BDW + occlusion exclusion, no inpainting" \) \
+      -splice 0x26 -pointsize 20 -annotate +0+3 "$without: no inpainting" \) \
     \( "${rows[1]}" -filter point -resize 200% -background white -gravity north \
-      -splice 0x26 -pointsize 20 -annotate +0+3 "BDW + occlusion exclusion + inpainting" \) \
-    -append "$out/panel/inpainting-seed$seed.png"
-  echo "ablation_panel: wrote $out/panel/inpainting-seed$seed.png (top: without inpainting)"
+      -splice 0x26 -pointsize 20 -annotate +0+3 "$with: inpainting" \) \
+    -append "$out/panel/inpainting-seed$seed-$without.png"
+  echo "ablation_panel: wrote $out/panel/inpainting-seed$seed-$without.png (top: without inpainting)"
 else
   echo "ablation_panel: wrote ${rows[*]} (ImageMagick's convert stacks them)"
 fi
