@@ -4,17 +4,15 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "train/chart.h"
+#include "train/run_log.h"
 
 namespace occ::train {
 
 std::vector<std::filesystem::path> plot_log(const std::filesystem::path& log,
                                             const std::filesystem::path& prefix) {
-  std::ifstream f(log);
-  if (!f) throw std::runtime_error(fmt::format("{}: cannot open the training log", log.string()));
   std::vector<Series> loss = {{"total", {0, 0, 0}, {}},
                               {"photo", {200, 80, 0}, {}},
                               {"lambda_c x census", {0, 150, 0}, {}},
@@ -26,17 +24,8 @@ std::vector<std::filesystem::path> plot_log(const std::filesystem::path& log,
                              {"EPE out of frame", {0, 150, 0}, {}}};
   std::vector<Series> frame = {{"out of frame", {0, 0, 200}, {}}};
   double zero_epe = NAN;
-  std::string line;
-  int lineno = 0, train_records = 0;
-  while (std::getline(f, line)) {
-    ++lineno;
-    if (line.empty()) continue;
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(line);
-    } catch (const std::exception&) {
-      throw std::runtime_error(fmt::format("{}:{}: not a JSON line", log.string(), lineno));
-    }
+  int train_records = 0;
+  for_each_record(log, [&](const nlohmann::json& j) {
     std::string type = j.value("type", "");
     double step = j.value("step", 0.0);
     auto num = [&](const char* k) {
@@ -57,7 +46,7 @@ std::vector<std::filesystem::path> plot_log(const std::filesystem::path& log,
       val[3].pts.push_back({step, num("epe_oof")});
       if (std::isfinite(num("zero_epe"))) zero_epe = num("zero_epe");  // one set: a constant
     }
-  }
+  });
   if (!train_records)
     throw std::runtime_error(fmt::format("{}: no training records to plot", log.string()));
   std::vector<std::filesystem::path> out;

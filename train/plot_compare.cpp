@@ -4,12 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
 #include "train/chart.h"
+#include "train/run_log.h"
 
 namespace occ::train {
 namespace {
@@ -20,23 +20,13 @@ struct Curve {
 };
 
 Curve read_curve(const std::filesystem::path& log, const std::string& metric) {
-  std::ifstream f(log);
-  if (!f) throw std::runtime_error(fmt::format("{}: cannot open the training log", log.string()));
   Curve c;
-  std::string line;
-  for (int lineno = 1; std::getline(f, line); ++lineno) {
-    if (line.empty()) continue;
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(line);
-    } catch (const std::exception&) {
-      throw std::runtime_error(fmt::format("{}:{}: not a JSON line", log.string(), lineno));
-    }
-    if (j.value("type", "") != "val" || !j.contains("step") || !j["step"].is_number()) continue;
+  for_each_record(log, [&](const nlohmann::json& j) {
+    if (j.value("type", "") != "val" || !j.contains("step") || !j["step"].is_number()) return;
     if (j.contains(metric) && j[metric].is_number())
       c.by_step[j["step"].get<double>()] = j[metric].get<double>();
     if (j.contains("zero_epe") && j["zero_epe"].is_number()) c.zero_epe = j["zero_epe"];
-  }
+  });
   if (c.by_step.empty())
     throw std::runtime_error(
         fmt::format("{}: no validation record with '{}' to plot", log.string(), metric));

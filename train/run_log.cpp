@@ -21,4 +21,21 @@ void RunLog::write(const nlohmann::json& record) {
         fmt::format("{}: cannot write the training log (disk full or read-only?)", path_.string()));
 }
 
+void for_each_record(const std::filesystem::path& log,
+                     const std::function<void(const nlohmann::json&)>& fn) {
+  std::ifstream f(log);
+  if (!f) throw std::runtime_error(fmt::format("{}: cannot open the training log", log.string()));
+  std::string line;
+  for (int lineno = 1; std::getline(f, line); ++lineno) {
+    if (line.empty()) continue;
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(line);
+    } catch (const std::exception&) {
+      throw std::runtime_error(fmt::format("{}:{}: not a JSON line", log.string(), lineno));
+    }
+    fn(j);
+  }
+}
+
 }  // namespace occ::train

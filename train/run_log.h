@@ -3,6 +3,7 @@
 // fields), flushed after every record so a killed run keeps what it logged.
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -19,5 +20,10 @@ class RunLog {
   std::filesystem::path path_;
   std::ofstream out_;
 };
+
+// Calls fn with each record of a log, in order (blank lines skipped). Throws
+// std::runtime_error naming the file when it cannot be opened, or the line that is not JSON.
+void for_each_record(const std::filesystem::path& log,
+                     const std::function<void(const nlohmann::json&)>& fn);
 
 }  // namespace occ::train
