@@ -46,6 +46,8 @@ struct Case {
                               // small planes (Conv2dTuning::pack_flat = false)
   bool scalar_store = false;  // the conv kernel stores pixel by pixel even where a row's 4
                               // are aligned (Conv2dTuning::conv_vec4_store = false)
+  bool dil_spec = false;      // a dilated conv's rate is a specialisation constant of its own
+                              // pipeline (Conv2dTuning::dil_shared = false)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -53,17 +55,17 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout,
-                     c.p.k, c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
-                     c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
-                     c.acc ? " acc" : "",
-                     c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
-                     c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
-                     c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
-                     c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
-                     c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
-                     c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "",
-                     c.grid_pack ? " grid-pack" : "", c.scalar_store ? " scalar-store" : "");
+  return fmt::format(
+      "x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k, c.p.stride,
+      c.p.dilation, c.p.lrelu ? " lrelu" : "",
+      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "", c.acc ? " acc" : "",
+      c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
+      c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
+      c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
+      c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
+      c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
+      c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "", c.grid_pack ? " grid-pack" : "",
+      c.scalar_store ? " scalar-store" : "", c.dil_spec ? " dil-spec" : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -195,6 +197,17 @@ std::vector<Case> cases(bool quick) {
       v.push_back(c);
     }
   }
+  // Dilated convs read the rate from the push constants by default (every rate one
+  // pipeline); the same with the rate a specialisation constant: rows and pixels of a lane
+  // interleaved by the rate, partial row blocks, rates past the map, a 5x5 kernel.
+  for (Case c : {Case{{2, 4, 7, 5}, 5, P{3, 1, 16, true}, 1, 1, true, true},
+                 Case{{2, 16, 33, 17}, 20, P{3, 1, 4, true}, 0, 2, true},
+                 Case{{2, 7, 13, 15}, 9, P{5, 1, 2, false}, 2, 2, true},
+                 Case{{2, 9, 33, 17}, 6, P{3, 1, 8, true}, 0, 3, false}}) {
+    if (quick && c.p.dilation != 4) continue;
+    c.dil_spec = true;
+    v.push_back(c);
+  }
   // Small planes packed by the 2-D grid (the flat range is the default there): 1 and 4
   // pixels a fetch, a mirror, stride 2 (grad-input's zero-inserted packing), dilated.
   for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
@@ -303,6 +316,7 @@ void run_case(SuiteRun& run, const Case& c) {
   if (c.gw_row) t.gw_all_rows = false;
   if (c.grid_pack) t.pack_flat = false;
   if (c.scalar_store) t.conv_vec4_store = false;
+  if (c.dil_spec) t.dil_shared = false;
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

@@ -91,9 +91,9 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
             const occ::MemoryReport& mem) {
   fmt::print(
       "device: {}\nhost: {}\n{} {} batch {} {}x{}: median {:.1f} ms ({:.3f} steps/s); build {:.0f} "
-      "ms, first run {:.0f} ms\n",
+      "ms ({} pipelines), first run {:.0f} ms\n",
       ctx.info().name, occ::tools::host_cpu(), what, b.preset, b.batch, h, w, t.median_ms,
-      1000.0 / t.median_ms, t.build_ms, t.first_ms);
+      1000.0 / t.median_ms, t.build_ms, ctx.pipelines(), t.first_ms);
   constexpr double MiB = 1024.0 * 1024.0;
   fmt::print(
       "memory: activations {:.0f} MiB (planned peak; {:.0f} MiB without reuse), {:.0f} MiB "
@@ -128,6 +128,7 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
                         {"h", h},
                         {"w", w},
                         {"median_step_ms", t.median_ms},
+                        {"pipelines", ctx.pipelines()},
                         {"steps_per_s", 1000.0 / t.median_ms},
                         {"activation_peak_bytes", mem.planned_peak},
                         {"gflop", gflop},

@@ -360,6 +360,10 @@ Context::Context(const ContextOptions& opts) {
                validation_ ? ", validation on" : "", min_limits_ ? ", minimum limits" : "");
 }
 
+size_t Context::pipelines() const {
+  return kernels_->size();
+}
+
 Context::~Context() {
   if (device_) vkDeviceWaitIdle(device_);
   kernels_.reset();

@@ -85,6 +85,7 @@ class Context {
   bool shader_int64() const { return shader_int64_; }
   VkPipelineCache pipeline_cache() const { return pipeline_cache_; }
   KernelCache& kernels() { return *kernels_; }
+  size_t pipelines() const;  // distinct compute pipelines made so far
   VkCommandPool command_pool() const { return command_pool_; }
 
   // The tuning of one op family, chosen once per context: made by T::for_device(*this) at

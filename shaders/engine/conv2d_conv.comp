@@ -29,6 +29,8 @@ layout(local_size_x = 8) in;
 #define MAXR 8
 layout(constant_id = 0) const int K = 3;
 layout(constant_id = 1) const int STRIDE = 1;
+// DIL 0: the dilation is the push constant's dil, so that the dilated convs of every
+// rate share one pipeline (fewer pipelines to build; the index arithmetic is not the cost).
 layout(constant_id = 2) const int DIL = 1;
 layout(constant_id = 3) const int P = 4;
 layout(constant_id = 4) const int M = 2;
@@ -61,6 +63,7 @@ layout(push_constant) uniform PC {
   uint has_bias, lrelu;  // Y = lrelu?(conv + bias? + (ACCUM ? Y : 0))
   uint x_sncb;  // channel blocks a sample of XP holds (ncb, or more in a dense block's mirror)
   uint n_inv, slots;  // column blocks a row; slots in all (n * nby * n_inv)
+  uint dil;  // the dilation where DIL is 0
 } pc;
 
 
@@ -84,15 +87,16 @@ void main() {
   const bool live = slot < pc.slots;
   const uint sl = live ? slot : pc.slots - 1u;
   const uint inv = sl % pc.n_inv, rowblk = sl / pc.n_inv;
+  const uint dil = DIL > 0 ? uint(DIL) : pc.dil;
   // Pixel j of this lane is x0 + j * PSTEP.
-  const uint PSTEP = STRIDE == 1 ? uint(DIL) : 1u;
-  const uint x0 = STRIDE == 1 ? (inv / uint(DIL)) * uint(P * DIL) + inv % uint(DIL) : inv * uint(P);
+  const uint PSTEP = STRIDE == 1 ? dil : 1u;
+  const uint x0 = STRIDE == 1 ? (inv / dil) * uint(P) * dil + inv % dil : inv * uint(P);
   const uint ob = gl_WorkGroupID.z;
   const uint n = rowblk / pc.nby, by = rowblk - n * pc.nby;
   // Rows like pixels: stride 1 takes rows oy0 + r * DIL, so the kernel rows of the R output
   // rows share R + K - 1 loaded input rows.
-  const uint RSTEP = STRIDE == 1 ? uint(DIL) : 1u;
-  const uint oy0 = STRIDE == 1 ? (by / uint(DIL)) * uint(R * DIL) + by % uint(DIL) : by * uint(R);
+  const uint RSTEP = STRIDE == 1 ? dil : 1u;
+  const uint oy0 = STRIDE == 1 ? (by / dil) * uint(R) * dil + by % dil : by * uint(R);
   const uint plane = pc.hp * pc.wp;
 
   float acc[MAXR][MAXP][MAXC];
@@ -109,7 +113,7 @@ void main() {
       float xin[MAXR + MAXK - 1][MAXP + MAXK - 1][8];
       [[unroll]] for (int t = 0; t < R + K - 1; ++t)
         [[unroll]] for (int m = 0; m < P + K - 1; ++m)
-          load8_XP(cbase + uint(t * DIL) * pc.wp + uint(m * DIL), xin[t][m]);
+          load8_XP(cbase + uint(t) * dil * pc.wp + uint(m) * dil, xin[t][m]);
       // Every weight of this channel block: (tap, mm) -> the 8 input channels of output
       // channel 8 mm + lane.
       float wv[MAXK * MAXK][MAXM][8];
@@ -141,7 +145,7 @@ void main() {
         [[unroll]] for (int r = 0; r < R; ++r) {
           float xv[MAXP][8];
           [[unroll]] for (int j = 0; j < P; ++j)
-            load8_XP(cbase + uint(STRIDE * r + ky * DIL) * pc.wp + uint(STRIDE * j + kx * DIL), xv[j]);
+            load8_XP(cbase + (uint(STRIDE * r) + uint(ky) * dil) * pc.wp + uint(STRIDE * j) + uint(kx) * dil, xv[j]);
           [[unroll]] for (int mm = 0; mm < M; ++mm) {
             [[unroll]] for (int c = 0; c < CU; ++c) {
 #define LANE(L)                                                                  \

@@ -30,8 +30,9 @@ TEST(BenchCli, TrainWritesTheStepJsonAndEveryDispatch) {
   EXPECT_NE(r.out.find("GFLOP/s"), std::string::npos) << r.out;
   const nlohmann::json j = read_json(js);
   for (const char* k : {"device", "preset", "batch", "h", "w", "median_step_ms", "steps_per_s",
-                        "segments", "gflop"})
+                        "segments", "gflop", "pipelines"})
     EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_GT(j["pipelines"].get<int>(), 10);  // the step's distinct kernels
   EXPECT_EQ(j["preset"], "lite");
   EXPECT_EQ(j["h"], 64);
   EXPECT_GT(j["median_step_ms"].get<double>(), 0.0);

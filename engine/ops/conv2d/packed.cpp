@@ -162,13 +162,15 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
       // The shader's VEC4_STORE: a lane's 4 pixels of a row consecutive and 4-aligned in Y.
       const bool v4 = t.conv_vec4_store && g.P == 4 && (g.stride == 2 || g.dil == 1) &&
                       g.wo % 4 == 0 && vo.off % 4 == 0 && vo.cs % 4 == 0 && vo.ns % 4 == 0;
+      // The shader's DIL: 0 reads the dilation from the push constants.
+      const int spec_dil = g.dil > 1 && t.dil_shared ? 0 : g.dil;
       const Kernel& k = ctx.kernels().get(
           engine_shaders()["conv2d_conv"], 4,
-          {g.k, g.stride, g.dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0}, 0b0011);
+          {g.k, g.stride, spec_dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0}, 0b0011);
       struct {
         uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
         uint32_t ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
-        uint32_t has_bias, lrelu, x_sncb, n_inv, slots;
+        uint32_t has_bias, lrelu, x_sncb, n_inv, slots, dil;
       } pc{bind_offset(ctx, px) / 8,
            bind_offset(ctx, pw) / 8,
            bind_offset(ctx, bb),
@@ -189,7 +191,8 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
            lrelu && last ? 1u : 0u,
            pre ? sample_blocks(px) : nc,
            g.n_inv,
-           slots};
+           slots,
+           uint32_t(g.dil)};
       rec.dispatch(k, {in_texels4(px), in_texels4(pw), in(bb), out(d)}, pc, grid.x, grid.y, nb);
     }
   }

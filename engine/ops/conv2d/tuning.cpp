@@ -77,6 +77,8 @@ void Conv2dTuning::apply(std::string_view overrides) {
       pack_flat = flag();
     else if (key == "conv_vec4_store")
       conv_vec4_store = flag();
+    else if (key == "dil_shared")
+      dil_shared = flag();
     else if (key == "gw_all_rows")
       gw_all_rows = flag();
     else if (key == "gw_stacked")
@@ -103,11 +105,12 @@ void Conv2dTuning::apply(std::string_view overrides) {
 std::string Conv2dTuning::str() const {
   return fmt::format(
       "packed={},mirrors={},share_packed_weights={},pack_vec4={},pack_flat={},"
-      "conv_vec4_store={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},tile_p={},"
+      "conv_vec4_store={},dil_shared={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},tile_p={}"
+      ","
       "tile_r={},tile_m={},max_packed_bytes={},max_grid_x={}",
       int(packed), int(mirrors), int(share_packed_weights), int(pack_vec4), int(pack_flat),
-      int(conv_vec4_store), int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p, tile_p, tile_r,
-      tile_m, max_packed_bytes, max_grid_x);
+      int(conv_vec4_store), int(dil_shared), int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p,
+      tile_p, tile_r, tile_m, max_packed_bytes, max_grid_x);
 }
 
 const Conv2dTuning& conv2d_tuning(Context& ctx) {

@@ -27,6 +27,9 @@ struct Conv2dTuning {
   bool pack_vec4 = true, pack_flat = true;
   // The conv kernel stores a lane's 4 consecutive outputs as one vec4 where aligned.
   bool conv_vec4_store = true;
+  // Dilated convs (dilation > 1) of every rate share one pipeline a tile, the dilation a
+  // push constant; off, each rate is its own specialisation (more pipelines to build).
+  bool dil_shared = true;
   // Grad-weight: a 3x3 stride-1 conv's workgroups take all 3 kernel rows; lanes take
   // stacks of rows; slots a lane an iteration (1-4; 1 keeps the row-by-row loop where rows
   // fill the lanes); pixels a lane (P).
