@@ -2,6 +2,7 @@
 // forward, losses, backward, Adam, read-back) or of one inference, after warm-up, with the
 // per-segment GPU time from timestamps. Random inputs; measures, asserts nothing.
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <chrono>
@@ -25,7 +26,7 @@ namespace {
 
 struct BenchFlags {
   std::string preset = "lite", size = "128x128", device, json, switches, dispatch_csv, conv_tuning;
-  int batch = 4, warmup = 2, repeats = 5, kernels = 0;
+  int batch = 4, warmup = 2, repeats = 5, kernels = 0, pipelines = 0;
   bool by_segment = false, mpi = false;
 } b;
 
@@ -172,6 +173,20 @@ void report_kernels(const std::vector<occ::DispatchTime>& d) {
                rows[i].second.n, 100.0 * rows[i].second.ms / std::max(total, 1e-9));
 }
 
+// The N slowest pipeline builds of the context (vkCreateComputePipelines' own time; they
+// run side by side, so the graph build is about their sum over the pool's threads).
+void report_pipelines(occ::Context& ctx) {
+  if (b.pipelines <= 0) return;
+  const auto v = ctx.kernels().build_times();
+  double total = 0;
+  for (const auto& p : v) total += p.ms;
+  fmt::print("\n{} pipelines, {:.0f} ms of builds in all\n", v.size(), total);
+  fmt::print("{:<52} {:>10}\n", "pipeline (shader: specialisation constants)", "build ms");
+  for (int i = 0; i < b.pipelines && i < int(v.size()); ++i)
+    fmt::print("{:<52} {:>10.1f}\n", fmt::format("{}: {}", v[i].name, fmt::join(v[i].spec, " ")),
+               v[i].ms);
+}
+
 template <class Build, class Step, class Segs>
 Timing measure(Build build, Step step, Segs segs) {
   using Clock = std::chrono::steady_clock;
@@ -274,6 +289,7 @@ int run_bench_train() {
         comm.size(), n, m, 100.0 * m / t.median_ms, double(comm_bytes) * 1e-6);
   }
   report_kernels(sg->graph().dispatch_times());
+  report_pipelines(ctx);
   return 0;
 }
 
@@ -306,6 +322,7 @@ int run_bench_infer() {
       [&] { return g->segment_times(); });
   report(ctx, t, "inference", h, w, g->memory_report());
   report_kernels(g->dispatch_times());
+  report_pipelines(ctx);
   return 0;
 }
 
@@ -321,6 +338,8 @@ void common(CLI::App* s) {
   s->add_option("--kernels", b.kernels,
                 "Also time every dispatch and list the N heaviest kernels (adds overhead)");
   s->add_flag("--by-segment", b.by_segment, "With --kernels: one row per segment and kernel");
+  s->add_option("--pipelines", b.pipelines,
+                "Also list the N slowest pipeline builds (where the build time goes)");
   s->add_option(
       "--dispatch-csv", b.dispatch_csv,
       "Time every dispatch and write the last run's as CSV (segment, kernel, workgroups, ms)");

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <chrono>
 #include <stdexcept>
 
 #include "engine/runtime/error.h"
@@ -99,10 +101,13 @@ const Kernel& KernelCache::get(const ShaderBlob& shader, uint32_t bindings,
       ci.stage.pSpecializationInfo = kp->spec.empty() ? nullptr : &si;
       ci.layout = kp->layout;
       VkPipeline p = VK_NULL_HANDLE;
+      const auto t0 = std::chrono::steady_clock::now();
       VkResult r = vkCreateComputePipelines(device_, pipeline_cache_, 1, &ci, nullptr, &p);
       if (r != VK_SUCCESS)
         throw VulkanError(r, fmt::format("creating the pipeline for shader '{}'", kp->name));
       kp->pipeline_ = p;
+      kp->build_ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       done->set_value();
     } catch (...) {
       done->set_exception(std::current_exception());
@@ -111,6 +116,18 @@ const Kernel& KernelCache::get(const ShaderBlob& shader, uint32_t bindings,
   const Kernel& ref = *k;
   kernels_.emplace(std::move(key), std::move(k));
   return ref;
+}
+
+std::vector<KernelCache::BuildTime> KernelCache::build_times() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<BuildTime> v;
+  for (auto& [key, k] : kernels_) {
+    k->wait();
+    v.push_back({k->name, k->spec, k->build_ms});
+  }
+  std::stable_sort(v.begin(), v.end(),
+                   [](const BuildTime& a, const BuildTime& b) { return a.ms > b.ms; });
+  return v;
 }
 
 }  // namespace occ

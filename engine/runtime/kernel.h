@@ -27,6 +27,7 @@ struct Kernel {
   const ShaderBlob* shader = nullptr;
   std::vector<int32_t> spec;
   uint32_t bindings = 0;
+  double build_ms = 0;      // vkCreateComputePipelines' time (set when built)
   uint32_t texel_mask = 0;  // bit i: binding i is a uniform texel buffer
   VkDescriptorSetLayout set_layout = VK_NULL_HANDLE;
   VkPipelineLayout layout = VK_NULL_HANDLE;
@@ -52,6 +53,14 @@ class KernelCache {
   const Kernel& get(const ShaderBlob& shader, uint32_t bindings,
                     const std::vector<int32_t>& spec = {}, uint32_t texel_mask = 0);
   size_t size() const { return kernels_.size(); }
+  // Every kernel made so far with its build time (waiting for the builds in flight),
+  // slowest first: where a graph's build goes (occflow bench --pipelines).
+  struct BuildTime {
+    std::string name;
+    std::vector<int32_t> spec;
+    double ms;
+  };
+  std::vector<BuildTime> build_times();
 
  private:
   using Key = std::tuple<const ShaderBlob*, uint32_t, std::vector<int32_t>, uint32_t>;

@@ -23,11 +23,21 @@ TEST(BenchCli, TrainWritesTheStepJsonAndEveryDispatch) {
   const auto js = dir / "bench.json", csv = dir / "dispatches.csv";
   CliResult r = run_occflow(
       fmt::format("bench train --preset lite --batch 1 --size 64x64 --warmup 1 --repeats 1 "
-                  "--json {} --dispatch-csv {}",
+                  "--json {} --dispatch-csv {} --pipelines 3",
                   q(js), q(csv)),
       dir);
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("GFLOP/s"), std::string::npos) << r.out;
+  // --pipelines 3: the count and the three slowest builds (the convs), each with its time.
+  const auto at = r.out.find(fmt::format(
+      "{} pipelines, ", nlohmann::json::parse(std::ifstream(js))["pipelines"].get<int>()));
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const std::string listed = r.out.substr(at);
+  size_t rows_listed = 0;
+  for (size_t p = listed.find("\nconv2d_"); p != std::string::npos;
+       p = listed.find("\nconv2d_", p + 1))
+    ++rows_listed;
+  EXPECT_EQ(rows_listed, 3u) << listed;
   const nlohmann::json j = read_json(js);
   for (const char* k : {"device", "preset", "batch", "h", "w", "median_step_ms", "steps_per_s",
                         "segments", "gflop", "pipelines"})
