@@ -129,6 +129,19 @@ float StageConfig::lr_at(int k) const {
   return float(lr * (lr_final + (1.0 - lr_final) * 0.5 * (1.0 + std::cos(M_PI * t))));
 }
 
+const std::vector<DatasetRef>& TrainConfig::train_of(size_t i) const {
+  return stages.at(i).train.empty() ? train : stages[i].train;
+}
+
+size_t TrainConfig::stage_at(int step) const {
+  int end = 0;
+  for (size_t i = 0; i < stages.size(); ++i) {
+    end += stages[i].steps;
+    if (step < end) return i;
+  }
+  return stages.empty() ? 0 : stages.size() - 1;
+}
+
 int TrainConfig::total_steps() const {
   int t = 0;
   for (const auto& s : stages) t += s.steps;
@@ -204,7 +217,7 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
       std::string p = fmt::format("stages[{}].", i);
       only(s, p,
            {"name", "steps", "lr", "lr_schedule", "lr_final", "refine", "bdw", "exclude_occlusion",
-            "inpainting", "lambdas"});
+            "inpainting", "lambdas", "train"});
       StageConfig st;
       st.name = fmt::format("stage{}", i + 1);
       field(s, p, "name", st.name);
@@ -224,6 +237,12 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
       field(s, p, "exclude_occlusion", st.exclude_occlusion);
       field(s, p, "inpainting", st.inpainting);
       if (s.contains("lambdas")) lambdas_from_json(s["lambdas"], p + "lambdas.", st.lambdas);
+      if (s.contains("train")) {
+        if (!s["train"].is_array())
+          throw ConfigError(fmt::format("config field '{}train' must be a list of datasets", p));
+        for (size_t k = 0; k < s["train"].size(); ++k)
+          st.train.push_back(dataset_from(s["train"][k], fmt::format("{}train[{}]", p, k)));
+      }
       c.stages.push_back(st);
     }
   }
@@ -246,7 +265,7 @@ json TrainConfig::to_json() const {
   json tr = json::array();
   for (const auto& d : train) tr.push_back(dataset_to(d));
   json st = json::array();
-  for (const auto& s : stages)
+  for (const auto& s : stages) {
     st.push_back({{"name", s.name},
                   {"steps", s.steps},
                   {"lr", s.lr},
@@ -257,6 +276,12 @@ json TrainConfig::to_json() const {
                   {"exclude_occlusion", s.exclude_occlusion},
                   {"inpainting", s.inpainting},
                   {"lambdas", lambdas_to_json(s.lambdas)}});
+    if (!s.train.empty()) {  // written only where set, so other configs read as before
+      json t = json::array();
+      for (const auto& d : s.train) t.push_back(dataset_to(d));
+      st.back()["train"] = t;
+    }
+  }
   return {{"model", m},
           {"train", tr},
           {"val", val.kind.empty() ? json(nullptr) : dataset_to(val)},
@@ -301,6 +326,13 @@ void TrainConfig::validate() const {
     if (train[i].max_pairs < 0)
       throw ConfigError(fmt::format("config field 'train[{}].max_pairs' must be >= 0", i));
   if (val.max_pairs < 0) throw ConfigError("config field 'val.max_pairs' must be >= 0");
+  for (size_t i = 0; i < stages.size(); ++i)
+    for (size_t k = 0; k < stages[i].train.size(); ++k) {
+      const DatasetRef& d = stages[i].train[k];
+      if (d.kind.empty() || d.root.empty() || d.max_pairs < 0)
+        throw ConfigError(fmt::format(
+            "config field 'stages[{}].train[{}]' needs a kind and a root (max_pairs >= 0)", i, k));
+    }
   if (train.empty()) throw ConfigError("config field 'train' names no dataset");
   for (size_t i = 0; i < train.size(); ++i)
     if (train[i].kind.empty() || train[i].root.empty())

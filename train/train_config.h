@@ -13,6 +13,15 @@ namespace occ::train {
 
 using Lambdas = loss::Lambdas;
 
+struct DatasetRef {
+  std::string kind;  // chairs | sintel-clean | sintel-final | kitti2012 | kitti2015 | middlebury |
+                     // frames | video | synth
+  std::string root;
+  std::string split = "train";
+  int max_pairs = 0;  // 0: all
+  bool operator==(const DatasetRef&) const = default;
+};
+
 struct StageConfig {
   std::string name;
   int steps = 0;
@@ -23,15 +32,11 @@ struct StageConfig {
   // the stage's first step down to lr * lr_final at its last, half a cosine).
   std::string lr_schedule = "constant";
   float lr_final = 0.1f;
+  // The stage's own training sets (a curriculum: later stages on other data); empty: the
+  // run's "train". The loader is rebuilt at the stage's first step, so a run resumed in
+  // the stage draws the same batches as a straight one.
+  std::vector<DatasetRef> train = {};
   float lr_at(int step_in_stage) const;
-};
-
-struct DatasetRef {
-  std::string kind;  // chairs | sintel-clean | sintel-final | kitti2012 | kitti2015 | middlebury |
-                     // frames | video | synth
-  std::string root;
-  std::string split = "train";
-  int max_pairs = 0;  // 0: all
 };
 
 struct AugmentConfig {
@@ -81,6 +86,10 @@ struct TrainConfig {
   nlohmann::json to_json() const;
   void validate() const;
   int total_steps() const;
+  // The sets stage `i` trains on (its own "train", else the run's).
+  const std::vector<DatasetRef>& train_of(size_t i) const;
+  // The stage that global step `step` belongs to (the last one past the end).
+  size_t stage_at(int step) const;
 };
 
 // The paper's schedule: stage 1 lr 1e-4 without refinement and occlusion exclusion,

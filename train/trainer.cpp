@@ -143,6 +143,7 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
   std::unique_ptr<Context> ctx;
   std::shared_ptr<const data::Dataset> train_set;
   std::unique_ptr<data::Loader> loader;
+  size_t loader_stage = cfg.stage_at(start);  // the stage whose sets the loader draws from
   std::unique_ptr<Validator> validator;
   on_every_rank(comm, [&] {
     if (comm.distributed()) share_cores(comm);
@@ -150,7 +151,7 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
     co.device = device_for_rank(cfg.device, comm);
     co.quiet = !root;
     ctx = std::make_unique<Context>(co);
-    train_set = open_training_set(cfg.train);
+    train_set = open_training_set(cfg.train_of(cfg.stage_at(start)));
     loader = std::make_unique<data::Loader>(train_set, loader_config(cfg, comm), uint64_t(start));
     if (root && !cfg.val.kind.empty())
       validator = std::make_unique<Validator>(*ctx, cfg.model, open_dataset_ref(cfg.val),
@@ -218,7 +219,19 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
       continue;
     }
     std::unique_ptr<StepGraph> sg;
+    // A stage on other sets than the last one's: a loader of its own from its first step.
+    const bool new_sets = cfg.train_of(si) != cfg.train_of(loader_stage);
+    loader_stage = si;
     on_every_rank(comm, [&] {
+      if (new_sets) {
+        loader.reset();
+        train_set = open_training_set(cfg.train_of(si));
+        loader =
+            std::make_unique<data::Loader>(train_set, loader_config(cfg, comm), uint64_t(global));
+        if (root && !quiet)
+          fmt::print(stderr, "\noccflow: stage {} trains on {} ({} pairs)\n", stage.name,
+                     train_set->name(), train_set->size());
+      }
       sg = std::make_unique<StepGraph>(*ctx, cfg, stage, loader->raw_h(), loader->raw_w(), &comm);
       if (prev) {
         copy_training_state(prev->graph(), sg->graph());

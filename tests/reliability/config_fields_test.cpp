@@ -52,6 +52,7 @@ TEST(ConfigFields, EveryTrainingFieldOfTheWrongTypeIsRefusedByName) {
   json j = base.to_json();
   j.erase("model");  // its own test below
   j["val"] = json{{"kind", "chairs"}, {"root", "r"}, {"split", "val"}, {"max_pairs", 4}};
+  j["stages"][1]["train"] = json::array({j["val"]});  // a stage's own sets (written where set)
   std::vector<std::pair<std::string, json>> fields;
   leaves(j, "", fields);
   ASSERT_GT(fields.size(), 30u);

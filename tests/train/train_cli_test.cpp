@@ -153,6 +153,52 @@ TEST(TrainCli, AStageRunResumedUnderLongerStagesIsTheStraightRun) {
   EXPECT_GE(vals, 2);
 }
 
+TEST(TrainCli, AStageOnItsOwnSetsTrainsOnThemAndResumesAsTheStraightRun) {
+  fs::path d = make_data();
+  const fs::path other = d / "synth-other";
+  if (!fs::exists(other / "synth.json")) {
+    ASSERT_EQ(sh(binary() + " synth --out " + other.string() + " --count 4 --size 80x80 --seed 11"),
+              0);
+  }
+  const std::string own = R"(, "train": [{"kind": "synth", "root": ")" + other.string() + R"("}])";
+  auto stages = [&](const std::string& stage2_extra) {
+    return R"([{"name": "stage1", "steps": 3, "lr": 1e-3},
+               {"name": "stage2", "steps": 3, "lr": 1e-3)" +
+           stage2_extra + "}]";
+  };
+  fs::path ck = d / "run" / "checkpoints";
+  std::string out;
+  fs::remove_all(d / "run");
+  ASSERT_EQ(sh(binary() + " train --quiet --config " + tiny_config(d, stages("")), &out), 0) << out;
+  const auto same_sets = param(ck / "last.safetensors", "context.3.weight");
+  fs::remove_all(d / "run");
+  const std::string cfg = tiny_config(d, stages(own));
+  ASSERT_EQ(sh(binary() + " train --config " + cfg, &out), 0) << out;
+  EXPECT_NE(out.find("stage stage2 trains on synth-train (4 pairs)"), std::string::npos) << out;
+  const auto straight = param(ck / "last.safetensors", "context.3.weight");
+  ASSERT_FALSE(straight.empty());
+  EXPECT_NE(straight, same_sets);  // stage 2 drew its batches from the other set
+  // Resumed at the boundary, and in the middle of stage 2: the same weights.
+  for (const char* first : {"3,0", "3,1"}) {
+    fs::remove_all(d / "run");
+    ASSERT_EQ(sh(binary() + " train --quiet --config " + cfg + " --steps " + first, &out), 0)
+        << out;
+    ASSERT_EQ(sh(binary() + " train --quiet --config " + cfg + " --steps 3,3 --resume", &out), 0)
+        << out;
+    EXPECT_EQ(param(ck / "last.safetensors", "context.3.weight"), straight) << first;
+  }
+  // The run's config keeps the stage's sets; a set without a root is refused by name.
+  std::ifstream written(d / "run" / "config.json");
+  const auto j = nlohmann::json::parse(written);
+  EXPECT_EQ(j["stages"][1]["train"][0]["root"], other.string());
+  EXPECT_FALSE(j["stages"][0].contains("train"));
+  EXPECT_NE(sh(binary() + " train --print-config --config " +
+                   tiny_config(d, stages(R"(, "train": [{"kind": "synth"}])")),
+               &out),
+            0);
+  EXPECT_NE(out.find("stages[1].train[0]"), std::string::npos) << out;
+}
+
 TEST(TrainCli, StepDumpRoundTrip) {
   // SPEC §8: inputs, outputs, masks, the five loss terms and every parameter's gradient,
   // with the configuration and switches in the metadata, plus the checkpoint it used.
