@@ -6,7 +6,10 @@ add_library(occflow_testing STATIC ${common_srcs})
 target_include_directories(occflow_testing PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(occflow_testing PUBLIC GTest::gtest)
 
-set(OCCFLOW_LVP_ICD /usr/share/vulkan/icd.d/lvp_icd.x86_64.json)
+# The lavapipe the suite runs on: Debian 12's Mesa 22.3, or another one's manifest
+# (-DOCCFLOW_LVP_ICD=$(scripts/mesa25.sh) runs it on Mesa 25.0.7; docs/BENCH.md).
+set(OCCFLOW_LVP_ICD /usr/share/vulkan/icd.d/lvp_icd.x86_64.json
+    CACHE FILEPATH "lavapipe's Vulkan ICD manifest for the test suite")
 # LP_NUM_THREADS=1: ctest -j$(nproc) runs a test a core, and two lavapipe thread pools on
 # the same cores slow each other about 2x (net and train side by side: 222 s with lavapipe's
 # default threads, 109 s with one each).
