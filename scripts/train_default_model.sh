@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Reproduces the shipped model, models/default.safetensors (docs/TRAINING.md, "The default
-# model"): fetches the photographs (scripts/fetch_photos.sh), generates the layered
-# training set and a held-out set of another seed, trains configs/default-model.json
-# (unsupervised, stage 1; rerunning resumes from the last checkpoint), exports the last
-# checkpoint's weights, then evaluates them on the shared real samples beside the
-# baselines (out/default-model/eval/*.md). Run it in the background:
+# model"): fetches the photographs and videos (scripts/fetch_photos.sh), generates the
+# layered training set and a held-out set of another seed, trains configs/default-model.json
+# (unsupervised, SPEC's stage-1 losses; its last two stages add opencv-doc's videos as real
+# footage; rerunning resumes from the last checkpoint), exports the last checkpoint's
+# weights, then evaluates them on the shared real samples beside the baselines
+# (out/default-model/eval/*.md). Run it in the background:
 #   nohup scripts/train_default_model.sh > out/default-model.log 2>&1 &
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,9 +18,13 @@ out=out/default-model
 [ -f $out/layered-val/layered.json ] ||
   $B layered --photos "$photos" --out $out/layered-val --count 48 --size 320x320 \
     --seed 1000003 --val-fraction 0
+# The config names the videos by a path inside the output folder (no user's home in it).
+mkdir -p $out
+ln -sfn "$photos/videos" $out/videos
 resume=()
 [ -f $out/run/checkpoints/last.safetensors ] && resume=(--resume)
-[ -f $out/run/done ] || { $B train --config configs/default-model.json "${resume[@]}" && touch $out/run/done; }
+# A finished run resumes into nothing (its last checkpoint is the last step).
+$B train --config configs/default-model.json "${resume[@]}"
 $B export $out/run/checkpoints/last.safetensors -o models/default.safetensors \
   --note "scripts/train_default_model.sh: configs/default-model.json, layered photo scenes"
 scripts/eval_real.sh models/default.safetensors $out/eval
