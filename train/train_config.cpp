@@ -30,6 +30,31 @@ json dataset_to(const DatasetRef& d) {
   return {{"kind", d.kind}, {"root", d.root}, {"split", d.split}, {"max_pairs", d.max_pairs}};
 }
 
+// A list of datasets (the run's "train", a stage's own); `path` names it in errors.
+std::vector<DatasetRef> datasets_from(const json& j, const std::string& path) {
+  if (!j.is_array())
+    throw ConfigError(fmt::format("config field '{}' must be a list of datasets", path));
+  std::vector<DatasetRef> v;
+  for (size_t i = 0; i < j.size(); ++i)
+    v.push_back(dataset_from(j[i], fmt::format("{}[{}]", path, i)));
+  return v;
+}
+
+json datasets_to(const std::vector<DatasetRef>& v) {
+  json a = json::array();
+  for (const auto& d : v) a.push_back(dataset_to(d));
+  return a;
+}
+
+void check_datasets(const std::vector<DatasetRef>& v, const std::string& path) {
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (v[i].max_pairs < 0)
+      throw ConfigError(fmt::format("config field '{}[{}].max_pairs' must be >= 0", path, i));
+    if (v[i].kind.empty() || v[i].root.empty())
+      throw ConfigError(fmt::format("config field '{}[{}]' needs a kind and a root", path, i));
+  }
+}
+
 }  // namespace
 
 std::vector<StageConfig> paper_stages(int s1, int s2, int s3) {
@@ -181,13 +206,7 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
       throw ConfigError(std::string("config field 'model': ") + e.what());
     }
   }
-  if (j.contains("train")) {
-    if (!j["train"].is_array())
-      throw ConfigError("config field 'train' must be a list of datasets");
-    c.train.clear();
-    for (size_t i = 0; i < j["train"].size(); ++i)
-      c.train.push_back(dataset_from(j["train"][i], fmt::format("train[{}]", i)));
-  }
+  if (j.contains("train")) c.train = datasets_from(j["train"], "train");
   if (j.contains("val")) {
     if (j["val"].is_null())
       c.val = {};
@@ -237,12 +256,7 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
       field(s, p, "exclude_occlusion", st.exclude_occlusion);
       field(s, p, "inpainting", st.inpainting);
       if (s.contains("lambdas")) lambdas_from_json(s["lambdas"], p + "lambdas.", st.lambdas);
-      if (s.contains("train")) {
-        if (!s["train"].is_array())
-          throw ConfigError(fmt::format("config field '{}train' must be a list of datasets", p));
-        for (size_t k = 0; k < s["train"].size(); ++k)
-          st.train.push_back(dataset_from(s["train"][k], fmt::format("{}train[{}]", p, k)));
-      }
+      if (s.contains("train")) st.train = datasets_from(s["train"], p + "train");
       c.stages.push_back(st);
     }
   }
@@ -262,8 +276,6 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
 json TrainConfig::to_json() const {
   json m = model.to_json();
   m["preset"] = model.preset;
-  json tr = json::array();
-  for (const auto& d : train) tr.push_back(dataset_to(d));
   json st = json::array();
   for (const auto& s : stages) {
     st.push_back({{"name", s.name},
@@ -276,14 +288,11 @@ json TrainConfig::to_json() const {
                   {"exclude_occlusion", s.exclude_occlusion},
                   {"inpainting", s.inpainting},
                   {"lambdas", lambdas_to_json(s.lambdas)}});
-    if (!s.train.empty()) {  // written only where set, so other configs read as before
-      json t = json::array();
-      for (const auto& d : s.train) t.push_back(dataset_to(d));
-      st.back()["train"] = t;
-    }
+    // Written only where set, so other configs read as before.
+    if (!s.train.empty()) st.back()["train"] = datasets_to(s.train);
   }
   return {{"model", m},
-          {"train", tr},
+          {"train", datasets_to(train)},
           {"val", val.kind.empty() ? json(nullptr) : dataset_to(val)},
           {"crop", {crop_h, crop_w}},
           {"margin", margin},
@@ -322,21 +331,11 @@ void TrainConfig::validate() const {
     throw ConfigError(fmt::format(
         "config fields 'batch' x 'crop' give {} x {} x {} = {} pixels a step; at most {} fit",
         batch, crop_h, crop_w, int64_t(batch) * crop_h * crop_w, kMaxBatchPixels));
-  for (size_t i = 0; i < train.size(); ++i)
-    if (train[i].max_pairs < 0)
-      throw ConfigError(fmt::format("config field 'train[{}].max_pairs' must be >= 0", i));
+  check_datasets(train, "train");
   if (val.max_pairs < 0) throw ConfigError("config field 'val.max_pairs' must be >= 0");
   for (size_t i = 0; i < stages.size(); ++i)
-    for (size_t k = 0; k < stages[i].train.size(); ++k) {
-      const DatasetRef& d = stages[i].train[k];
-      if (d.kind.empty() || d.root.empty() || d.max_pairs < 0)
-        throw ConfigError(fmt::format(
-            "config field 'stages[{}].train[{}]' needs a kind and a root (max_pairs >= 0)", i, k));
-    }
+    check_datasets(stages[i].train, fmt::format("stages[{}].train", i));
   if (train.empty()) throw ConfigError("config field 'train' names no dataset");
-  for (size_t i = 0; i < train.size(); ++i)
-    if (train[i].kind.empty() || train[i].root.empty())
-      throw ConfigError(fmt::format("config field 'train[{}]' needs a kind and a root", i));
   if (stages.empty()) throw ConfigError("config field 'stages' is empty");
   int64_t total = 0;
   for (size_t i = 0; i < stages.size(); ++i) {

@@ -151,7 +151,7 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
     co.device = device_for_rank(cfg.device, comm);
     co.quiet = !root;
     ctx = std::make_unique<Context>(co);
-    train_set = open_training_set(cfg.train_of(cfg.stage_at(start)));
+    train_set = open_training_set(cfg.train_of(loader_stage));
     loader = std::make_unique<data::Loader>(train_set, loader_config(cfg, comm), uint64_t(start));
     if (root && !cfg.val.kind.empty())
       validator = std::make_unique<Validator>(*ctx, cfg.model, open_dataset_ref(cfg.val),

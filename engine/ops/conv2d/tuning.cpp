@@ -105,9 +105,8 @@ void Conv2dTuning::apply(std::string_view overrides) {
 std::string Conv2dTuning::str() const {
   return fmt::format(
       "packed={},mirrors={},share_packed_weights={},pack_vec4={},pack_flat={},"
-      "conv_vec4_store={},dil_shared={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},tile_p={}"
-      ","
-      "tile_r={},tile_m={},max_packed_bytes={},max_grid_x={}",
+      "conv_vec4_store={},dil_shared={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},"
+      "tile_p={},tile_r={},tile_m={},max_packed_bytes={},max_grid_x={}",
       int(packed), int(mirrors), int(share_packed_weights), int(pack_vec4), int(pack_flat),
       int(conv_vec4_store), int(dil_shared), int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p,
       tile_p, tile_r, tile_m, max_packed_bytes, max_grid_x);
