@@ -48,6 +48,8 @@ struct Case {
                               // are aligned (Conv2dTuning::conv_vec4_store = false)
   bool dil_spec = false;      // a dilated conv's rate is a specialisation constant of its own
                               // pipeline (Conv2dTuning::dil_shared = false)
+  bool rows2 = false;         // the conv kernel's 4 x 2 tile even where a row's 4 pixels are
+                              // aligned (Conv2dTuning::rows4 = false: inference's tuning)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -55,17 +57,18 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format(
-      "x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k, c.p.stride,
-      c.p.dilation, c.p.lrelu ? " lrelu" : "",
-      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "", c.acc ? " acc" : "",
-      c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
-      c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
-      c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
-      c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
-      c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
-      c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "", c.grid_pack ? " grid-pack" : "",
-      c.scalar_store ? " scalar-store" : "", c.dil_spec ? " dil-spec" : "");
+  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout,
+                     c.p.k, c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
+                     c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
+                     c.acc ? " acc" : "",
+                     c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
+                     c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
+                     c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
+                     c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
+                     c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
+                     c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "",
+                     c.grid_pack ? " grid-pack" : "", c.scalar_store ? " scalar-store" : "",
+                     c.dil_spec ? " dil-spec" : "", c.rows2 ? " rows2" : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -197,6 +200,16 @@ std::vector<Case> cases(bool quick) {
       v.push_back(c);
     }
   }
+  // Widths that take rows of 4 pixels by default, on the 4 x 2 tile (inference's): through a
+  // mirror, stride 2, accumulating through a view, a lone narrow output block, 1x1.
+  for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
+                 Case{{2, 5, 9, 64}, 9, P{3, 2, 1, false}, 0, 1, true},
+                 Case{{1, 6, 5, 16}, 3, P{3, 1, 1, false}, 0, 2, false},
+                 Case{{3, 9, 4, 8}, 17, P{1, 1, 1, true}, 1, 1, true}}) {
+    if (quick && c.p.stride != 2) continue;
+    c.rows2 = true;
+    v.push_back(c);
+  }
   // Dilated convs read the rate from the push constants by default (every rate one
   // pipeline); the same with the rate a specialisation constant: rows and pixels of a lane
   // interleaved by the rate, partial row blocks, rates past the map, a 5x5 kernel.
@@ -317,6 +330,7 @@ void run_case(SuiteRun& run, const Case& c) {
   if (c.grid_pack) t.pack_flat = false;
   if (c.scalar_store) t.conv_vec4_store = false;
   if (c.dil_spec) t.dil_shared = false;
+  if (c.rows2) t.rows4 = false;
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

@@ -299,6 +299,7 @@ int run_bench_infer() {
   occ::ContextOptions co;
   co.device = b.device;
   occ::Context ctx(co);
+  occ::tools::use_inference_tuning(ctx);  // as infer's
   occ::tools::apply_conv_tuning(ctx, b.conv_tuning);
   auto cfg = occ::net::ModelConfig::preset_named(b.preset);
   std::unique_ptr<occ::Graph> g;

@@ -17,6 +17,7 @@
 #include "engine/io/safetensors.h"
 #include "net/inference.h"
 #include "tools/commands.h"
+#include "tools/conv_tuning_flag.h"
 #include "tools/default_model.h"
 #include "tools/eval_adapt.h"
 #include "tools/flow_tools.h"
@@ -97,6 +98,7 @@ int run_eval() {
     if (o.no_refine) po.refine = false;
     ctx = std::make_unique<Context>(po.context);
     if (counts.empty()) {
+      tools::use_inference_tuning(*ctx);
       pred = std::make_unique<net::FlowPredictor>(*ctx, o.model, po);
       jobs.push_back({model_name, [&](const data::Sample& s) {
                         net::FlowPrediction p =

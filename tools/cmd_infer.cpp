@@ -21,6 +21,7 @@
 #include "tools/arg_parse.h"
 #include "tools/cli_checks.h"
 #include "tools/commands.h"
+#include "tools/conv_tuning_flag.h"
 #include "tools/default_model.h"
 #include "tools/flow_tools.h"
 #include "tools/infer_adapt.h"
@@ -81,6 +82,7 @@ Model load_model(std::shared_ptr<const data::Dataset> pairs) {
   Model m;
   net::PredictorOptions po = predictor_options();
   m.ctx = std::make_unique<Context>(po.context);
+  if (o.adapt.steps == 0) tools::use_inference_tuning(*m.ctx);  // else the step's tiles
   m.adapter = tools::run_adaptation(*m.ctx, o.model, std::move(pairs), o.adapt, &m.adapted);
   if (m.adapted.interrupted) return m;
   if (m.adapter && !o.no_refine) po.refine = m.adapter->refine();

@@ -15,6 +15,7 @@
 #include "net/inference.h"
 #include "tools/cli_checks.h"
 #include "tools/commands.h"
+#include "tools/conv_tuning_flag.h"
 #include "tools/default_model.h"
 #include "tools/flow_tools.h"
 #include "viz/render.h"
@@ -92,6 +93,7 @@ int run_render() {
   co.quiet = true;
   Context ctx(co);
   if (predict) {
+    tools::use_inference_tuning(ctx);
     const std::string model = tools::resolve_model(g.model);
     net::FlowPredictor pred(ctx, model);
     const net::FlowPrediction p = pred.predict(tools::view(*img1), tools::view(*img2));

@@ -1,6 +1,7 @@
 #pragma once
 // The benches' --conv-tuning flag: the context's conv2d tuning with "key=value,..."
-// overrides (engine/ops/conv2d/tuning.h), for timing a variant against the default.
+// overrides (engine/ops/conv2d/tuning.h), for timing a variant against the default; and the
+// tuning of the commands that only predict.
 #include <string>
 
 #include "engine/ops/conv2d/tuning.h"
@@ -13,6 +14,12 @@ inline void apply_conv_tuning(Context& ctx, const std::string& overrides) {
   ops::Conv2dTuning t = ops::conv2d_tuning(ctx);
   t.apply(overrides);
   ctx.set_op_settings(t);
+}
+
+// A context that only predicts builds fewer conv pipelines (Conv2dTuning::for_inference):
+// infer, eval and render without adaptation, and bench infer, which times them.
+inline void use_inference_tuning(Context& ctx) {
+  ctx.set_op_settings(ops::Conv2dTuning::for_inference(ctx));
 }
 
 inline constexpr const char* kConvTuningHelp =

@@ -139,13 +139,13 @@ Packed sliced(const Packed& g1, int n, const Conv2dTuning& t) {
 // M = 1 for small cout); rows of 4 pixels (R = 2, P = 4) where a row's pixels are
 // adjacent, its width a multiple of 4 and its packed rows as wide as the 4 x 2 tile's (so
 // mirrors and grad-input's packed dy keep the columns grad-weight, 2 pixels a lane,
-// reads). Conv2dTuning::tile_{p,r,m} override. Measurements: docs/BENCH.md, "conv2d
-// tiles".
+// reads), unless Conv2dTuning::rows4 is off. Conv2dTuning::tile_{p,r,m} override. Measurements:
+// docs/BENCH.md, "conv2d tiles".
 struct Tile {
   int P, R;
 };
 Tile conv_tile(int k, int stride, int dil, int ho, int wo, const Conv2dTuning& t) {
-  bool rows4 = (stride == 2 || dil == 1) && wo % 4 == 0 && k < 5;
+  bool rows4 = t.rows4 && (stride == 2 || dil == 1) && wo % 4 == 0 && k < 5;
   if (rows4) {
     const int src_h = (ho - 1) * stride + 1, src_w = (wo - 1) * stride + 1;
     rows4 = plan(k, stride, dil, 1, 1, 8, src_h, src_w, 8, ho, wo, 4, 1, 2).wp ==

@@ -35,12 +35,10 @@ uint64_t parse_number(std::string_view key, std::string_view v, uint64_t lo, uin
   return x;
 }
 
-}  // namespace
-
-Conv2dTuning Conv2dTuning::for_device(Context& ctx) {
-  Conv2dTuning t;
+// base's knobs with the device's limits, then $OCCFLOW_CONV_TUNING's overrides.
+Conv2dTuning on_device(Context& ctx, Conv2dTuning t) {
   const bool supported = packed_supported(ctx);
-  t.packed = supported;
+  t.packed = t.packed && supported;
   // The packed operands are read as RGBA32F texels: slices and channel chunks that fit the
   // device's texel limit keep the texel path (a device at the Vulkan minimum of 65,536
   // texels takes 1 MiB a dispatch) rather than the slower storage-buffer variants.
@@ -49,6 +47,18 @@ Conv2dTuning Conv2dTuning::for_device(Context& ctx) {
   if (const char* e = std::getenv("OCCFLOW_CONV_TUNING"); e && *e) t.apply(e);
   t.packed = t.packed && supported;  // an override cannot enable kernels the device lacks
   return t;
+}
+
+}  // namespace
+
+Conv2dTuning Conv2dTuning::for_device(Context& ctx) {
+  return on_device(ctx, Conv2dTuning{});
+}
+
+Conv2dTuning Conv2dTuning::for_inference(Context& ctx) {
+  Conv2dTuning t;
+  t.rows4 = false;
+  return on_device(ctx, t);
 }
 
 void Conv2dTuning::apply(std::string_view overrides) {
@@ -79,6 +89,8 @@ void Conv2dTuning::apply(std::string_view overrides) {
       conv_vec4_store = flag();
     else if (key == "dil_shared")
       dil_shared = flag();
+    else if (key == "rows4")
+      rows4 = flag();
     else if (key == "gw_all_rows")
       gw_all_rows = flag();
     else if (key == "gw_stacked")
@@ -105,11 +117,11 @@ void Conv2dTuning::apply(std::string_view overrides) {
 std::string Conv2dTuning::str() const {
   return fmt::format(
       "packed={},mirrors={},share_packed_weights={},pack_vec4={},pack_flat={},"
-      "conv_vec4_store={},dil_shared={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},"
+      "conv_vec4_store={},dil_shared={},rows4={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},"
       "tile_p={},tile_r={},tile_m={},max_packed_bytes={},max_grid_x={}",
       int(packed), int(mirrors), int(share_packed_weights), int(pack_vec4), int(pack_flat),
-      int(conv_vec4_store), int(dil_shared), int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p,
-      tile_p, tile_r, tile_m, max_packed_bytes, max_grid_x);
+      int(conv_vec4_store), int(dil_shared), int(rows4), int(gw_all_rows), int(gw_stacked),
+      gw_pieces, gw_p, tile_p, tile_r, tile_m, max_packed_bytes, max_grid_x);
 }
 
 const Conv2dTuning& conv2d_tuning(Context& ctx) {

@@ -35,6 +35,10 @@ struct Conv2dTuning {
   // fill the lanes); pixels a lane (P).
   bool gw_all_rows = true, gw_stacked = true;
   int gw_pieces = 2, gw_p = 2;
+  // Rows of 4 pixels a lane (R = 2, P = 4) where a row's pixels are adjacent and aligned,
+  // else R = 4, P = 2 everywhere: 3-8 % faster in a training step's narrow grad-inputs, but
+  // off, a graph needs fewer conv pipelines (lite inference 8 instead of 13, as fast).
+  bool rows4 = true;
   // The conv kernel's tile: P pixels x R rows x 8 M channels a lane; 0 = by shape.
   int tile_p = 0, tile_r = 0, tile_m = 0;
   // The packed operands of one dispatch stay under this many bytes (bigger batches run
@@ -45,6 +49,9 @@ struct Conv2dTuning {
 
   // The device's choice (packed where it supports the kernels), then $OCCFLOW_CONV_TUNING.
   static Conv2dTuning for_device(Context& ctx);
+  // The same for a context that only predicts (infer, eval and render without adaptation,
+  // bench infer): rows4 off, since there the pipelines' build is most of a user's wait.
+  static Conv2dTuning for_inference(Context& ctx);
   // Applies "key=value,key=value" (the field names above, naive=1 for packed=0); throws
   // std::invalid_argument naming an unknown key or a bad value.
   void apply(std::string_view overrides);
