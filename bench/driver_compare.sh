@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Two Vulkan drivers (ICD manifests) side by side, alternated round by round on one
 # build: one-pair `occflow infer` with the lite preset at 448 x 384, cold (an empty Mesa
-# shader cache) and warm, end to end; `bench infer` (the same size) and `bench train`
-# (lite, batch 4, 128 x 128). Prints one line a measurement and a median table.
+# shader cache), the next two runs, and warm, end to end; `bench infer` (the same size)
+# and `bench train` (lite, batch 4, 128 x 128). Prints one line a measurement and a median table.
 # Defaults: A = Debian 12's lavapipe (Mesa 22.3), B = Mesa 25.0.7's (scripts/mesa25.sh).
 # Usage: bench/driver_compare.sh [ROUNDS]   (env ICD_A, ICD_B, OUT, OCCFLOW_BIN)
 set -euo pipefail
@@ -58,6 +58,10 @@ for r in $(seq 1 "$rounds"); do
     cache="$out/cache-$side-$r"
     rm -rf "$cache"
     infer $side "$icd" "$cache" infer_cold_s
+    # Mesa 22.3's cache is full only after the third run (each new process misses some
+    # of its compute variants: 36, 45, then 47 entries), so warm is the fourth and fifth.
+    infer $side "$icd" "$cache" infer_rerun_s
+    infer $side "$icd" "$cache" infer_rerun_s
     infer $side "$icd" "$cache" infer_warm_s
     infer $side "$icd" "$cache" infer_warm_s
     bench $side "$icd" bench_infer_ms infer --preset lite --size 384x448 --batch 1 --warmup 1 --repeats 5
@@ -75,7 +79,7 @@ for line in open(sys.argv[1]):
     rows.setdefault((f[1], f[0]), []).append([float(x) for x in f[2:]])
 print('| measurement (median) | A | B |')
 print('|---|---:|---:|')
-for kind in ['infer_cold_s', 'infer_warm_s', 'bench_infer_ms', 'bench_train_ms']:
+for kind in ['infer_cold_s', 'infer_rerun_s', 'infer_warm_s', 'bench_infer_ms', 'bench_train_ms']:
     cells = []
     for side in 'ab':
         v = rows.get((kind, side), [])
