@@ -2,8 +2,9 @@
 # Reproduces the shipped model, models/default.safetensors (docs/TRAINING.md, "The default
 # model"): fetches the photographs and videos (scripts/fetch_photos.sh), generates the
 # layered training set and a held-out set of another seed, trains configs/default-model.json
-# (unsupervised, SPEC's stage-1 losses; its last two stages add opencv-doc's videos as real
-# footage; rerunning resumes from the last checkpoint), exports the last checkpoint's
+# (unsupervised, SPEC's stage-1 losses; its last three stages add opencv-doc's videos as
+# real footage, the last one scenes with larger motions too; rerunning resumes from the last
+# checkpoint), exports the last checkpoint's
 # weights, then evaluates them on the shared real samples beside the baselines
 # (out/default-model/eval/*.md). Run it in the background:
 #   nohup scripts/train_default_model.sh > out/default-model.log 2>&1 &
@@ -15,6 +16,10 @@ B=build/occflow
 out=out/default-model
 [ -f $out/layered-train/layered.json ] ||
   $B layered --photos "$photos" --out $out/layered-train --count 1600 --size 320x320 --seed 1
+# Larger motions (foreground up to 96 px, camera up to 48; the last stage's extra scenes).
+[ -f $out/layered-large/layered.json ] ||
+  $B layered --photos "$photos" --out $out/layered-large --count 800 --size 320x320 --seed 2 \
+    --motion 96 --bg-motion 48 --min-motion 1
 [ -f $out/layered-val/layered.json ] ||
   $B layered --photos "$photos" --out $out/layered-val --count 48 --size 320x320 \
     --seed 1000003 --val-fraction 0
