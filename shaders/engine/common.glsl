@@ -2,6 +2,9 @@
 // flat float array and the host passes an element offset (alignment remainder + view).
 #ifndef OCCFLOW_COMMON_GLSL
 #define OCCFLOW_COMMON_GLSL
+// Texel buffers as textureBuffer (no sampler): SPIR-V 1.6 / Vulkan 1.3's validation refuses
+// a sampled image of Dim Buffer, which samplerBuffer makes.
+#extension GL_EXT_samplerless_texture_functions : require
 
 #define LRELU_SLOPE 0.1
 
@@ -38,7 +41,7 @@ uint div_small(uint a, uint b, float inv_b) {
   vec4(name_##_d[4u * uint(i_)], name_##_d[4u * uint(i_) + 1u], name_##_d[4u * uint(i_) + 2u], \
        name_##_d[4u * uint(i_) + 3u])
 #else
-#define TEXELS(binding_, name_) layout(set = 0, binding = binding_) uniform samplerBuffer name_;
+#define TEXELS(binding_, name_) layout(set = 0, binding = binding_) uniform textureBuffer name_;
 #define FETCH1(name_, i_) (texelFetch(name_, int(i_)).x)
 #define FETCH4(name_, i_) (texelFetch(name_, int(i_)))
 #endif
