@@ -188,27 +188,20 @@ std::vector<Case> cases(bool quick) {
     c.gw_pieces = q;
     v.push_back(c);
   }
-  // Widths of 32 store a row's 4 outputs as one vec4 (accumulating, through a view, stride
-  // 1 and 2, a lone narrow output block); the same pixel by pixel.
-  for (bool scalar : {false, true}) {
-    if (quick && !scalar) continue;
+  // Widths that are multiples of 4 (accumulating, through a view, stride 1 and 2, a lone
+  // narrow output block, 1x1): a row's 4 outputs stored as one vec4 (the default); the same
+  // pixel by pixel; and on the 4 x 2 tile (inference's), which takes no rows of 4.
+  enum Variant { kVec4, kScalarStore, kRows2 };
+  for (Variant var : {kVec4, kScalarStore, kRows2}) {
     for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
                    Case{{2, 5, 9, 64}, 9, P{3, 2, 1, false}, 0, 1, true},
                    Case{{1, 6, 5, 16}, 3, P{3, 1, 1, false}, 0, 2, false},
                    Case{{3, 9, 4, 8}, 17, P{1, 1, 1, true}, 1, 1, true}}) {
-      c.scalar_store = scalar;
+      if (quick && (var == kVec4 || (var == kRows2 && c.p.stride != 2))) continue;
+      c.scalar_store = var == kScalarStore;
+      c.rows2 = var == kRows2;
       v.push_back(c);
     }
-  }
-  // Widths that take rows of 4 pixels by default, on the 4 x 2 tile (inference's): through a
-  // mirror, stride 2, accumulating through a view, a lone narrow output block, 1x1.
-  for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
-                 Case{{2, 5, 9, 64}, 9, P{3, 2, 1, false}, 0, 1, true},
-                 Case{{1, 6, 5, 16}, 3, P{3, 1, 1, false}, 0, 2, false},
-                 Case{{3, 9, 4, 8}, 17, P{1, 1, 1, true}, 1, 1, true}}) {
-    if (quick && c.p.stride != 2) continue;
-    c.rows2 = true;
-    v.push_back(c);
   }
   // Dilated convs read the rate from the push constants by default (every rate one
   // pipeline); the same with the rate a specialisation constant: rows and pixels of a lane

@@ -5,15 +5,15 @@
 # baselines; a Markdown and a JSON table a set, and every step's losses (JSON lines), in OUT.
 # Extra arguments go to `occflow eval` (e.g. --no-early-stop, --adapt-config FILE).
 # Usage: scripts/eval_adapt.sh MODEL OUT [COUNTS [EVAL FLAGS...]]
-#        (OCCFLOW_BIN picks the binary; default build/occflow)
-#        (MODEL may be "default"; COUNTS defaults to 0,50,200,1000)
+#        (MODEL may be "default"; COUNTS defaults to 0,50,200,1000; OCCFLOW_BIN picks
+#        another binary than build/occflow)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -ge 2 ] || { echo "usage: scripts/eval_adapt.sh MODEL OUT [COUNTS [EVAL FLAGS...]]" >&2; exit 2; }
 model=$1 out=$2 counts=${3:-0,50,200,1000}
 shift $(($# < 3 ? $# : 3))
 extra=("$@")
-B=${OCCFLOW_BIN:-build/occflow}  # another build to measure beside one being rebuilt
+B=${OCCFLOW_BIN:-build/occflow}
 methods=zero,farneback,dis-medium,deepflow,tvl1
 data=${OCCFLOW_TEST_DATA:-../shared/data}
 [ -d "$data" ] || { echo "eval_adapt: $data not found; nothing to evaluate" >&2; exit 1; }

@@ -4,9 +4,8 @@
 # layered training set and a held-out set of another seed, trains configs/default-model.json
 # (unsupervised, SPEC's stage-1 losses; its last three stages add opencv-doc's videos as
 # real footage, the last one scenes with larger motions too; rerunning resumes from the last
-# checkpoint), exports the last checkpoint's
-# weights, then evaluates them on the shared real samples beside the baselines
-# (out/default-model/eval/*.md). Run it in the background:
+# checkpoint), exports the last checkpoint's weights, then evaluates them on the shared real
+# samples beside the baselines (out/default-model/eval/*.md). Run it in the background:
 #   nohup scripts/train_default_model.sh > out/default-model.log 2>&1 &
 set -euo pipefail
 cd "$(dirname "$0")/.."
