@@ -50,6 +50,9 @@ struct Case {
                               // pipeline (Conv2dTuning::dil_shared = false)
   bool rows2 = false;         // the conv kernel's 4 x 2 tile even where a row's 4 pixels are
                               // aligned (Conv2dTuning::rows4 = false: inference's tuning)
+  bool whole = false;         // the conv kernel takes whole channel blocks and the tile's rows
+                              // on any map (Conv2dTuning::partial_blocks, fit_rows = false:
+                              // inference's tuning)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -57,18 +60,18 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 }
 
 std::string describe(const Case& c) {
-  return fmt::format("x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout,
-                     c.p.k, c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
-                     c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "",
-                     c.acc ? " acc" : "",
-                     c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
-                     c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
-                     c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
-                     c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
-                     c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
-                     c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "",
-                     c.grid_pack ? " grid-pack" : "", c.scalar_store ? " scalar-store" : "",
-                     c.dil_spec ? " dil-spec" : "", c.rows2 ? " rows2" : "");
+  return fmt::format(
+      "x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
+      c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
+      c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "", c.acc ? " acc" : "",
+      c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
+      c.max_binding ? fmt::format(" binding<={}", c.max_binding) : "",
+      c.mirror ? fmt::format(" mirror+{}", c.mirror) : "",
+      c.max_grid_x ? fmt::format(" grid-x<={}", c.max_grid_x) : "",
+      c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
+      c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "", c.grid_pack ? " grid-pack" : "",
+      c.scalar_store ? " scalar-store" : "", c.dil_spec ? " dil-spec" : "", c.rows2 ? " rows2" : "",
+      c.whole ? " whole" : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -214,6 +217,23 @@ std::vector<Case> cases(bool quick) {
     c.dil_spec = true;
     v.push_back(c);
   }
+  // Whole blocks and rows (inference's tuning): a lone output block of 2, 5 and 12 channels
+  // (2 M = 16 computed), a lone input block of 1 and 3 channels (8 multiplied, the padding's
+  // zeros), and rows past a small map's end or a dilation near its height computed and not
+  // stored; stride 1 and 2, 1x1 and 5x5, accumulating, through a view and a mirror.
+  for (Case c : {Case{{2, 3, 7, 5}, 2, P{3, 1, 1, true}, 1, 1, true},
+                 Case{{2, 1, 9, 11}, 5, P{3, 2, 1, false}, 0, 0, false},
+                 Case{{2, 11, 3, 9}, 12, P{3, 1, 1, true}, 0, 2, true},
+                 Case{{2, 6, 5, 6}, 7, P{3, 1, 2, true}, 1, 0, true},
+                 Case{{3, 9, 6, 7}, 2, P{3, 1, 4, false}, 0, 1, false},
+                 Case{{2, 20, 2, 2}, 12, P{3, 1, 2, true}, 0, 0, true},
+                 Case{{2, 3, 9, 8}, 2, P{1, 1, 1, true}, 0, 0, false},
+                 Case{{2, 5, 4, 3}, 6, P{5, 1, 1, true}, 0, 1, true},
+                 Case{{2, 19, 5, 13}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13}}) {
+    if (quick && c.x.c != 3 && c.cout != 12) continue;
+    c.whole = true;
+    v.push_back(c);
+  }
   // Small planes packed by the 2-D grid (the flat range is the default there): 1 and 4
   // pixels a fetch, a mirror, stride 2 (grad-input's zero-inserted packing), dilated.
   for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
@@ -324,6 +344,7 @@ void run_case(SuiteRun& run, const Case& c) {
   if (c.scalar_store) t.conv_vec4_store = false;
   if (c.dil_spec) t.dil_shared = false;
   if (c.rows2) t.rows4 = false;
+  if (c.whole) t.partial_blocks = t.fit_rows = false;
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

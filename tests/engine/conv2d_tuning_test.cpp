@@ -1,5 +1,6 @@
-// Conv2dTuning: its overrides by name, and inference's tuning (rows4 off), which takes one
-// tile at every width, so a graph builds fewer conv pipelines, for the same outputs.
+// Conv2dTuning: its overrides by name, and inference's tuning (rows4, partial_blocks and
+// fit_rows off), which takes one tile at every width, whole channel blocks and the tile's
+// rows on any map, so a graph builds fewer conv pipelines, for the same outputs.
 #include <gtest/gtest.h>
 
 #include <set>
@@ -24,26 +25,42 @@ TEST(Conv2dTuning, Rows4IsAKeyOfItsOwn) {
   EXPECT_THROW(t.apply("rows4=2"), std::invalid_argument);
 }
 
+TEST(Conv2dTuning, PartialBlocksAndFitRowsAreKeysOfTheirOwn) {
+  ops::Conv2dTuning t;
+  EXPECT_TRUE(t.partial_blocks);
+  EXPECT_TRUE(t.fit_rows);
+  t.apply("partial_blocks=0,fit_rows=0");
+  EXPECT_FALSE(t.partial_blocks);
+  EXPECT_FALSE(t.fit_rows);
+  EXPECT_NE(t.str().find("partial_blocks=0,fit_rows=0"), std::string::npos);
+}
+
+// One 3x3 conv: input channels, output channels, height, width, dilation.
+struct ConvShape {
+  int cin, cout, h, w, dil;
+};
+
 struct ConvRun {
-  std::vector<float> y_aligned, y_odd;
+  std::vector<std::vector<float>> y;              // each conv's output
   std::set<std::vector<int32_t>> conv_pipelines;  // conv2d_conv's specialisations
 };
 
-// Two 3x3 convs, one at a width of 32 (rows of 4 pixels by default) and one at 13 (rows of
-// 2), on a fresh context with `inference`'s tuning or the training default.
-ConvRun run_convs(bool inference) {
+// The convs on a fresh context with `inference`'s tuning or the training default.
+ConvRun run_convs(bool inference, const std::vector<ConvShape>& convs) {
   ContextOptions o;
   o.quiet = true;
   Context ctx(o);
   if (inference) ctx.set_op_settings(ops::Conv2dTuning::for_inference(ctx));
   const ops::Conv2dTuning& t = ops::conv2d_tuning(ctx);
   EXPECT_EQ(t.rows4, !inference);
+  EXPECT_EQ(t.partial_blocks, !inference);
+  EXPECT_EQ(t.fit_rows, !inference);
   Arena a(ctx, MemoryKind::Device, "conv2d-tuning-test");
-  const ops::Conv2dParams p{3, 1, 1, true};
-  const int cin = 11, cout = 16;
   ConvRun r;
-  for (int w : {32, 13}) {
-    const Shape xs{2, cin, 9, w};
+  for (const ConvShape& cs : convs) {
+    const ops::Conv2dParams p{3, 1, cs.dil, true};
+    const int cin = cs.cin, cout = cs.cout;
+    const Shape xs{2, cin, cs.h, cs.w};
     Tensor x = a.tensor(xs), wt = a.tensor(cout, cin, 3, 3), b = a.tensor(1, 1, 1, cout);
     Tensor y = a.tensor(xs.n, cout, xs.h, xs.w);
     Tensor fs = a.tensor(1, 1, 1, int(ops::conv2d_forward_scratch_floats(xs, cout, p, t, false)));
@@ -57,22 +74,46 @@ ConvRun run_convs(bool inference) {
     Recorder rec(ctx);
     ops::conv2d_forward(rec, x, wt, b, y, p, t, fs);
     rec.run();
-    (w == 32 ? r.y_aligned : r.y_odd) = download(ctx, y);
+    r.y.push_back(download(ctx, y));
   }
   for (const auto& bt : ctx.kernels().build_times())
     if (bt.name == "conv2d_conv") r.conv_pipelines.insert(bt.spec);
   return r;
 }
 
+// A product's order depends neither on the tile nor on the padding's products (zeros, or
+// channels not stored): the outputs agree (== on floats).
+void expect_same_outputs(const ConvRun& a, const ConvRun& b) {
+  ASSERT_EQ(a.y.size(), b.y.size());
+  for (size_t k = 0; k < a.y.size(); ++k) {
+    ASSERT_EQ(a.y[k].size(), b.y[k].size()) << "conv " << k;
+    for (size_t i = 0; i < a.y[k].size(); ++i) ASSERT_EQ(a.y[k][i], b.y[k][i]) << k << " " << i;
+  }
+}
+
 TEST(Conv2dTuning, InferencesTilesBuildFewerConvPipelinesForTheSameOutputs) {
-  const ConvRun train = run_convs(false), infer = run_convs(true);
+  // Widths of 32 (rows of 4 pixels by default) and 13 (rows of 2).
+  const std::vector<ConvShape> convs{{11, 16, 9, 32, 1}, {11, 16, 9, 13, 1}};
+  const ConvRun train = run_convs(false, convs), infer = run_convs(true, convs);
   EXPECT_EQ(train.conv_pipelines.size(), 2u);  // the 2 x 4 tile at 32, the 4 x 2 at 13
   EXPECT_EQ(infer.conv_pipelines.size(), 1u);  // the 4 x 2 tile at both
-  // A product's order does not depend on the tile: the outputs agree to the bit.
-  ASSERT_EQ(train.y_aligned.size(), infer.y_aligned.size());
-  for (size_t i = 0; i < train.y_aligned.size(); ++i)
-    ASSERT_EQ(train.y_aligned[i], infer.y_aligned[i]) << i;
-  EXPECT_EQ(train.y_odd, infer.y_odd);
+  expect_same_outputs(train, infer);
+}
+
+TEST(Conv2dTuning, InferencesWholeBlocksAndRowsShareTheFullBlocksPipeline) {
+  // A full block of 16 output channels, a lone block of 12 of its 16, a lone input block of
+  // 3 channels (an image), a 3-row map and a dilation near the map's height.
+  const std::vector<ConvShape> convs{{11, 16, 9, 13, 1},
+                                     {11, 12, 9, 13, 1},
+                                     {3, 16, 9, 13, 1},
+                                     {11, 16, 3, 13, 1},
+                                     {11, 16, 9, 13, 4}};
+  const ConvRun train = run_convs(false, convs), infer = run_convs(true, convs);
+  // Training: the full block, NCH 12, CU 3, R 3, and the dilated conv's R 3 (the dilation a
+  // push constant); inference: the full block and the dilated one.
+  EXPECT_EQ(train.conv_pipelines.size(), 5u);
+  EXPECT_EQ(infer.conv_pipelines.size(), 2u);
+  expect_same_outputs(train, infer);
 }
 
 }  // namespace

@@ -158,7 +158,8 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
       // The shader's ACCUM, NCH (a lone output block's channels) and CU (a lone input block's).
       const int acc = accumulate || !first ? 1 : 0;
       // (32 and 8: all, the shader's defaults, so full blocks share one pipeline).
-      const int nch = nb == 1 && oc < C ? oc : 32, cu = nc == 1 && cc < 8 ? cc : 8;
+      const bool part = t.partial_blocks;
+      const int nch = part && nb == 1 && oc < C ? oc : 32, cu = part && nc == 1 && cc < 8 ? cc : 8;
       // The shader's VEC4_STORE: a lane's 4 pixels of a row consecutive and 4-aligned in Y.
       const bool v4 = t.conv_vec4_store && g.P == 4 && (g.stride == 2 || g.dil == 1) &&
                       g.wo % 4 == 0 && vo.off % 4 == 0 && vo.cs % 4 == 0 && vo.ns % 4 == 0;

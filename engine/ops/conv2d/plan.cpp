@@ -90,10 +90,8 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
   else
     max_col = stride * (last * P + P - 1) + (k - 1) * dil;
   g.wp = uint32_t(max_col + 1);
-  // Rows are blocked like columns (R rows an invocation, spaced by dil for stride 1); no
-  // more rows than a column of outputs has at that spacing (a dilation near the image
-  // height, or a 2-row map, would otherwise compute rows past the end).
-  R = std::min(R, std::max(1, stride == 1 ? (ho + dil - 1) / dil : ho));
+  // Rows are blocked like columns (R rows an invocation, spaced by dil for stride 1; rows
+  // past the end are computed and not stored: conv_tile fits R to the map).
   g.R = R;
   g.nby = uint32_t(stride == 1 ? (ho + R * dil - 1) / (R * dil) * dil : (ho + R - 1) / R);
   const int lastb = int(g.nby) - 1;
@@ -152,8 +150,12 @@ Tile conv_tile(int k, int stride, int dil, int ho, int wo, const Conv2dTuning& t
             plan(k, stride, dil, 1, 1, 8, src_h, src_w, 8, ho, wo, 2, 1, 4).wp;
   }
   // k >= 5 keeps one row: its unrolled body (k*k taps) would take seconds to compile.
-  const int r = k >= 5 ? 1 : rows4 ? 2 : 4;
-  return {t.tile_p ? t.tile_p : rows4 ? 4 : 2, t.tile_r ? t.tile_r : r};
+  int r = t.tile_r ? t.tile_r : k >= 5 ? 1 : rows4 ? 2 : 4;
+  // No more rows than a column of outputs has at that spacing (a dilation near the map's
+  // height, or a 2-row map, would otherwise compute rows past the end), unless the tuning
+  // keeps the tile's rows (one pipeline fewer).
+  if (t.fit_rows) r = std::min(r, std::max(1, stride == 1 ? (ho + dil - 1) / dil : ho));
+  return {t.tile_p ? t.tile_p : rows4 ? 4 : 2, r};
 }
 int conv_m(int cout, const Conv2dTuning& t) {
   return t.tile_m ? t.tile_m : cout <= 8 ? 1 : 2;

@@ -57,7 +57,7 @@ Conv2dTuning Conv2dTuning::for_device(Context& ctx) {
 
 Conv2dTuning Conv2dTuning::for_inference(Context& ctx) {
   Conv2dTuning t;
-  t.rows4 = false;
+  t.rows4 = t.partial_blocks = t.fit_rows = false;
   return on_device(ctx, t);
 }
 
@@ -91,6 +91,10 @@ void Conv2dTuning::apply(std::string_view overrides) {
       dil_shared = flag();
     else if (key == "rows4")
       rows4 = flag();
+    else if (key == "partial_blocks")
+      partial_blocks = flag();
+    else if (key == "fit_rows")
+      fit_rows = flag();
     else if (key == "gw_all_rows")
       gw_all_rows = flag();
     else if (key == "gw_stacked")
@@ -117,11 +121,13 @@ void Conv2dTuning::apply(std::string_view overrides) {
 std::string Conv2dTuning::str() const {
   return fmt::format(
       "packed={},mirrors={},share_packed_weights={},pack_vec4={},pack_flat={},"
-      "conv_vec4_store={},dil_shared={},rows4={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},"
+      "conv_vec4_store={},dil_shared={},rows4={},partial_blocks={},fit_rows={},gw_all_rows={},gw_"
+      "stacked={},gw_pieces={},gw_p={},"
       "tile_p={},tile_r={},tile_m={},max_packed_bytes={},max_grid_x={}",
       int(packed), int(mirrors), int(share_packed_weights), int(pack_vec4), int(pack_flat),
-      int(conv_vec4_store), int(dil_shared), int(rows4), int(gw_all_rows), int(gw_stacked),
-      gw_pieces, gw_p, tile_p, tile_r, tile_m, max_packed_bytes, max_grid_x);
+      int(conv_vec4_store), int(dil_shared), int(rows4), int(partial_blocks), int(fit_rows),
+      int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p, tile_p, tile_r, tile_m, max_packed_bytes,
+      max_grid_x);
 }
 
 const Conv2dTuning& conv2d_tuning(Context& ctx) {

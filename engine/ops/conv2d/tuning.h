@@ -39,6 +39,15 @@ struct Conv2dTuning {
   // else R = 4, P = 2 everywhere: 3-8 % faster in a training step's narrow grad-inputs, but
   // off, a graph needs fewer conv pipelines (lite inference 8 instead of 13, as fast).
   bool rows4 = true;
+  // A lone output block narrower than 8 M channels computes only its channels, a lone input
+  // block under 8 channels multiplies only its channels (the conv kernel's NCH and CU); off,
+  // both take the whole block (the padding's products are not stored, or are zero), so
+  // those convs share the full blocks' pipeline (inference: fewer pipelines to build).
+  bool partial_blocks = true;
+  // The conv kernel's rows an invocation are cut to the rows a column of outputs has (a
+  // small map, or a dilation near its height); off, the tile keeps its rows there (those
+  // past the end are computed and not stored), so those convs share the tile's pipeline.
+  bool fit_rows = true;
   // The conv kernel's tile: P pixels x R rows x 8 M channels a lane; 0 = by shape.
   int tile_p = 0, tile_r = 0, tile_m = 0;
   // The packed operands of one dispatch stay under this many bytes (bigger batches run
@@ -50,7 +59,8 @@ struct Conv2dTuning {
   // The device's choice (packed where it supports the kernels), then $OCCFLOW_CONV_TUNING.
   static Conv2dTuning for_device(Context& ctx);
   // The same for a context that only predicts (infer, eval and render without adaptation,
-  // bench infer): rows4 off, since there the pipelines' build is most of a user's wait.
+  // bench infer): rows4, partial_blocks and fit_rows off, since there the pipelines' build
+  // is most of a user's wait.
   static Conv2dTuning for_inference(Context& ctx);
   // Applies "key=value,key=value" (the field names above, naive=1 for packed=0); throws
   // std::invalid_argument naming an unknown key or a bad value.
