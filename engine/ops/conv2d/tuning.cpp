@@ -121,8 +121,8 @@ void Conv2dTuning::apply(std::string_view overrides) {
 std::string Conv2dTuning::str() const {
   return fmt::format(
       "packed={},mirrors={},share_packed_weights={},pack_vec4={},pack_flat={},"
-      "conv_vec4_store={},dil_shared={},rows4={},partial_blocks={},fit_rows={},gw_all_rows={},gw_"
-      "stacked={},gw_pieces={},gw_p={},"
+      "conv_vec4_store={},dil_shared={},rows4={},partial_blocks={},fit_rows={},"
+      "gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},"
       "tile_p={},tile_r={},tile_m={},max_packed_bytes={},max_grid_x={}",
       int(packed), int(mirrors), int(share_packed_weights), int(pack_vec4), int(pack_flat),
       int(conv_vec4_store), int(dil_shared), int(rows4), int(partial_blocks), int(fit_rows),
