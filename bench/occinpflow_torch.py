@@ -135,13 +135,18 @@ def make_switches(s=None):
     return out
 
 
+# Not SPEC, and absent from DEFAULT_LAMBDAS: the edge weighting of L_s (occflow's
+# `lambdas.smooth_edge`); 0 or absent keeps SPEC's unweighted L_s.
+OPTIONAL_LAMBDAS = ("smooth_edge",)
+
+
 def make_lambdas(s=None):
     out = dict(DEFAULT_LAMBDAS)
     if s:
         if isinstance(s, str):
             s = json.loads(s)
         for k, v in s.items():
-            if k not in out:
+            if k not in out and k not in OPTIONAL_LAMBDAS:
                 raise ValueError("unknown lambda %r" % k)
             out[k] = float(v)
     return out
@@ -642,7 +647,9 @@ def in_closed(qx, qy, w, h):
 def losses(out, raw1, raw2, p0, switches=None, lambdas=None, masks=None,
            sampler=sample_bilinear):
     """SPEC sections 3-5.  Returns dict photo, census, inpaint, smooth, total (0-dim) and
-    the output masks occ (2N x 1 x H x W, [M_f; M_b])."""
+    the output masks occ (2N x 1 x H x W, [M_f; M_b]).  lambdas["smooth_edge"] = a > 0
+    (not SPEC) weights each difference of L_s by exp(-a * mean_c |dI|), the same
+    difference of the frame the flow starts in (I1 for V_f, I2 for V_b)."""
     switches = make_switches(switches) if not isinstance(switches, dict) else switches
     lambdas = make_lambdas(lambdas) if not isinstance(lambdas, dict) else lambdas
     masks = masks or MaskBook(sampler=sampler)
@@ -686,9 +693,14 @@ def losses(out, raw1, raw2, p0, switches=None, lambdas=None, masks=None,
             inpaint = inpaint + norm_sum(Ml, psi(I - Qw).mean(1, keepdim=True))
 
     smooth = V.new_zeros(())
-    for half in (V[:N], V[N:]):
-        smooth = smooth + (half[:, :, :, 1:] - half[:, :, :, :-1]).abs().mean() \
-            + (half[:, :, 1:, :] - half[:, :, :-1, :]).abs().mean()
+    edge = lambdas.get("smooth_edge", 0.0)
+    for half, I in ((V[:N], c1), (V[N:], c2)):
+        dx = (half[:, :, :, 1:] - half[:, :, :, :-1]).abs()
+        dy = (half[:, :, 1:, :] - half[:, :, :-1, :]).abs()
+        if edge > 0:
+            dx = dx * torch.exp(-edge * (I[:, :, :, 1:] - I[:, :, :, :-1]).abs().mean(1, keepdim=True))
+            dy = dy * torch.exp(-edge * (I[:, :, 1:, :] - I[:, :, :-1, :]).abs().mean(1, keepdim=True))
+        smooth = smooth + dx.mean() + dy.mean()
 
     total = (lambdas["photo"] * photo + lambdas["census"] * census
              + lambdas["inpaint"] * inpaint + lambdas["smooth"] * smooth)

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include "engine/ops/op_util.h"
 #include "engine/runtime/kernel.h"
@@ -315,6 +316,21 @@ void smooth_inv(const Shape& s, float* inv_x, float* inv_y) {
   *inv_x = nx > 0 ? float(1.0 / nx) : 0.0f;
   *inv_y = ny > 0 ? float(1.0 / ny) : 0.0f;
 }
+// The image binding and its view: the flow itself stands in when there is no weighting
+// (the shaders do not read it then).
+struct EdgeBinding {
+  Tensor image;
+  ViewPC view;
+  float edge;
+};
+EdgeBinding edge_binding(const char* op, Context& ctx, const Tensor& flow, const SmoothEdge& w) {
+  require(std::isfinite(w.edge) && w.edge >= 0, op, "edge weighting must be finite and >= 0");
+  if (w.edge == 0) return {flow, view_pc(ctx, flow), 0.0f};
+  require(w.image.defined(), op, "edge weighting needs the image");
+  const Shape& s = flow.shape();
+  check_same(op, w.image, Shape{s.n, 3, s.h, s.w}, "image");
+  return {w.image, view_pc(ctx, w.image), w.edge};
+}
 }  // namespace
 
 // 2 partials per workgroup and direction, plus 2 floats where loss_finalize writes the
@@ -326,10 +342,12 @@ Shape smoothness_partials(Shape flow) {
 struct SmoothForwardPC {
   uint32_t f_off, f_cs, f_ns, p_off;
   uint32_t half_n, c, h, w, groups, per_inv;
+  uint32_t i_off, i_cs, i_ns;
+  float edge;
 };
 
 void smoothness_forward(Recorder& rec, const Tensor& flow, int half_batch, const Tensor& partials,
-                        const Tensor& loss) {
+                        const Tensor& loss, const SmoothEdge& weights) {
   const char* op = "smoothness_forward";
   const Shape& s = flow.shape();
   check_halves(op, flow, half_batch);
@@ -339,6 +357,7 @@ void smoothness_forward(Recorder& rec, const Tensor& flow, int half_batch, const
   Context& ctx = rec.context();
   uint32_t g = smooth_groups(s);
   auto vf = view_pc(ctx, flow);
+  EdgeBinding eb = edge_binding(op, ctx, flow, weights);
   SmoothForwardPC pc{vf.off,
                      vf.cs,
                      vf.ns,
@@ -348,11 +367,15 @@ void smoothness_forward(Recorder& rec, const Tensor& flow, int half_batch, const
                      uint32_t(s.h),
                      uint32_t(s.w),
                      g,
-                     kSmoothPerInv};
+                     kSmoothPerInv,
+                     eb.view.off,
+                     eb.view.cs,
+                     eb.view.ns,
+                     eb.edge};
   Tensor sums(partials.buffer(), partials.offset(), Shape{1, 1, 1, int(4 * g)});
   Tensor tail(partials.buffer(), partials.offset() + 4ull * 4 * g, Shape{1, 1, 1, 2});
-  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_smooth_forward"], 2), {in(flow), out(sums)},
-               pc, g, 2);
+  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_smooth_forward"], 3),
+               {in(flow), out(sums), in(eb.image)}, pc, g, 2);
   float ix, iy;
   smooth_inv(s, &ix, &iy);
   finalize(rec, sums, g, 1, ix, iy, loss, tail);
@@ -362,10 +385,12 @@ struct SmoothBackwardPC {
   uint32_t f_off, f_cs, f_ns, gloss_off, g_off, g_cs, g_ns;
   uint32_t n, c, h, w, accumulate;
   float inv_x, inv_y;
+  uint32_t i_off, i_cs, i_ns;
+  float edge;
 };
 
 void smoothness_backward(Recorder& rec, const Tensor& flow, int half_batch, const Tensor& grad_loss,
-                         const Tensor& grad_flow, bool accumulate) {
+                         const Tensor& grad_flow, bool accumulate, const SmoothEdge& weights) {
   const char* op = "smoothness_backward";
   const Shape& s = flow.shape();
   check_halves(op, flow, half_batch);
@@ -376,6 +401,7 @@ void smoothness_backward(Recorder& rec, const Tensor& flow, int half_batch, cons
   float ix, iy;
   smooth_inv(s, &ix, &iy);
   auto vf = view_pc(ctx, flow), vg = view_pc(ctx, grad_flow);
+  EdgeBinding eb = edge_binding(op, ctx, flow, weights);
   SmoothBackwardPC pc{vf.off,
                       vf.cs,
                       vf.ns,
@@ -389,9 +415,14 @@ void smoothness_backward(Recorder& rec, const Tensor& flow, int half_batch, cons
                       uint32_t(s.w),
                       accumulate ? 1u : 0u,
                       ix,
-                      iy};
-  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_smooth_backward"], 3),
-               {in(flow), in(grad_loss), out(grad_flow)}, pc, groups(uint64_t(s.numel()), 256));
+                      iy,
+                      eb.view.off,
+                      eb.view.cs,
+                      eb.view.ns,
+                      eb.edge};
+  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_smooth_backward"], 4),
+               {in(flow), in(grad_loss), out(grad_flow), in(eb.image)}, pc,
+               groups(uint64_t(s.numel()), 256));
 }
 
 // ---------------------------------------------------------------- mask_out

@@ -62,11 +62,18 @@ void census_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Tens
 // ---- smoothness (L_s): mean |dx V| + mean |dy V| per direction, forward differences.
 // The means divide by the number of difference elements of one direction:
 // N*2*H*(W-1) for dx and N*2*(H-1)*W for dy (a term with no element, W = 1 or H = 1, is 0).
+// Not SPEC: `edge` > 0 weights each difference by exp(-edge * mean_c |dI|), the same
+// difference of `image` (2N x 3 x H x W, the frame each flow starts in; no gradient);
+// edge 0 (SPEC's L_s) needs no image.
+struct SmoothEdge {
+  Tensor image;
+  float edge = 0.0f;
+};
 Shape smoothness_partials(Shape flow);
 void smoothness_forward(Recorder& rec, const Tensor& flow, int half_batch, const Tensor& partials,
-                        const Tensor& loss);
+                        const Tensor& loss, const SmoothEdge& weights = {});
 void smoothness_backward(Recorder& rec, const Tensor& flow, int half_batch, const Tensor& grad_loss,
-                         const Tensor& grad_flow, bool accumulate);
+                         const Tensor& grad_flow, bool accumulate, const SmoothEdge& weights = {});
 
 // ---- y (+)= x * (1 - mask): the inpainting source Q = I (1 - M); mask 1 channel.
 void mask_out(Recorder& rec, const Tensor& x, const Tensor& mask, const Tensor& y,

@@ -2,6 +2,7 @@
 // over the fused kernels of loss/kernels.h.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <stdexcept>
 
 #include "loss/census.h"
@@ -136,22 +137,33 @@ Value census(Graph& g, Value first, Value second_warped, Value weight_a, Value w
   return loss;
 }
 
-Value smoothness(Graph& g, Value flow2n, int half_batch) {
+Value smoothness(Graph& g, Value flow2n, int half_batch, Value image, float edge) {
   const Shape s = g.shape(flow2n);
   check(half_batch > 0 && s.n == 2 * half_batch, "smoothness",
         fmt::format("batch {} is not 2 x half batch {}", s.n, half_batch));
+  check(std::isfinite(edge) && edge >= 0, "smoothness",
+        fmt::format("edge weighting {} is not finite and >= 0", edge));
+  const bool weighted = edge > 0;
+  if (weighted)
+    check(image.valid() && g.shape(image) == Shape{s.n, 3, s.h, s.w}, "smoothness",
+          "edge weighting needs the images, 2N x 3 x H x W like the flow");
   Value loss = g.tensor({1, 1, 1, 1}, "smoothness");
   OpDef op;
   op.name = "smoothness";
   op.inputs = {flow2n};
+  if (weighted) op.inputs.push_back(g.stop_gradient(image));
   op.outputs = {loss};
   op.forward_scratch = {kernels::smoothness_partials(s)};
   op.forward = [=](Recorder& rec, const NodeIO& io) {
-    kernels::smoothness_forward(rec, io.in(0), half_batch, io.scratch(0), io.out(0));
+    kernels::SmoothEdge w;
+    if (weighted) w = {io.in(1), edge};
+    kernels::smoothness_forward(rec, io.in(0), half_batch, io.scratch(0), io.out(0), w);
   };
   op.backward = [=](Recorder& rec, const NodeIO& io) {
+    kernels::SmoothEdge w;
+    if (weighted) w = {io.in(1), edge};
     kernels::smoothness_backward(rec, io.in(0), half_batch, io.grad_out(0), io.grad_in(0),
-                                 io.accumulate(0));
+                                 io.accumulate(0), w);
   };
   g.add(std::move(op));
   return loss;

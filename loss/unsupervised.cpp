@@ -44,7 +44,7 @@ LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossIn
     t.census = census(g, in.first, t.warped, valid, Value{}, N, false, &census_norm);
   }
   t.norms = {photo_norm, census_norm};
-  t.smooth = smoothness(g, out.flow, N);
+  t.smooth = smoothness(g, out.flow, N, in.first, lambdas.smooth_edge);
   Value total = nn::axpby(g, t.photo, lambdas.photo, t.census, lambdas.census, "loss.pc");
   total = nn::axpby(g, total, 1.0f, t.smooth, lambdas.smooth * batch_share, "loss.pcs");
   if (sw.inpainting) {

@@ -14,6 +14,9 @@ struct Switches {
 
 struct Lambdas {
   float photo = 1.0f, census = 0.01f, inpaint = 1.0f, smooth = 0.05f;
+  // Not SPEC: L_s's edge weighting, exp(-smooth_edge * mean_c |dI|) on each difference
+  // (loss/smoothness.h); 0 keeps SPEC's unweighted L_s.
+  float smooth_edge = 0.0f;
 };
 
 struct LossInputs {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace occ::ref {
 namespace {
@@ -187,8 +188,18 @@ double census_loss(const RefTensor& a, const RefTensor& b, const WeightsRef& w, 
   return loss;
 }
 
-double smoothness_loss(const RefTensor& flow, int half_batch, double gout, RefTensor* grad) {
+double smoothness_loss(const RefTensor& flow, int half_batch, double gout, RefTensor* grad,
+                       const RefTensor* image, double edge) {
   const Shape s = flow.s;
+  if (edge != 0 && !(image && image->s == Shape{s.n, 3, s.h, s.w}))
+    throw std::invalid_argument("ref::smoothness_loss: edge weighting needs a 2N x 3 image");
+  // exp(-edge * mean_c |I(q) - I(p)|) of sample n, q = (y2, x2), p = (y, x); 1 unweighted.
+  auto weight = [&](int n, int y, int x, int y2, int x2) {
+    if (edge == 0) return 1.0;
+    double d = 0;
+    for (int c = 0; c < 3; ++c) d += std::abs(image->at(n, c, y2, x2) - image->at(n, c, y, x));
+    return std::exp(-edge * d / 3.0);
+  };
   double cx = double(half_batch) * s.c * s.h * (s.w - 1);
   double cy = double(half_batch) * s.c * (s.h - 1) * s.w;
   double ix = cx > 0 ? 1.0 / cx : 0.0, iy = cy > 0 ? 1.0 / cy : 0.0;
@@ -202,19 +213,19 @@ double smoothness_loss(const RefTensor& flow, int half_batch, double gout, RefTe
           for (int x = 0; x < s.w; ++x) {
             double v = flow.at(n, c, y, x);
             if (x + 1 < s.w) {
-              double d = flow.at(n, c, y, x + 1) - v;
-              sx += std::abs(d);
+              double d = flow.at(n, c, y, x + 1) - v, w = weight(n, y, x, y, x + 1);
+              sx += w * std::abs(d);
               if (grad) {
-                grad->at(n, c, y, x + 1) += gout * ix * sgn(d);
-                grad->at(n, c, y, x) -= gout * ix * sgn(d);
+                grad->at(n, c, y, x + 1) += gout * ix * w * sgn(d);
+                grad->at(n, c, y, x) -= gout * ix * w * sgn(d);
               }
             }
             if (y + 1 < s.h) {
-              double d = flow.at(n, c, y + 1, x) - v;
-              sy += std::abs(d);
+              double d = flow.at(n, c, y + 1, x) - v, w = weight(n, y, x, y + 1, x);
+              sy += w * std::abs(d);
               if (grad) {
-                grad->at(n, c, y + 1, x) += gout * iy * sgn(d);
-                grad->at(n, c, y, x) -= gout * iy * sgn(d);
+                grad->at(n, c, y + 1, x) += gout * iy * w * sgn(d);
+                grad->at(n, c, y, x) -= gout * iy * w * sgn(d);
               }
             }
           }

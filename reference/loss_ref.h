@@ -46,9 +46,11 @@ double census_loss(const RefTensor& a, const RefTensor& b, const WeightsRef& w, 
                    TermSums* sums = nullptr);
 
 // Smoothness: per direction mean|dx V| + mean|dy V| over N*2*H*(W-1) and N*2*(H-1)*W
-// difference elements.
+// difference elements. edge > 0 (not SPEC) weights each difference by
+// exp(-edge * mean_c |dI|), the same difference of `image` (2N x 3 x H x W).
 double smoothness_loss(const RefTensor& flow, int half_batch, double gout = 1.0,
-                       RefTensor* grad = nullptr);
+                       RefTensor* grad = nullptr, const RefTensor* image = nullptr,
+                       double edge = 0.0);
 
 // y = x * (1 - mask), mask 1 channel.
 RefTensor mask_out(const RefTensor& x, const RefTensor& mask);

@@ -112,7 +112,8 @@ void AdaptConfig::validate() const {
   if (margin < 0 || margin > 256)
     throw ConfigError(fmt::format("config field 'adapt.margin' must be 0..256, is {}", margin));
   const Lambdas& l = lambdas;
-  if (!(l.photo >= 0) || !(l.census >= 0) || !(l.inpaint >= 0) || !(l.smooth >= 0))
+  if (!(l.photo >= 0) || !(l.census >= 0) || !(l.inpaint >= 0) || !(l.smooth >= 0) ||
+      !(l.smooth_edge >= 0) || !std::isfinite(l.smooth_edge))
     throw ConfigError("config field 'adapt.lambdas' must all be >= 0");
   if (inpainting && refine.has_value() && !*refine)
     throw ConfigError(

@@ -15,15 +15,19 @@ void only(const json& j, const std::string& path, std::initializer_list<const ch
 }
 
 void lambdas_from_json(const json& l, const std::string& p, loss::Lambdas& c) {
-  only(l, p, {"photo", "census", "inpaint", "smooth"});
+  only(l, p, {"photo", "census", "inpaint", "smooth", "smooth_edge"});
   field(l, p, "photo", c.photo);
   field(l, p, "census", c.census);
   field(l, p, "inpaint", c.inpaint);
   field(l, p, "smooth", c.smooth);
+  field(l, p, "smooth_edge", c.smooth_edge);
 }
 
+// smooth_edge (not SPEC) only where it is set, so a SPEC config reads back as it was.
 json lambdas_to_json(const loss::Lambdas& l) {
-  return {{"photo", l.photo}, {"census", l.census}, {"inpaint", l.inpaint}, {"smooth", l.smooth}};
+  json j = {{"photo", l.photo}, {"census", l.census}, {"inpaint", l.inpaint}, {"smooth", l.smooth}};
+  if (l.smooth_edge != 0) j["smooth_edge"] = l.smooth_edge;
+  return j;
 }
 
 }  // namespace occ::train

@@ -4,6 +4,7 @@
 
 #include "engine/io/safetensors.h"
 #include "engine/runtime/transfer.h"
+#include "train/config_json.h"
 
 namespace occ::train {
 
@@ -52,12 +53,7 @@ void write_step_dump(const std::filesystem::path& path, StepGraph& sg, const dat
       {"exclude_occlusion", stage.exclude_occlusion},
       {"inpainting",
        stage.inpainting}}.dump();
-  f.metadata["lambdas"] = nlohmann::json{
-      {"photo", stage.lambdas.photo},
-      {"census", stage.lambdas.census},
-      {"inpaint", stage.lambdas.inpaint},
-      {"smooth",
-       stage.lambdas.smooth}}.dump();
+  f.metadata["lambdas"] = lambdas_to_json(stage.lambdas).dump();
   f.metadata["alpha1"] = fmt::format("{}", cfg.alpha1);
   f.metadata["alpha2"] = fmt::format("{}", cfg.alpha2);
   f.metadata["step"] = std::to_string(step);

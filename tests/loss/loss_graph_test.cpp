@@ -167,6 +167,37 @@ TEST(LossGraph, InpaintingSourceAndMaskedPsi) {
   EXPECT_LT(max_rel(g.read_grad(vp), gp), 1e-4);
 }
 
+TEST(LossGraph, EdgeWeightedSmoothnessGivesTheImageNoGradient) {
+  // lambdas.smooth_edge (not SPEC): the image weights L_s and is a parameter here, so a
+  // gradient into it would show; the flow's gradient is the weighted reference's.
+  ref::Rng rng(5);
+  const int half = 1;
+  Shape is{2, 3, 11, 9}, fs{2, 2, 11, 9};
+  ref::RefTensor img = rng.tensor(is, 0, 1), flow = rng.tensor(fs, -2, 2);
+  Graph g(testing::context());
+  Value vimg = g.parameter("img", is), vflow = g.parameter("flow", fs);
+  Value plain = loss::smoothness(g, vflow, half);
+  Value ls = loss::smoothness(g, vflow, half, vimg, 10.0f);
+  g.keep(plain, "plain");
+  g.keep(ls, "ls");
+  g.backward(ls);
+  g.compile();
+  g.upload("img", f32(img));
+  g.upload("flow", f32(flow));
+  g.run();
+  ref::RefTensor sg;
+  const double rs = ref::smoothness_loss(flow, half, 1.0, &sg, &img, 10.0);
+  EXPECT_NEAR(g.read("ls")[0], rs, 1e-4 * rs);
+  EXPECT_LT(rs, 0.5 * ref::smoothness_loss(flow, half));  // the weights do act
+  EXPECT_NEAR(g.read("plain")[0], ref::smoothness_loss(flow, half), 1e-4 * rs);
+  EXPECT_LT(max_rel(g.read_grad(vflow), sg), 1e-4);
+  for (float v : g.read_grad(vimg)) EXPECT_EQ(v, 0.0f);
+  EXPECT_THROW(loss::smoothness(g, vflow, half, Value{}, 10.0f), std::invalid_argument);
+  EXPECT_THROW(loss::smoothness(g, vflow, half, vimg, -1.0f), std::invalid_argument);
+  EXPECT_THROW(loss::smoothness(g, vflow, half, g.slice_channels(vimg, 0, 2), 10.0f),
+               std::invalid_argument);
+}
+
 TEST(LossGraph, RejectsBadShapes) {
   Graph g(testing::context());
   Value a = g.input("a", {4, 3, 8, 8}), b = g.input("b", {4, 3, 8, 8});
