@@ -136,7 +136,7 @@ void FlowPredictor::init(const std::filesystem::path& checkpoint, const Predicto
   tiles_ = opts.tiles;
 }
 
-void FlowPredictor::build(int w, int h, int n) {
+void FlowPredictor::build(int w, int h, int n, bool both) {
   auto t0 = std::chrono::steady_clock::now();
   graph_.reset();  // free the old graph's memory before allocating the new one
   const int H = padded_size(h), W = padded_size(w);
@@ -145,12 +145,11 @@ void FlowPredictor::build(int w, int h, int n) {
   g->segment("input");
   Value images = g->input("images", {2 * n, 3, h, w});
   Value x = (H == h && W == w) ? images : pad_op(*g, images, H, W);
-  ModelOutputs out = model.forward(*g, x, ModelOptions{refine_, alpha1_, alpha2_});
+  ModelOutputs out = model.forward(*g, x, ModelOptions{refine_, alpha1_, alpha2_, !both});
   g->segment("output");
   Value flow = (H == h && W == w) ? out.flow : crop_op(*g, out.flow, h, w);
-  Value occ = occlusion_masks(*g, flow, alpha1_, alpha2_).occ;
   g->keep(flow, "flow");
-  g->keep(occ, "occ");
+  if (both) g->keep(occlusion_masks(*g, flow, alpha1_, alpha2_).occ, "occ");
   g->compile();
   graph_ = std::move(g);
   if (source_)
@@ -162,25 +161,29 @@ void FlowPredictor::build(int w, int h, int n) {
   w_ = w;
   h_ = h;
   n_ = n;
+  both_ = both;
   pad_w_ = W;
   pad_h_ = H;
   ++builds_;
   build_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-FlowPrediction FlowPredictor::predict(const ImageView& img1, const ImageView& img2, bool backward) {
-  return std::move(predict_batch({img1}, {img2}, backward).front());
+FlowPrediction FlowPredictor::predict(const ImageView& img1, const ImageView& img2,
+                                      Outputs outputs) {
+  return std::move(predict_batch({img1}, {img2}, outputs).front());
 }
 
 FlowPrediction FlowPredictor::predict_tiled(const ImageView& img1, const ImageView& img2,
-                                            bool backward, const TilePlan& plan) {
+                                            Outputs outputs, const TilePlan& plan) {
+  const bool backward = outputs == Outputs::kBothDirections, mask = outputs != Outputs::kFlow;
   const int W = img1.w, H = img1.h, tw = plan.tile_w, th = plan.tile_h, ov = tiles_.overlap;
   const size_t plane = size_t(W) * H, tplane = size_t(tw) * th;
   FlowPrediction out;
   out.w = W;
   out.h = H;
   std::vector<float> acc_f(2 * plane, 0.f), acc_b(backward ? 2 * plane : 0, 0.f);
-  std::vector<float> acc_o(plane, 0.f), acc_ob(backward ? plane : 0, 0.f), wsum(plane, 0.f);
+  std::vector<float> acc_o(mask ? plane : 0, 0.f), acc_ob(backward ? plane : 0, 0.f),
+      wsum(plane, 0.f);
   std::vector<float> t1(3 * tplane), t2(3 * tplane);
   double run_s = 0;
   for (int y0 : plan.y0)
@@ -194,7 +197,7 @@ FlowPrediction FlowPredictor::predict_tiled(const ImageView& img1, const ImageVi
                       tw * sizeof(float));
         }
       const FlowPrediction p =
-          std::move(run_batch({{tw, th, t1.data()}}, {{tw, th, t2.data()}}, backward).front());
+          std::move(run_batch({{tw, th, t1.data()}}, {{tw, th, t2.data()}}, outputs).front());
       run_s += run_s_;
       for (int y = 0; y < th; ++y) {
         const float wy = tile_weight(y, th, y0, H, ov);
@@ -204,7 +207,7 @@ FlowPrediction FlowPredictor::predict_tiled(const ImageView& img1, const ImageVi
           wsum[d] += wgt;
           acc_f[d] += wgt * p.flow[s];
           acc_f[plane + d] += wgt * p.flow[tplane + s];
-          acc_o[d] += wgt * p.occ[s];
+          if (mask) acc_o[d] += wgt * p.occ[s];
           if (backward) {
             acc_b[d] += wgt * p.flow_b[s];
             acc_b[plane + d] += wgt * p.flow_b[tplane + s];
@@ -218,11 +221,11 @@ FlowPrediction FlowPredictor::predict_tiled(const ImageView& img1, const ImageVi
   auto finish = [&](std::vector<float>& f, std::vector<float>& o, std::vector<float>& fo,
                     std::vector<uint8_t>& mo) {
     fo.resize(2 * plane);
-    mo.resize(plane);
+    mo.resize(o.empty() ? 0 : plane);
     for (size_t i = 0; i < plane; ++i) {
       fo[i] = f[i] / wsum[i];
       fo[plane + i] = f[plane + i] / wsum[i];
-      mo[i] = o[i] / wsum[i] > 0.5f ? 1 : 0;
+      if (!o.empty()) mo[i] = o[i] / wsum[i] > 0.5f ? 1 : 0;
     }
   };
   finish(acc_f, acc_o, out.flow, out.occ);
@@ -232,7 +235,7 @@ FlowPrediction FlowPredictor::predict_tiled(const ImageView& img1, const ImageVi
 
 std::vector<FlowPrediction> FlowPredictor::predict_batch(const std::vector<ImageView>& img1,
                                                          const std::vector<ImageView>& img2,
-                                                         bool backward) {
+                                                         Outputs outputs) {
   if (!img1.empty() && img1.size() == img2.size()) {
     const TilePlan plan = plan_tiles(std::max(1, img1[0].w), std::max(1, img1[0].h), tiles_);
     if (plan.tiled()) {
@@ -241,18 +244,21 @@ std::vector<FlowPrediction> FlowPredictor::predict_batch(const std::vector<Image
         if (img2[i].w != img1[0].w || img2[i].h != img1[0].h || img1[i].w != img1[0].w ||
             img1[i].h != img1[0].h || !img1[i].data || !img2[i].data)
           break;  // run_batch names the mismatch
-        res.push_back(predict_tiled(img1[i], img2[i], backward, plan));
+        res.push_back(predict_tiled(img1[i], img2[i], outputs, plan));
       }
       if (res.size() == img1.size()) return res;
     }
   }
   last_tiles_ = 1;
-  return run_batch(img1, img2, backward);
+  return run_batch(img1, img2, outputs);
 }
 
 std::vector<FlowPrediction> FlowPredictor::run_batch(const std::vector<ImageView>& img1,
                                                      const std::vector<ImageView>& img2,
-                                                     bool backward) {
+                                                     Outputs outputs) {
+  const bool backward = outputs == Outputs::kBothDirections;
+  // The forward direction alone where nothing needs V_b (the refinement's masks need it).
+  const bool both = outputs != Outputs::kFlow || refine_;
   if (img1.empty() || img1.size() != img2.size())
     throw std::invalid_argument(fmt::format(
         "FlowPredictor: need as many first as second frames (got {} and {}), at least one",
@@ -265,7 +271,7 @@ std::vector<FlowPrediction> FlowPredictor::run_batch(const std::vector<ImageView
         throw std::invalid_argument(
             fmt::format("FlowPredictor: pair {} is {}x{} / {}x{}, the batch is {}x{}", i, img1[i].w,
                         img1[i].h, img2[i].w, img2[i].h, w, h));
-  if (!graph_ || w != w_ || h != h_ || n != n_) build(w, h, n);
+  if (!graph_ || w != w_ || h != h_ || n != n_ || both != both_) build(w, h, n, both);
   auto t0 = std::chrono::steady_clock::now();
 
   const size_t plane = size_t(w) * h, img = 3 * plane;
@@ -276,7 +282,8 @@ std::vector<FlowPrediction> FlowPredictor::run_batch(const std::vector<ImageView
   }
   graph_->upload("images", in);
   graph_->run();
-  std::vector<float> flow = graph_->read("flow"), occ = graph_->read("occ");
+  std::vector<float> flow = graph_->read("flow"), occ;
+  if (both) occ = graph_->read("occ");
   run_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   std::vector<FlowPrediction> res(n);
@@ -286,6 +293,7 @@ std::vector<FlowPrediction> FlowPredictor::run_batch(const std::vector<ImageView
     p.h = h;
     auto sample = [&](int k, std::vector<float>& f, std::vector<uint8_t>& m) {
       f.assign(flow.begin() + 2 * plane * k, flow.begin() + 2 * plane * (k + 1));
+      if (outputs == Outputs::kFlow) return;  // no mask asked for (none built without V_b)
       m.resize(plane);
       for (size_t j = 0; j < plane; ++j) m[j] = occ[plane * k + j] > 0.5f ? 1 : 0;
     };

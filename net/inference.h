@@ -6,8 +6,9 @@
 // The graph: images (2N x 3 x h x w, [I1; I2], RGB in [0, 1]) -> replicate-pad right and
 // bottom to multiples of 64 (SPEC §1) -> the network -> crop the flows back to h x w ->
 // the occlusion mask of SPEC §3 on those cropped output flows (M_f = the first N samples,
-// M_b the last N). Images and results are plain planar floats, so this layer needs nothing
-// from data/ (tools/ converts).
+// M_b the last N). Where only V_f is asked for and the refinement is off, the network
+// decodes the forward direction alone and there is no mask. Images and results are plain planar
+// floats, so this layer needs nothing from data/ (tools/ converts).
 #include <cstdint>
 #include <filesystem>
 #include <memory>
@@ -33,12 +34,17 @@ struct ImageView {
   const float* data = nullptr;
 };
 
+// What predict() returns beside V_f. M_f needs V_b, so kFlowAndMask and kBothDirections
+// decode both directions; kFlow decodes the forward one alone where the refinement is off
+// (half the decoder's work; the same V_f, bit for bit).
+enum class Outputs { kFlow, kFlowAndMask, kBothDirections };
+
 struct FlowPrediction {
   int w = 0, h = 0;
   std::vector<float> flow;     // forward V_f, 2 x h x w (u then v, pixels)
-  std::vector<float> flow_b;   // backward V_b, 2 x h x w; empty unless asked for
-  std::vector<uint8_t> occ;    // M_f, h x w, 1 = occluded
-  std::vector<uint8_t> occ_b;  // M_b; empty unless the backward flow was asked for
+  std::vector<float> flow_b;   // backward V_b, 2 x h x w; kBothDirections only
+  std::vector<uint8_t> occ;    // M_f, h x w, 1 = occluded; empty for kFlow
+  std::vector<uint8_t> occ_b;  // M_b; kBothDirections only
 };
 
 struct PredictorOptions {
@@ -66,13 +72,14 @@ class FlowPredictor {
   FlowPredictor(const FlowPredictor&) = delete;
   FlowPredictor& operator=(const FlowPredictor&) = delete;
 
-  // One pair (both h x w). backward = true also returns V_b and M_b.
+  // One pair (both h x w); `outputs` says what besides V_f.
   // A frame past the tile budget (PredictorOptions::tiles) is predicted tile by tile.
-  FlowPrediction predict(const ImageView& img1, const ImageView& img2, bool backward = false);
+  FlowPrediction predict(const ImageView& img1, const ImageView& img2,
+                         Outputs outputs = Outputs::kFlow);
   // A batch of pairs of one size, run as one 2N batch (pairs past the tile budget one by one).
   std::vector<FlowPrediction> predict_batch(const std::vector<ImageView>& img1,
                                             const std::vector<ImageView>& img2,
-                                            bool backward = false);
+                                            Outputs outputs = Outputs::kFlow);
 
   // Takes the weights from `source` now and at every graph rebuild (source must outlive the
   // predictor or the next call). Call again after the source's weights change.
@@ -102,12 +109,13 @@ class FlowPredictor {
 
  private:
   void init(const std::filesystem::path& checkpoint, const PredictorOptions& opts);
-  void build(int w, int h, int n);
+  // both: decode both directions and compute the masks (else V_f alone, refine off).
+  void build(int w, int h, int n, bool both);
   void copy_weights_from_source();
-  FlowPrediction predict_tiled(const ImageView& img1, const ImageView& img2, bool backward,
+  FlowPrediction predict_tiled(const ImageView& img1, const ImageView& img2, Outputs outputs,
                                const TilePlan& plan);
   std::vector<FlowPrediction> run_batch(const std::vector<ImageView>& img1,
-                                        const std::vector<ImageView>& img2, bool backward);
+                                        const std::vector<ImageView>& img2, Outputs outputs);
 
   std::unique_ptr<Context> owned_ctx_;
   Context* ctx_ = nullptr;
@@ -121,6 +129,7 @@ class FlowPredictor {
   int last_tiles_ = 1;
   std::unique_ptr<Graph> graph_;
   int w_ = 0, h_ = 0, n_ = 0, pad_w_ = 0, pad_h_ = 0;
+  bool both_ = false;  // the graph decodes both directions and has the masks
   int builds_ = 0;
   double build_s_ = 0, run_s_ = 0;
 };

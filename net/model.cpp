@@ -112,6 +112,9 @@ ModelOutputs OccInpFlow::forward(Graph& g, Value images, const ModelOptions& opt
     throw std::invalid_argument(fmt::format(
         "model: input must be 2N x 3 x H x W with H, W multiples of 64, got {}", in.str()));
   const int N = in.n / 2;
+  if (opt.forward_only && opt.refine)
+    throw std::invalid_argument("model: forward_only needs refine off (its masks need V_b)");
+  const int D = opt.forward_only ? N : in.n;  // the decoded samples
   ModelOutputs out;
 
   g.segment("pyramid");
@@ -130,13 +133,16 @@ ModelOutputs OccInpFlow::forward(Graph& g, Value images, const ModelOptions& opt
   for (int i = 0; i < 5; ++i) {
     const int l = 6 - i, h = in.h >> l, w = in.w >> l;
     g.segment(fmt::format("level{} 1/{}", i, 1 << l));
-    Value Fa = feats[l - 1];
-    const int C = g.shape(Fa).c;
-    Value Fb = g.tensor(g.shape(Fa), "features.swapped");
-    nn::copy_into(g, g.slice_batch(Fa, N, N), g.slice_batch(Fb, 0, N));
-    nn::copy_into(g, g.slice_batch(Fa, 0, N), g.slice_batch(Fb, N, N));
-    (void)C;
-    Value X = g.tensor(Shape{in.n, cfg_.estimator_out() + 2, h, w}, "estimator.dense");
+    Value Fa = feats[l - 1], Fb;
+    if (opt.forward_only) {
+      Fb = g.slice_batch(Fa, N, N);
+      Fa = g.slice_batch(Fa, 0, N);
+    } else {
+      Fb = g.tensor(g.shape(Fa), "features.swapped");
+      nn::copy_into(g, g.slice_batch(Fa, N, N), g.slice_batch(Fb, 0, N));
+      nn::copy_into(g, g.slice_batch(Fa, 0, N), g.slice_batch(Fb, N, N));
+    }
+    Value X = g.tensor(Shape{D, cfg_.estimator_out() + 2, h, w}, "estimator.dense");
     const int nk = cfg_.corr_channels();
     Value Vh;
     if (i == 0)

@@ -28,13 +28,17 @@ struct LevelOutputs {
 };
 
 struct ModelOutputs {
-  Value flow;                        // 2N x 2 x H x W: [V_f; V_b]
+  Value flow;                        // 2N x 2 x H x W: [V_f; V_b] (N x 2: V_f, forward_only)
   std::vector<LevelOutputs> levels;  // decoded levels, then the final block if it ran
 };
 
 struct ModelOptions {
   bool refine = true;  // the refinement blocks (stage 1 trains without them)
   float alpha1 = 0.05f, alpha2 = 0.5f;
+  // Decode the forward direction alone: the pyramid still sees all 2N images, the levels
+  // and the outputs hold N samples (V_f only), with the same values as the first N of
+  // both directions. For inference without refinement (whose masks need V_b).
+  bool forward_only = false;
 };
 
 class OccInpFlow {

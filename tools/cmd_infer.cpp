@@ -134,7 +134,10 @@ int run_pair() {
   net::FlowPredictor& pred = *model.pred;
   const bool want_b = !o.backward.empty();
   auto t0 = std::chrono::steady_clock::now();
-  net::FlowPrediction p = pred.predict(tools::view(a), tools::view(b), want_b);
+  const net::Outputs wanted = want_b           ? net::Outputs::kBothDirections
+                              : !o.occ.empty() ? net::Outputs::kFlowAndMask
+                                               : net::Outputs::kFlow;
+  net::FlowPrediction p = pred.predict(tools::view(a), tools::view(b), wanted);
   double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   fmt::print(
       "flow {}x{} (network input {}x{}{}, refine {}, device {}) in {:.3f} s (graph build {:.3f} s, "

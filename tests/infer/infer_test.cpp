@@ -126,7 +126,8 @@ const Pair70& pair70() {
     x.b = data::read_image(dir / "b.png");
     net::FlowPredictor pred(testing::context(), checkpoint());
     EXPECT_TRUE(pred.refine());  // nothing stored: refinement on
-    x.p = pred.predict({70, 50, x.a.data.data()}, {70, 50, x.b.data.data()}, true);
+    x.p = pred.predict({70, 50, x.a.data.data()}, {70, 50, x.b.data.data()},
+                       net::Outputs::kBothDirections);
     x.padded_w = pred.padded_w();
     x.padded_h = pred.padded_h();
     return x;
@@ -196,6 +197,49 @@ TEST(FlowPredictor, RebuildsOnlyWhenTheSizeChanges) {
   ASSERT_EQ(bp.size(), 2u);
   for (size_t i = 0; i < p1.flow.size(); ++i) ASSERT_NEAR(bp[0].flow[i], p1.flow[i], 1e-5);
   EXPECT_THROW(pred.predict(v(a), v(c)), std::invalid_argument);
+}
+
+TEST(FlowPredictor, TheForwardDirectionAloneGivesTheSameFlow) {
+  // Without refinement, a flow-only prediction decodes the forward direction alone: the
+  // same V_f bit for bit as both directions, at an odd size, a batch of 2 and in tiles.
+  data::Image a = texture(70, 50, 0, 0), b = texture(70, 50, 1.5f, 0.5f);
+  auto v = [](const data::Image& i) { return net::ImageView{i.w, i.h, i.data.data()}; };
+  net::FlowPredictor pred(testing::context(), checkpoint());
+  pred.set_refine(false);
+  const net::FlowPrediction both = pred.predict(v(a), v(b), net::Outputs::kBothDirections);
+  const net::FlowPrediction mask = pred.predict(v(a), v(b), net::Outputs::kFlowAndMask);
+  EXPECT_EQ(pred.builds(), 1);  // both decode both directions: one graph
+  const net::FlowPrediction alone = pred.predict(v(a), v(b));
+  EXPECT_EQ(pred.builds(), 2);
+  ASSERT_EQ(alone.flow.size(), 2u * 70 * 50);
+  EXPECT_EQ(alone.flow, both.flow);
+  EXPECT_EQ(mask.flow, both.flow);
+  EXPECT_EQ(mask.occ, both.occ);
+  EXPECT_EQ(mask.occ.size(), 70u * 50);
+  EXPECT_TRUE(mask.flow_b.empty());
+  EXPECT_TRUE(alone.occ.empty() && alone.flow_b.empty() && alone.occ_b.empty());
+  std::vector<net::FlowPrediction> batch = pred.predict_batch({v(a), v(b)}, {v(b), v(a)});
+  std::vector<net::FlowPrediction> batch_both =
+      pred.predict_batch({v(a), v(b)}, {v(b), v(a)}, net::Outputs::kBothDirections);
+  ASSERT_EQ(batch.size(), 2u);
+  for (int i = 0; i < 2; ++i) EXPECT_EQ(batch[i].flow, batch_both[i].flow) << "pair " << i;
+  // With refinement on, the masks need V_b: both directions run whatever is asked.
+  pred.set_refine(true);
+  const net::FlowPrediction refined = pred.predict(v(a), v(b));
+  EXPECT_TRUE(refined.occ.empty());
+  EXPECT_EQ(refined.flow, pred.predict(v(a), v(b), net::Outputs::kBothDirections).flow);
+  // Tiled (a budget of one 64 x 64 input per tile).
+  net::PredictorOptions po;
+  po.refine = false;
+  po.tiles.max_pixels = 64 * 64;
+  po.tiles.overlap = 16;
+  net::FlowPredictor tiled(testing::context(), checkpoint(), po);
+  const net::FlowPrediction t1 = tiled.predict(v(a), v(b));
+  const net::FlowPrediction t2 = tiled.predict(v(a), v(b), net::Outputs::kFlowAndMask);
+  EXPECT_GT(tiled.last_tiles(), 1);
+  EXPECT_EQ(t1.flow, t2.flow);
+  EXPECT_TRUE(t1.occ.empty());
+  EXPECT_EQ(t2.occ.size(), 70u * 50);
 }
 
 TEST(FlowPredictor, WeightsFromALiveGraphAsInValidation) {
