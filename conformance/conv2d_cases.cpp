@@ -53,6 +53,8 @@ struct Case {
   bool whole = false;         // the conv kernel takes whole channel blocks and the tile's rows
                               // on any map (Conv2dTuning::partial_blocks, fit_rows = false:
                               // inference's tuning)
+  bool rate1_shared = false;  // rate-1 3x3 stride-1 convs on the dilated convs' pipeline
+                              // (Conv2dTuning::dil_shared_rate1: one-pair inference's tuning)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -61,7 +63,7 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 
 std::string describe(const Case& c) {
   return fmt::format(
-      "x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
+      "x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
       c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
       c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "", c.acc ? " acc" : "",
       c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
@@ -71,7 +73,7 @@ std::string describe(const Case& c) {
       c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
       c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "", c.grid_pack ? " grid-pack" : "",
       c.scalar_store ? " scalar-store" : "", c.dil_spec ? " dil-spec" : "", c.rows2 ? " rows2" : "",
-      c.whole ? " whole" : "");
+      c.whole ? " whole" : "", c.rate1_shared ? " rate1-shared" : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -234,6 +236,21 @@ std::vector<Case> cases(bool quick) {
     c.whole = true;
     v.push_back(c);
   }
+  // One-pair inference's tuning: rate-1 3x3 stride-1 convs read the rate from the push
+  // constants like the dilated ones (no vec4 stores): aligned and odd widths, a lone block,
+  // accumulating through a view, a mirror, with inference's whole blocks; a stride-2 and a
+  // dilated conv beside them keep their own paths.
+  for (Case c : {Case{{2, 4, 7, 5}, 5, P{3, 1, 1, true}, 1, 1, true, true},
+                 Case{{2, 16, 16, 32}, 16, P{3, 1, 1, true}, 0, 0, true},
+                 Case{{2, 11, 12, 9}, 12, P{3, 1, 1, false}, 2, 1, true, true},
+                 Case{{2, 19, 8, 16}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
+                 Case{{2, 9, 10, 12}, 6, P{3, 2, 1, true}, 0, 0, false},
+                 Case{{2, 9, 33, 17}, 6, P{3, 1, 4, true}, 0, 0, false}}) {
+    if (quick && c.x.c != 16) continue;
+    c.rate1_shared = true;
+    c.whole = c.x.c != 11;
+    v.push_back(c);
+  }
   // Small planes packed by the 2-D grid (the flat range is the default there): 1 and 4
   // pixels a fetch, a mirror, stride 2 (grad-input's zero-inserted packing), dilated.
   for (Case c : {Case{{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13},
@@ -345,6 +362,7 @@ void run_case(SuiteRun& run, const Case& c) {
   if (c.dil_spec) t.dil_shared = false;
   if (c.rows2) t.rows4 = false;
   if (c.whole) t.partial_blocks = t.fit_rows = false;
+  if (c.rate1_shared) t.dil_shared_rate1 = true;
   const ref::ConvSpec sp = spec(c.p);
   const Shape ws{c.cout, c.x.c, c.p.k, c.p.k}, bs{1, c.cout, 1, 1};
   const Shape ys{c.x.n, c.cout, sp.out_size(c.x.h), sp.out_size(c.x.w)};

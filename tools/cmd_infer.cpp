@@ -78,11 +78,17 @@ void write_colour(Context& ctx, const fs::path& path, const data::FlowField& f) 
 }
 
 // Adapts (when asked) on `pairs`, then makes the predictor. Empty pred: stopped by a signal.
-Model load_model(std::shared_ptr<const data::Dataset> pairs) {
+// one_pair: the graph runs once (a single pair), so its pipelines' build is most of the wait.
+Model load_model(std::shared_ptr<const data::Dataset> pairs, bool one_pair) {
   Model m;
   net::PredictorOptions po = predictor_options();
   m.ctx = std::make_unique<Context>(po.context);
-  if (o.adapt.steps == 0) tools::use_inference_tuning(*m.ctx);  // else the step's tiles
+  if (o.adapt.steps == 0) {  // else the training step's tiles
+    if (one_pair)
+      tools::use_one_pair_tuning(*m.ctx);
+    else
+      tools::use_inference_tuning(*m.ctx);
+  }
   m.adapter = tools::run_adaptation(*m.ctx, o.model, std::move(pairs), o.adapt, &m.adapted);
   if (m.adapted.interrupted) return m;
   if (m.adapter && !o.no_refine) po.refine = m.adapter->refine();
@@ -129,7 +135,7 @@ int run_pair() {
         "pair",
         std::vector<data::PairFiles>{
             {fs::path(o.img1).stem().string(), o.img1, o.img2, {}, {}, {}, {}, {}, {}, {}}});
-  Model model = load_model(pair);
+  Model model = load_model(pair, true);
   if (!model.pred) return stopped("during adaptation; nothing written");
   net::FlowPredictor& pred = *model.pred;
   const bool want_b = !o.backward.empty();
@@ -238,7 +244,7 @@ int run_sequence() {
     parse_pairs(o.pairs, first, end);
     ds = data::pair_range(ds, first, end, video ? o.video : o.frames);
   }
-  Model model = load_model(ds);
+  Model model = load_model(ds, false);
   if (!model.pred) return stopped("during adaptation; nothing written");
   net::FlowPredictor& pred = *model.pred;
 

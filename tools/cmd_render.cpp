@@ -93,7 +93,7 @@ int run_render() {
   co.quiet = true;
   Context ctx(co);
   if (predict) {
-    tools::use_inference_tuning(ctx);
+    tools::use_one_pair_tuning(ctx);
     const std::string model = tools::resolve_model(g.model);
     net::FlowPredictor pred(ctx, model);
     const net::FlowPrediction p = pred.predict(tools::view(*img1), tools::view(*img2));

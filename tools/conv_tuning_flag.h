@@ -22,6 +22,12 @@ inline void use_inference_tuning(Context& ctx) {
   ctx.set_op_settings(ops::Conv2dTuning::for_inference(ctx));
 }
 
+// A context that predicts one pair and exits (`infer A B`, `render A B`) builds fewer
+// still (Conv2dTuning::for_one_pair), at a slightly slower run it pays once.
+inline void use_one_pair_tuning(Context& ctx) {
+  ctx.set_op_settings(ops::Conv2dTuning::for_one_pair(ctx));
+}
+
 inline constexpr const char* kConvTuningHelp =
     "conv2d tuning overrides, key=value,... (engine/ops/conv2d/tuning.h; as "
     "$OCCFLOW_CONV_TUNING)";

@@ -1,6 +1,7 @@
-// Conv2dTuning: its overrides by name, and inference's tuning (rows4, partial_blocks and
+// Conv2dTuning: its overrides by name, inference's tuning (rows4, partial_blocks and
 // fit_rows off), which takes one tile at every width, whole channel blocks and the tile's
-// rows on any map, so a graph builds fewer conv pipelines, for the same outputs.
+// rows on any map, and one pair's (rate-1 convs on the dilated pipeline too), so a graph
+// builds fewer conv pipelines, for the same outputs.
 #include <gtest/gtest.h>
 
 #include <set>
@@ -45,16 +46,21 @@ struct ConvRun {
   std::set<std::vector<int32_t>> conv_pipelines;  // conv2d_conv's specialisations
 };
 
-// The convs on a fresh context with `inference`'s tuning or the training default.
-ConvRun run_convs(bool inference, const std::vector<ConvShape>& convs) {
+enum class Tuning { kTraining, kInference, kOnePair };
+
+// The convs on a fresh context with the training default or an inference tuning.
+ConvRun run_convs(Tuning tuning, const std::vector<ConvShape>& convs) {
   ContextOptions o;
   o.quiet = true;
   Context ctx(o);
-  if (inference) ctx.set_op_settings(ops::Conv2dTuning::for_inference(ctx));
+  if (tuning == Tuning::kInference) ctx.set_op_settings(ops::Conv2dTuning::for_inference(ctx));
+  if (tuning == Tuning::kOnePair) ctx.set_op_settings(ops::Conv2dTuning::for_one_pair(ctx));
   const ops::Conv2dTuning& t = ops::conv2d_tuning(ctx);
+  const bool inference = tuning != Tuning::kTraining;
   EXPECT_EQ(t.rows4, !inference);
   EXPECT_EQ(t.partial_blocks, !inference);
   EXPECT_EQ(t.fit_rows, !inference);
+  EXPECT_EQ(t.dil_shared_rate1, tuning == Tuning::kOnePair);
   Arena a(ctx, MemoryKind::Device, "conv2d-tuning-test");
   ConvRun r;
   for (const ConvShape& cs : convs) {
@@ -94,7 +100,8 @@ void expect_same_outputs(const ConvRun& a, const ConvRun& b) {
 TEST(Conv2dTuning, InferencesTilesBuildFewerConvPipelinesForTheSameOutputs) {
   // Widths of 32 (rows of 4 pixels by default) and 13 (rows of 2).
   const std::vector<ConvShape> convs{{11, 16, 9, 32, 1}, {11, 16, 9, 13, 1}};
-  const ConvRun train = run_convs(false, convs), infer = run_convs(true, convs);
+  const ConvRun train = run_convs(Tuning::kTraining, convs),
+                infer = run_convs(Tuning::kInference, convs);
   EXPECT_EQ(train.conv_pipelines.size(), 2u);  // the 2 x 4 tile at 32, the 4 x 2 at 13
   EXPECT_EQ(infer.conv_pipelines.size(), 1u);  // the 4 x 2 tile at both
   expect_same_outputs(train, infer);
@@ -108,12 +115,29 @@ TEST(Conv2dTuning, InferencesWholeBlocksAndRowsShareTheFullBlocksPipeline) {
                                      {3, 16, 9, 13, 1},
                                      {11, 16, 3, 13, 1},
                                      {11, 16, 9, 13, 4}};
-  const ConvRun train = run_convs(false, convs), infer = run_convs(true, convs);
+  const ConvRun train = run_convs(Tuning::kTraining, convs),
+                infer = run_convs(Tuning::kInference, convs);
   // Training: the full block, NCH 12, CU 3, R 3, and the dilated conv's R 3 (the dilation a
   // push constant); inference: the full block and the dilated one.
   EXPECT_EQ(train.conv_pipelines.size(), 5u);
   EXPECT_EQ(infer.conv_pipelines.size(), 2u);
   expect_same_outputs(train, infer);
+}
+
+TEST(Conv2dTuning, OnePairsRateOneConvsShareTheDilatedPipeline) {
+  // Rate 1 at an aligned width and an odd one, rates 2 and 8.
+  const std::vector<ConvShape> convs{
+      {11, 16, 9, 32, 1}, {11, 16, 9, 13, 1}, {11, 16, 9, 13, 2}, {11, 16, 9, 13, 8}};
+  const ConvRun infer = run_convs(Tuning::kInference, convs),
+                pair = run_convs(Tuning::kOnePair, convs);
+  // Inference: rate 1 (the 4 x 2 tile at both widths) and the dilated rates; one pair: one.
+  EXPECT_EQ(infer.conv_pipelines.size(), 2u);
+  EXPECT_EQ(pair.conv_pipelines.size(), 1u);
+  expect_same_outputs(infer, pair);
+  ops::Conv2dTuning t;
+  t.apply("dil_shared_rate1=1");
+  EXPECT_TRUE(t.dil_shared_rate1);
+  EXPECT_NE(t.str().find("dil_shared_rate1=1"), std::string::npos);
 }
 
 }  // namespace

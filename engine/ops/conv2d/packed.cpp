@@ -160,11 +160,14 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
       // (32 and 8: all, the shader's defaults, so full blocks share one pipeline).
       const bool part = t.partial_blocks;
       const int nch = part && nb == 1 && oc < C ? oc : 32, cu = part && nc == 1 && cc < 8 ? cc : 8;
+      // The shader's DIL: 0 reads the dilation from the push constants (every rate of a
+      // 3x3 stride-1 conv on one pipeline, rate 1 too with dil_shared_rate1).
+      const bool shared_dil =
+          t.dil_shared && (g.dil > 1 || (t.dil_shared_rate1 && g.k == 3 && g.stride == 1));
+      const int spec_dil = shared_dil ? 0 : g.dil;
       // The shader's VEC4_STORE: a lane's 4 pixels of a row consecutive and 4-aligned in Y.
-      const bool v4 = t.conv_vec4_store && g.P == 4 && (g.stride == 2 || g.dil == 1) &&
+      const bool v4 = t.conv_vec4_store && g.P == 4 && (g.stride == 2 || spec_dil == 1) &&
                       g.wo % 4 == 0 && vo.off % 4 == 0 && vo.cs % 4 == 0 && vo.ns % 4 == 0;
-      // The shader's DIL: 0 reads the dilation from the push constants.
-      const int spec_dil = g.dil > 1 && t.dil_shared ? 0 : g.dil;
       const Kernel& k = ctx.kernels().get(
           engine_shaders()["conv2d_conv"], 4,
           {g.k, g.stride, spec_dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0}, 0b0011);

@@ -61,6 +61,13 @@ Conv2dTuning Conv2dTuning::for_inference(Context& ctx) {
   return on_device(ctx, t);
 }
 
+Conv2dTuning Conv2dTuning::for_one_pair(Context& ctx) {
+  Conv2dTuning t;
+  t.rows4 = t.partial_blocks = t.fit_rows = false;
+  t.dil_shared_rate1 = true;
+  return on_device(ctx, t);
+}
+
 void Conv2dTuning::apply(std::string_view overrides) {
   while (!overrides.empty()) {
     const size_t comma = overrides.find(',');
@@ -89,6 +96,8 @@ void Conv2dTuning::apply(std::string_view overrides) {
       conv_vec4_store = flag();
     else if (key == "dil_shared")
       dil_shared = flag();
+    else if (key == "dil_shared_rate1")
+      dil_shared_rate1 = flag();
     else if (key == "rows4")
       rows4 = flag();
     else if (key == "partial_blocks")
@@ -121,13 +130,13 @@ void Conv2dTuning::apply(std::string_view overrides) {
 std::string Conv2dTuning::str() const {
   return fmt::format(
       "packed={},mirrors={},share_packed_weights={},pack_vec4={},pack_flat={},"
-      "conv_vec4_store={},dil_shared={},rows4={},partial_blocks={},fit_rows={},"
-      "gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},"
+      "conv_vec4_store={},dil_shared={},dil_shared_rate1={},rows4={},partial_blocks={},"
+      "fit_rows={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},"
       "tile_p={},tile_r={},tile_m={},max_packed_bytes={},max_grid_x={}",
       int(packed), int(mirrors), int(share_packed_weights), int(pack_vec4), int(pack_flat),
-      int(conv_vec4_store), int(dil_shared), int(rows4), int(partial_blocks), int(fit_rows),
-      int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p, tile_p, tile_r, tile_m, max_packed_bytes,
-      max_grid_x);
+      int(conv_vec4_store), int(dil_shared), int(dil_shared_rate1), int(rows4), int(partial_blocks),
+      int(fit_rows), int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p, tile_p, tile_r, tile_m,
+      max_packed_bytes, max_grid_x);
 }
 
 const Conv2dTuning& conv2d_tuning(Context& ctx) {

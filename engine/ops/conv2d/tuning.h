@@ -30,6 +30,10 @@ struct Conv2dTuning {
   // Dilated convs (dilation > 1) of every rate share one pipeline a tile, the dilation a
   // push constant; off, each rate is its own specialisation (more pipelines to build).
   bool dil_shared = true;
+  // With dil_shared: the 3x3 stride-1 convs of rate 1 take the dilated convs' pipeline too
+  // (the rate 1 a push constant, and no vec4 stores), one pipeline fewer a tile to build and
+  // a slightly slower run: a one-pair job's choice (for_one_pair), not a video's.
+  bool dil_shared_rate1 = false;
   // Grad-weight: a 3x3 stride-1 conv's workgroups take all 3 kernel rows; lanes take
   // stacks of rows; slots a lane an iteration (1-4; 1 keeps the row-by-row loop where rows
   // fill the lanes); pixels a lane (P).
@@ -62,6 +66,9 @@ struct Conv2dTuning {
   // bench infer): rows4, partial_blocks and fit_rows off, since there the pipelines' build
   // is most of a user's wait.
   static Conv2dTuning for_inference(Context& ctx);
+  // for_inference with dil_shared_rate1 on, for a context that predicts one pair (`occflow
+  // infer A B`, `render A B`): there the build is most of the wait, and the run is paid once.
+  static Conv2dTuning for_one_pair(Context& ctx);
   // Applies "key=value,key=value" (the field names above, naive=1 for packed=0); throws
   // std::invalid_argument naming an unknown key or a bad value.
   void apply(std::string_view overrides);
