@@ -28,6 +28,7 @@ struct BenchFlags {
   std::string preset = "lite", size = "128x128", device, json, switches, dispatch_csv, conv_tuning;
   int batch = 4, warmup = 2, repeats = 5, kernels = 0, pipelines = 0;
   bool by_segment = false, mpi = false;
+  bool no_refine = false;  // bench infer: refinement off, the forward direction alone
 } b;
 
 struct Timing {
@@ -310,7 +311,11 @@ int run_bench_infer() {
         occ::net::OccInpFlow model(cfg);
         occ::Value images = g->input("images", {2 * b.batch, 3, h, w});
         model.declare(*g);
-        auto out = model.forward(*g, images, {true});
+        // Without refinement, as `occflow infer` of a stage-1 model: V_f alone.
+        occ::net::ModelOptions mo;
+        mo.refine = !b.no_refine;
+        mo.forward_only = b.no_refine;
+        auto out = model.forward(*g, images, mo);
         g->keep(out.flow, "flow");
         g->compile();
         model.initialize(*g, 1);
@@ -362,9 +367,13 @@ occ::tools::Registration reg_train(
 
 occ::tools::Registration reg_infer(
     [](CLI::App& app) {
-      auto* s = occ::tools::group(app, "bench", "Measure throughput")
-                    ->add_subcommand("infer", "Median time of one inference (both directions)");
+      auto* s =
+          occ::tools::group(app, "bench", "Measure throughput")
+              ->add_subcommand("infer", "Median time of one inference (both directions, refined)");
       common(s);
+      s->add_flag("--no-refine", b.no_refine,
+                  "Refinement off and the forward direction alone, as `occflow infer` of a "
+                  "model trained without it (the shipped one)");
       return s;
     },
     run_bench_infer);
