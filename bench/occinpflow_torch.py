@@ -516,11 +516,14 @@ def image_pyramid(img, levels=NUM_LEVELS):
     return pyr
 
 
-def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_bilinear):
+def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_bilinear,
+            trace=None):
     """Both directions of the network (SPEC section 2) on a 2N batch.
 
     Returns a dict: flow (2N x 2 x H x W, [V_f; V_b]) and `levels`, a list of dicts per
-    refinement application (key, M, A, scale l) the inpainting loss needs."""
+    refinement application (key, M, A, scale l) the inpainting loss needs.  `trace`, a list,
+    receives (i, l, V) for each decoded level: its flow in that level's pixels (a probe's
+    view, bench/level_probe.py)."""
     switches = make_switches(switches) if not isinstance(switches, dict) else switches
     masks = masks or MaskBook(sampler=sampler)
     N, _, H, W = img1.shape
@@ -565,6 +568,8 @@ def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_b
             levels.append({"key": i, "scale": l, "M": M, "A": A})
         else:
             V = U
+        if trace is not None:
+            trace.append((i, l, V))
 
     Vfull = up_flow(V, 4)
     if refine and cfg["final_refine"]:

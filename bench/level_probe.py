@@ -1,0 +1,80 @@
+#!/usr/bin/python3
+"""Where does the coarse-to-fine search lose an object? Runs a model (the PyTorch twin,
+bench/occinpflow_torch.py, forward only) on one KITTI pair and prints, for each decoded
+level, the mean predicted flow (in full-resolution pixels) over the ground truth's pixels
+of a motion range beside the truth's mean there. A research probe (issue 30, docs/
+TRAINING.md); nothing in the product depends on it.
+
+  convert image_2/000010_10.png /tmp/a.ppm; convert image_2/000010_11.png /tmp/b.ppm
+  /usr/bin/python3 bench/level_probe.py --model models/default.safetensors \\
+      --img1 /tmp/a.ppm --img2 /tmp/b.ppm --kitti-gt flow_occ/000010_10.png [--range 20:80]
+
+The KITTI ground truth PNG is read through ImageMagick's `convert` (16-bit RGB; u, v =
+(R, G - 32768) / 64, valid = B > 0). The frames are replicate-padded to multiples of 64
+like occflow's inference; refinement is off (a stage-1 model).
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import occinpflow_torch as M  # noqa: E402
+from torch_finetune_probe import read_img  # noqa: E402
+
+
+def read_kitti_gt(path):
+    raw = subprocess.run(["convert", path, "-depth", "16", "rgb:-"], check=True,
+                         capture_output=True).stdout
+    w, h = (int(v) for v in subprocess.run(["identify", "-format", "%w %h", path], check=True,
+                                           capture_output=True, text=True).stdout.split())
+    g = np.frombuffer(raw, "<u2").reshape(h, w, 3).astype(np.float64)
+    return (g[..., :2] - 32768) / 64, g[..., 2] > 0
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--model", required=True)
+    ap.add_argument("--img1", required=True)
+    ap.add_argument("--img2", required=True)
+    ap.add_argument("--kitti-gt", required=True)
+    ap.add_argument("--range", default="20:80", help="ground-truth magnitudes LO:HI (px)")
+    ap.add_argument("--threads", type=int, default=2)
+    a = ap.parse_args()
+    torch.set_num_threads(a.threads)
+    params, cfg, _ = M.load_checkpoint(a.model, requires_grad=False)
+    i1, i2 = read_img(a.img1), read_img(a.img2)
+    _, h, w = i1.shape
+    H, W = (h + 63) // 64 * 64, (w + 63) // 64 * 64
+    pad = lambda t: F.pad(t[None], (0, W - w, 0, H - h), mode="replicate")  # noqa: E731
+    gt, valid = read_kitti_gt(a.kitti_gt)
+    lo, hi = (float(v) for v in a.range.split(":"))
+    mag = np.linalg.norm(gt, axis=2)
+    sel = valid & (mag >= lo) & (mag < hi)
+    ys, xs = np.nonzero(sel)
+    print("%d ground-truth pixels at %g-%g px; their mean flow (%.2f, %.2f)"
+          % (len(ys), lo, hi, gt[sel, 0].mean(), gt[sel, 1].mean()))
+    trace = []
+    sw = M.make_switches("refine=0")
+    with torch.no_grad():
+        out = M.forward(params, cfg, pad(i1), pad(i2), sw, sampler=M.sample_grid, trace=trace)
+    levels = [(i, l, V) for i, l, V in trace] + [("full", 0, out["flow"])]
+    for i, l, V in levels:
+        f = V[0].numpy().astype(np.float64) * (2 ** l)
+        s = 2 ** l
+        # the level's pixel whose centre is nearest each full-resolution pixel's
+        yy = np.clip(((ys + 0.5) / s).astype(int), 0, f.shape[1] - 1)
+        xx = np.clip(((xs + 0.5) / s).astype(int), 0, f.shape[2] - 1)
+        u, v = f[0, yy, xx], f[1, yy, xx]
+        err = np.hypot(u - gt[sel, 0], v - gt[sel, 1])
+        print("level %s (1/%d, %dx%d): predicted mean (%.2f, %.2f) full-res px, EPE %.2f"
+              % (i, s, f.shape[2], f.shape[1], u.mean(), v.mean(), err.mean()))
+
+
+if __name__ == "__main__":
+    main()
