@@ -154,16 +154,15 @@ Value smoothness(Graph& g, Value flow2n, int half_batch, Value image, float edge
   if (weighted) op.inputs.push_back(g.stop_gradient(image));
   op.outputs = {loss};
   op.forward_scratch = {kernels::smoothness_partials(s)};
+  auto weights = [=](const NodeIO& io) {
+    return weighted ? kernels::SmoothEdge{io.in(1), edge} : kernels::SmoothEdge{};
+  };
   op.forward = [=](Recorder& rec, const NodeIO& io) {
-    kernels::SmoothEdge w;
-    if (weighted) w = {io.in(1), edge};
-    kernels::smoothness_forward(rec, io.in(0), half_batch, io.scratch(0), io.out(0), w);
+    kernels::smoothness_forward(rec, io.in(0), half_batch, io.scratch(0), io.out(0), weights(io));
   };
   op.backward = [=](Recorder& rec, const NodeIO& io) {
-    kernels::SmoothEdge w;
-    if (weighted) w = {io.in(1), edge};
     kernels::smoothness_backward(rec, io.in(0), half_batch, io.grad_out(0), io.grad_in(0),
-                                 io.accumulate(0), w);
+                                 io.accumulate(0), weights(io));
   };
   g.add(std::move(op));
   return loss;

@@ -20,7 +20,9 @@ layout(push_constant) uniform PC {
   uint i_off, i_cs, i_ns;
   float edge;
 } pc;
+// As loss_smooth_forward.comp's: exactly 1 without reading I when edge = 0.
 float edge_weight(uint n, uint p, uint q) {
+  if (pc.edge == 0.0) return 1.0;
   uint b = pc.i_off + n * pc.i_ns;
   float d = 0.0;
   for (uint k = 0u; k < 3u; ++k) d += abs(I[b + k * pc.i_cs + q] - I[b + k * pc.i_cs + p]);
@@ -35,17 +37,10 @@ void main() {
   uint o = pc.f_off + n * pc.f_ns + c * pc.f_cs + p;
   float v = F[o];
   float gx = 0.0, gy = 0.0;
-  if (pc.edge > 0.0) {
-    if (x > 0u) gx += edge_weight(n, p - 1u, p) * sign(v - F[o - 1u]);
-    if (x + 1u < pc.w) gx -= edge_weight(n, p, p + 1u) * sign(F[o + 1u] - v);
-    if (y > 0u) gy += edge_weight(n, p - pc.w, p) * sign(v - F[o - pc.w]);
-    if (y + 1u < pc.h) gy -= edge_weight(n, p, p + pc.w) * sign(F[o + pc.w] - v);
-  } else {
-    if (x > 0u) gx += sign(v - F[o - 1u]);
-    if (x + 1u < pc.w) gx -= sign(F[o + 1u] - v);
-    if (y > 0u) gy += sign(v - F[o - pc.w]);
-    if (y + 1u < pc.h) gy -= sign(F[o + pc.w] - v);
-  }
+  if (x > 0u) gx += edge_weight(n, p - 1u, p) * sign(v - F[o - 1u]);
+  if (x + 1u < pc.w) gx -= edge_weight(n, p, p + 1u) * sign(F[o + 1u] - v);
+  if (y > 0u) gy += edge_weight(n, p - pc.w, p) * sign(v - F[o - pc.w]);
+  if (y + 1u < pc.h) gy -= edge_weight(n, p, p + pc.w) * sign(F[o + pc.w] - v);
   float gv = GLOSS[pc.gloss_off] * (gx * pc.inv_x + gy * pc.inv_y);
   uint go = pc.g_off + n * pc.g_ns + c * pc.g_cs + p;
   GF[go] = pc.accumulate != 0u ? GF[go] + gv : gv;

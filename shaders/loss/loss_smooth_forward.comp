@@ -19,8 +19,10 @@ layout(push_constant) uniform PC {
   float edge;
 } pc;
 shared vec2 red[64];
-// exp(-edge * mean_c |I(q) - I(p)|) of sample n, image offsets p and q within a channel.
+// exp(-edge * mean_c |I(q) - I(p)|) of sample n, image offsets p and q within a channel;
+// exactly 1 (so the products are SPEC's unweighted terms) without reading I when edge = 0.
 float edge_weight(uint n, uint p, uint q) {
+  if (pc.edge == 0.0) return 1.0;
   uint b = pc.i_off + n * pc.i_ns;
   float d = 0.0;
   for (uint k = 0u; k < 3u; ++k) d += abs(I[b + k * pc.i_cs + q] - I[b + k * pc.i_cs + p]);
@@ -39,13 +41,8 @@ void main() {
     uint n = dir * pc.half_n + nl;
     uint o = pc.f_off + n * pc.f_ns + c * pc.f_cs + p;
     float v = F[o];
-    if (pc.edge > 0.0) {
-      if (x + 1u < pc.w) s.x += edge_weight(n, p, p + 1u) * abs(F[o + 1u] - v);
-      if (y + 1u < pc.h) s.y += edge_weight(n, p, p + pc.w) * abs(F[o + pc.w] - v);
-    } else {
-      if (x + 1u < pc.w) s.x += abs(F[o + 1u] - v);
-      if (y + 1u < pc.h) s.y += abs(F[o + pc.w] - v);
-    }
+    if (x + 1u < pc.w) s.x += edge_weight(n, p, p + 1u) * abs(F[o + 1u] - v);
+    if (y + 1u < pc.h) s.y += edge_weight(n, p, p + pc.w) * abs(F[o + pc.w] - v);
   }
   red[l] = s;
   barrier();

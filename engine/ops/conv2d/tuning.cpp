@@ -49,6 +49,13 @@ Conv2dTuning on_device(Context& ctx, Conv2dTuning t) {
   return t;
 }
 
+// A predicting context's knobs: fewer conv pipelines to build.
+Conv2dTuning inference_knobs() {
+  Conv2dTuning t;
+  t.rows4 = t.partial_blocks = t.fit_rows = false;
+  return t;
+}
+
 }  // namespace
 
 Conv2dTuning Conv2dTuning::for_device(Context& ctx) {
@@ -56,14 +63,11 @@ Conv2dTuning Conv2dTuning::for_device(Context& ctx) {
 }
 
 Conv2dTuning Conv2dTuning::for_inference(Context& ctx) {
-  Conv2dTuning t;
-  t.rows4 = t.partial_blocks = t.fit_rows = false;
-  return on_device(ctx, t);
+  return on_device(ctx, inference_knobs());
 }
 
 Conv2dTuning Conv2dTuning::for_one_pair(Context& ctx) {
-  Conv2dTuning t;
-  t.rows4 = t.partial_blocks = t.fit_rows = false;
+  Conv2dTuning t = inference_knobs();
   t.dil_shared_rate1 = true;
   return on_device(ctx, t);
 }
