@@ -2,7 +2,9 @@
 """Where does the coarse-to-fine search lose an object? Runs a model (the PyTorch twin,
 bench/occinpflow_torch.py, forward only) on one KITTI pair and prints, for each decoded
 level, the mean predicted flow (in full-resolution pixels) over the ground truth's pixels
-of a motion range beside the truth's mean there. A research probe (issue 30, docs/
+of a motion range beside the truth's mean there; then, per level, where the cost volume
+peaks over those pixels against the displacement the truth needs beyond the level's prior
+flow (does a match exist in the features at all?). A research probe (issue 30, docs/
 TRAINING.md); nothing in the product depends on it.
 
   convert image_2/000010_10.png /tmp/a.ppm; convert image_2/000010_11.png /tmp/b.ppm
@@ -59,10 +61,11 @@ def main():
     ys, xs = np.nonzero(sel)
     print("%d ground-truth pixels at %g-%g px; their mean flow (%.2f, %.2f)"
           % (len(ys), lo, hi, gt[sel, 0].mean(), gt[sel, 1].mean()))
-    trace = []
+    trace, corr_trace = [], []
     sw = M.make_switches("refine=0")
     with torch.no_grad():
-        out = M.forward(params, cfg, pad(i1), pad(i2), sw, sampler=M.sample_grid, trace=trace)
+        out = M.forward(params, cfg, pad(i1), pad(i2), sw, sampler=M.sample_grid, trace=trace,
+                        corr_trace=corr_trace)
     levels = [(i, l, V) for i, l, V in trace] + [("full", 0, out["flow"])]
     for i, l, V in levels:
         f = V[0].numpy().astype(np.float64) * (2 ** l)
@@ -74,6 +77,40 @@ def main():
         err = np.hypot(u - gt[sel, 0], v - gt[sel, 1])
         print("level %s (1/%d, %dx%d): predicted mean (%.2f, %.2f) full-res px, EPE %.2f"
               % (i, s, f.shape[2], f.shape[1], u.mean(), v.mean(), err.mean()))
+    # The cost volume at the selected pixels: where it peaks, against the displacement the
+    # truth needs beyond the level's prior flow (both in level pixels).
+    r = cfg["search_radius"]
+    d = 2 * r + 1
+    print("cost volume over those pixels (level pixels; 'needed' = truth / 2^l - prior):")
+    for i, l, Vh, corr in corr_trace:
+        s = 2 ** l
+        c = corr[0].numpy().astype(np.float64)  # (d*d, h, w): the forward direction
+        hh, ww = c.shape[1:]
+        yy = np.clip(((ys + 0.5) / s).astype(int), 0, hh - 1)
+        xx = np.clip(((xs + 0.5) / s).astype(int), 0, ww - 1)
+        cell = np.unique(yy * ww + xx)  # each level pixel once
+        cy, cx = cell // ww, cell % ww
+        prior = Vh[0].numpy().astype(np.float64)[:, cy, cx]
+        # the truth at a level pixel: the mean over the selected full-resolution pixels in it
+        key = yy * ww + xx
+        need = np.stack([np.array([gt[sel, k][key == c0].mean() for c0 in cell]) for k in (0, 1)])
+        need = need / s - prior
+        vol = c[:, cy, cx]  # (d*d, cells)
+        j = vol.argmax(0)
+        pdx, pdy = j % d - r, j // d - r
+        ndx, ndy = np.rint(need[0]).astype(int), np.rint(need[1]).astype(int)
+        inside = (np.abs(ndx) <= r) & (np.abs(ndy) <= r)
+        jt = np.where(inside, (ndy + r) * d + (ndx + r), 0)
+        at_true = vol[jt, np.arange(len(cell))]
+        at_zero = vol[r * d + r]
+        hit = inside & (pdx == ndx) & (pdy == ndy)
+        print("  level %d (1/%d): %d cells, needed (%.2f, %.2f) mean, %.0f %% inside the radius;"
+              " peak at the needed offset in %.0f %%, at zero in %.0f %%; peak (%.2f, %.2f) mean;"
+              " cost at needed %.3f, at zero %.3f, peak %.3f"
+              % (i, s, len(cell), need[0].mean(), need[1].mean(), 100 * inside.mean(),
+                 100 * hit.mean(), 100 * ((pdx == 0) & (pdy == 0)).mean(), pdx.mean(), pdy.mean(),
+                 at_true[inside].mean() if inside.any() else float("nan"), at_zero.mean(),
+                 vol.max(0).mean()))
 
 
 if __name__ == "__main__":

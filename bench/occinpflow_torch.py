@@ -517,13 +517,14 @@ def image_pyramid(img, levels=NUM_LEVELS):
 
 
 def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_bilinear,
-            trace=None):
+            trace=None, corr_trace=None):
     """Both directions of the network (SPEC section 2) on a 2N batch.
 
     Returns a dict: flow (2N x 2 x H x W, [V_f; V_b]) and `levels`, a list of dicts per
     refinement application (key, M, A, scale l) the inpainting loss needs.  `trace`, a list,
     receives (i, l, V) for each decoded level: its flow in that level's pixels (a probe's
-    view, bench/level_probe.py)."""
+    view, bench/level_probe.py); `corr_trace` receives (i, l, Vh, corr): the level's prior
+    flow and its cost volume after the LReLU."""
     switches = make_switches(switches) if not isinstance(switches, dict) else switches
     masks = masks or MaskBook(sampler=sampler)
     N, _, H, W = img1.shape
@@ -557,6 +558,8 @@ def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_b
             Fw = warp(Fb, Vh, sampler)
         Fa_n, Fw_n = corr_normalize(Fa, Fw, cfg.get("corr_normalize", "none"))
         corr = lrelu(correlation(Fa_n, Fw_n, r))
+        if corr_trace is not None:
+            corr_trace.append((i, l, Vh, corr))
         Fp = lrelu(conv(params, "reduce.%d" % i, Fa))
         x5, res = dense_block(params, "estimator", torch.cat([corr, Fp, Vh], 1),
                               cfg["estimator_widths"])
