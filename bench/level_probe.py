@@ -10,6 +10,7 @@ TRAINING.md); nothing in the product depends on it.
   convert image_2/000010_10.png /tmp/a.ppm; convert image_2/000010_11.png /tmp/b.ppm
   /usr/bin/python3 bench/level_probe.py --model models/default.safetensors \\
       --img1 /tmp/a.ppm --img2 /tmp/b.ppm --kitti-gt flow_occ/000010_10.png [--range 20:80]
+  (or --flo-gt F.flo for a .flo ground truth; --box X0:Y0:X1:Y1 keeps a region's pixels)
 
 The KITTI ground truth PNG is read through ImageMagick's `convert` (16-bit RGB; u, v =
 (R, G - 32768) / 64, valid = B > 0). The frames are replicate-padded to multiples of 64
@@ -39,13 +40,27 @@ def read_kitti_gt(path):
     return (g[..., :2] - 32768) / 64, g[..., 2] > 0
 
 
+def read_flo(path):
+    """A Middlebury .flo (the ground truth of Flying Chairs, Sintel, Middlebury) as (flow,
+    valid); unknown flow (|u| or |v| >= 1e9) is invalid."""
+    with open(path, "rb") as f:
+        if np.frombuffer(f.read(4), "<f4")[0] != 202021.25:
+            raise SystemExit("%s: not a .flo file" % path)
+        w, h = (int(v) for v in np.frombuffer(f.read(8), "<i4"))
+        flow = np.frombuffer(f.read(), "<f4").reshape(h, w, 2).astype(np.float64)
+    return flow, (np.abs(flow) < 1e9).all(axis=2)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--model", required=True)
     ap.add_argument("--img1", required=True)
     ap.add_argument("--img2", required=True)
-    ap.add_argument("--kitti-gt", required=True)
+    gt_arg = ap.add_mutually_exclusive_group(required=True)
+    gt_arg.add_argument("--kitti-gt", help="a KITTI flow PNG")
+    gt_arg.add_argument("--flo-gt", help="a .flo ground truth")
     ap.add_argument("--range", default="20:80", help="ground-truth magnitudes LO:HI (px)")
+    ap.add_argument("--box", help="only pixels in X0:Y0:X1:Y1 (full-resolution, X1 Y1 excluded)")
     ap.add_argument("--threads", type=int, default=2)
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
@@ -54,10 +69,15 @@ def main():
     _, h, w = i1.shape
     H, W = (h + 63) // 64 * 64, (w + 63) // 64 * 64
     pad = lambda t: F.pad(t[None], (0, W - w, 0, H - h), mode="replicate")  # noqa: E731
-    gt, valid = read_kitti_gt(a.kitti_gt)
+    gt, valid = read_kitti_gt(a.kitti_gt) if a.kitti_gt else read_flo(a.flo_gt)
     lo, hi = (float(v) for v in a.range.split(":"))
     mag = np.linalg.norm(gt, axis=2)
     sel = valid & (mag >= lo) & (mag < hi)
+    if a.box:
+        x0, y0, x1, y1 = (int(v) for v in a.box.split(":"))
+        inside = np.zeros_like(sel)
+        inside[y0:y1, x0:x1] = True
+        sel &= inside
     ys, xs = np.nonzero(sel)
     print("%d ground-truth pixels at %g-%g px; their mean flow (%.2f, %.2f)"
           % (len(ys), lo, hi, gt[sel, 0].mean(), gt[sel, 1].mean()))
