@@ -136,8 +136,9 @@ def make_switches(s=None):
 
 
 # Not SPEC, and absent from DEFAULT_LAMBDAS: the edge weighting of L_s (occflow's
-# `lambdas.smooth_edge`); 0 or absent keeps SPEC's unweighted L_s.
-OPTIONAL_LAMBDAS = ("smooth_edge",)
+# `lambdas.smooth_edge`) and the multi-scale term's weight (`lambdas.multiscale`); 0 or
+# absent keeps SPEC's loss.
+OPTIONAL_LAMBDAS = ("smooth_edge", "multiscale")
 
 
 def make_lambdas(s=None):
@@ -520,7 +521,8 @@ def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_b
             trace=None, corr_trace=None):
     """Both directions of the network (SPEC section 2) on a 2N batch.
 
-    Returns a dict: flow (2N x 2 x H x W, [V_f; V_b]) and `levels`, a list of dicts per
+    Returns a dict: flow (2N x 2 x H x W, [V_f; V_b]), `decoded` (each decoded level's
+    flow, 1/64 first, in its own pixels) and `levels`, a list of dicts per
     refinement application (key, M, A, scale l) the inpainting loss needs.  `trace`, a list,
     receives (i, l, V) for each decoded level: its flow in that level's pixels (a probe's
     view, bench/level_probe.py); `corr_trace` receives (i, l, Vh, corr): the level's prior
@@ -543,6 +545,7 @@ def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_b
 
     r = cfg["search_radius"]
     levels = []
+    decoded = []
     V = None
     Fp = None
     for i in range(NUM_DECODED):
@@ -571,6 +574,7 @@ def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_b
             levels.append({"key": i, "scale": l, "M": M, "A": A})
         else:
             V = U
+        decoded.append(V)
         if trace is not None:
             trace.append((i, l, V))
 
@@ -579,7 +583,7 @@ def forward(params, cfg, img1, img2, switches=None, masks=None, sampler=sample_b
         Fp_full = resize(Fp, H, W)         # bilinear, no value scaling
         Vfull, M, A = refine_block(params, cfg, Vfull, Fp_full, imgs, masks, "final", sampler)
         levels.append({"key": "final", "scale": 0, "M": M, "A": A})
-    return {"flow": Vfull, "levels": levels}
+    return {"flow": Vfull, "decoded": decoded, "levels": levels}
 
 
 # --------------------------------------------------------------------------------------
@@ -657,7 +661,9 @@ def losses(out, raw1, raw2, p0, switches=None, lambdas=None, masks=None,
     """SPEC sections 3-5.  Returns dict photo, census, inpaint, smooth, total (0-dim) and
     the output masks occ (2N x 1 x H x W, [M_f; M_b]).  lambdas["smooth_edge"] = a > 0
     (not SPEC) weights each difference of L_s by exp(-a * mean_c |dI|), the same
-    difference of the frame the flow starts in (I1 for V_f, I2 for V_b)."""
+    difference of the frame the flow starts in (I1 for V_f, I2 for V_b);
+    lambdas["multiscale"] > 0 (not SPEC) adds that weight times the photometric and census
+    terms of each decoded level coarser than 1/4, upsampled (occflow's docs/LOSSES.md)."""
     switches = make_switches(switches) if not isinstance(switches, dict) else switches
     lambdas = make_lambdas(lambdas) if not isinstance(lambdas, dict) else lambdas
     masks = masks or MaskBook(sampler=sampler)
@@ -675,17 +681,19 @@ def losses(out, raw1, raw2, p0, switches=None, lambdas=None, masks=None,
         inframe = in_closed(xs + V[:, 0], ys + V[:, 1], W, H).unsqueeze(1).to(dt)
     M_omega = M * inframe
 
-    if switches["bdw"]:
-        rawb = torch.cat([raw2, raw1], 0)
-        p0b = torch.cat([p0, p0], 0).to(dt)
-        qx = p0b[:, 0].view(N2, 1, 1) + xs + V[:, 0]
-        qy = p0b[:, 1].view(N2, 1, 1) + ys + V[:, 1]
-        Iw = sampler(rawb, qx, qy)
-        with torch.no_grad():
-            valid = in_closed(qx, qy, rawb.shape[-1], rawb.shape[-2]).unsqueeze(1).to(dt)
-    else:
-        Iw = warp(swap_halves(Ia), V, sampler)
-        valid = torch.ones_like(M)
+    def warped(V):
+        """I2~ (and I1~) for the flows V, and the validity of each sample (SPEC section 4)."""
+        if switches["bdw"]:
+            rawb = torch.cat([raw2, raw1], 0)
+            p0b = torch.cat([p0, p0], 0).to(dt)
+            qx = p0b[:, 0].view(N2, 1, 1) + xs + V[:, 0]
+            qy = p0b[:, 1].view(N2, 1, 1) + ys + V[:, 1]
+            with torch.no_grad():
+                valid = in_closed(qx, qy, rawb.shape[-1], rawb.shape[-2]).unsqueeze(1).to(dt)
+            return sampler(rawb, qx, qy), valid
+        return warp(swap_halves(Ia), V, sampler), torch.ones_like(M)
+
+    Iw, valid = warped(V)
 
     m = (1 - M_omega) * valid if switches["exclude_occlusion"] else valid
     photo = norm_sum(m, psi(Ia - Iw).mean(1, keepdim=True))
@@ -712,8 +720,18 @@ def losses(out, raw1, raw2, p0, switches=None, lambdas=None, masks=None,
 
     total = (lambdas["photo"] * photo + lambdas["census"] * census
              + lambdas["inpaint"] * inpaint + lambdas["smooth"] * smooth)
+    multiscale = V.new_zeros(())
+    if lambdas.get("multiscale", 0.0) > 0:
+        # Each decoded level coarser than 1/4, upsampled to full resolution, through the
+        # photometric and census terms weighted by BDW's validity alone.
+        for Vl in out["decoded"][:-1]:
+            Iw_l, valid_l = warped(up_flow(Vl, H // Vl.shape[-2]))
+            multiscale = multiscale + lambdas["photo"] * norm_sum(
+                valid_l, psi(Ia - Iw_l).mean(1, keepdim=True)) + lambdas["census"] * norm_sum(
+                valid_l * border_mask(H, W, 3, dt), census_error(Ia, Iw_l))
+        total = total + lambdas["multiscale"] * multiscale
     return {"photo": photo, "census": census, "inpaint": inpaint, "smooth": smooth,
-            "total": total, "occ": M}
+            "multiscale": multiscale, "total": total, "occ": M}
 
 
 def step_forward(params, cfg, img1, img2, raw1, raw2, p0, switches=None, lambdas=None,

@@ -70,6 +70,35 @@ LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossIn
     t.inpaint = la;
     total = nn::axpby(g, total, 1.0f, la, lambdas.inpaint, "loss.total");
   }
+  t.multiscale_norms_from = t.norms.size();
+  if (lambdas.multiscale > 0) {
+    // Every decoded level coarser than 1/4 (whose flow out.flow already is), upsampled.
+    Value ms;
+    for (const auto& lv : out.levels) {
+      if (lv.level >= 4) continue;
+      const int f = fs.h / lv.h;
+      Value up = nn::upsample(g, lv.V, f, fs.h, fs.w, true);
+      Value warped, v;
+      if (sw.bdw) {
+        BdwResult r = bdw(g, in.raw_second, up, in.p0);
+        warped = r.warped;
+        v = r.valid;
+      } else {
+        warped = nn::warp(g, in.second, up);
+      }
+      Value pn, cn;
+      Value p = photometric(g, in.first, warped, v, Value{}, N, false, &pn);
+      Value c = census(g, in.first, warped, v, Value{}, N, false, &cn);
+      t.norms.push_back(pn);
+      t.norms.push_back(cn);
+      Value term = nn::axpby(g, p, lambdas.photo, c, lambdas.census, "loss.multiscale.level");
+      ms = ms.valid() ? nn::add(g, ms, term) : term;
+    }
+    if (!ms.valid())
+      throw std::invalid_argument("loss: lambdas.multiscale needs decoded levels coarser than 1/4");
+    t.multiscale = ms;
+    total = nn::axpby(g, total, 1.0f, ms, lambdas.multiscale, "loss.total.multiscale");
+  }
   t.total = total;
   return t;
 }

@@ -17,6 +17,11 @@ struct Lambdas {
   // Not SPEC: L_s's edge weighting, exp(-smooth_edge * mean_c |dI|) on each difference
   // (loss/smoothness.h); 0 keeps SPEC's unweighted L_s.
   float smooth_edge = 0.0f;
+  // Not SPEC: the weight of a multi-scale term. Each decoded level coarser than 1/4 has
+  // its flow upsampled to full resolution and put through the photometric and census
+  // terms: photo * L_p + census * L_c, with BDW's validity as the only weight. The total
+  // gains multiscale * the sum over those levels. 0 keeps SPEC's total (docs/LOSSES.md).
+  float multiscale = 0.0f;
 };
 
 struct LossInputs {
@@ -28,8 +33,10 @@ struct LossInputs {
 
 struct LossTerms {
   Value photo, census, inpaint, smooth, total;  // [1] each; inpaint invalid when off
-  Value occ, occ_in_frame;                      // masks of the output flows, 2N x 1 x H x W
-  Value warped, valid;                          // I2~ (2N x 3) and its validity (bdw only)
+  // [1]: the multi-scale sum before its weight (lambdas.multiscale); invalid when off.
+  Value multiscale;
+  Value occ, occ_in_frame;  // masks of the output flows, 2N x 1 x H x W
+  Value warped, valid;      // I2~ (2N x 3) and its validity (bdw only)
   // [1]: the fraction of pixels whose BDW sample position p + V(p) stays inside the raw
   // frame (bdw only): near 0 is the degenerate minimum where the normalised photometric
   // and census terms vanish (docs/TRAINING.md).
@@ -37,8 +44,10 @@ struct LossTerms {
   // The [4] `norm` of every normalised term (photometric, census, each inpainting level),
   // in that order: a data-parallel run adds them across ranks between the forward and the
   // backward pass, so every rank's gradient is its share of the global batch's
-  // (train/batch_sums.h).
+  // (train/batch_sums.h). The multi-scale term's come last, a photometric and a census
+  // one a level, from index multiscale_norms_from.
   std::vector<Value> norms;
+  size_t multiscale_norms_from = 0;
 };
 
 // `batch_share`: the fraction of the global batch this process holds (1 / ranks in a

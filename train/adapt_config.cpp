@@ -113,7 +113,8 @@ void AdaptConfig::validate() const {
     throw ConfigError(fmt::format("config field 'adapt.margin' must be 0..256, is {}", margin));
   const Lambdas& l = lambdas;
   if (!(l.photo >= 0) || !(l.census >= 0) || !(l.inpaint >= 0) || !(l.smooth >= 0) ||
-      !(l.smooth_edge >= 0) || !std::isfinite(l.smooth_edge))
+      !(l.smooth_edge >= 0) || !std::isfinite(l.smooth_edge) || !(l.multiscale >= 0) ||
+      !std::isfinite(l.multiscale))
     throw ConfigError("config field 'adapt.lambdas' must all be >= 0");
   if (inpainting && refine.has_value() && !*refine)
     throw ConfigError(

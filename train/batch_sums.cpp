@@ -39,8 +39,10 @@ GlobalLoss exchange_batch_sums(dist::Communicator& comm, Graph& g, const BatchSu
       out.photo = term;
     else if (k == 1)
       out.census = term;
-    else
+    else if (k < t.multiscale_from)
       out.inpaint += term;
+    else
+      out.multiscale += ((k - t.multiscale_from) % 2 == 0 ? lambdas.photo : lambdas.census) * term;
   }
   double smooth = 0, in_frame = 0;
   for (int r = 0; r < R; ++r) {
@@ -50,7 +52,8 @@ GlobalLoss exchange_batch_sums(dist::Communicator& comm, Graph& g, const BatchSu
   out.smooth = smooth / R;  // equal shards: the global mean is the mean of the ranks' means
   if (!t.in_frame.empty()) out.in_frame = in_frame / R;
   out.total = lambdas.photo * out.photo + lambdas.census * out.census +
-              lambdas.smooth * out.smooth + lambdas.inpaint * out.inpaint;
+              lambdas.smooth * out.smooth + lambdas.inpaint * out.inpaint +
+              lambdas.multiscale * out.multiscale;
   return out;
 }
 

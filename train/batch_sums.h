@@ -19,14 +19,18 @@ namespace occ::train {
 // The kept tensors of one step graph that the exchange reads and writes.
 struct BatchSumTensors {
   std::vector<std::string> norms;  // every normalised term's [4] norm: photo, census, L_a...
-  std::string smooth;              // [1] this rank's smoothness (a mean over its samples)
-  std::string in_frame;            // [1] the in-frame fraction (empty: bdw off)
+  // norms[multiscale_from..] are the multi-scale term's: a photometric and a census norm a
+  // level (loss::LossTerms::multiscale_norms_from).
+  size_t multiscale_from = 0;
+  std::string smooth;    // [1] this rank's smoothness (a mean over its samples)
+  std::string in_frame;  // [1] the in-frame fraction (empty: bdw off)
 };
 
 // The step's loss values over the global batch (what one process on it would log).
 struct GlobalLoss {
   double photo = 0, census = 0, smooth = 0, inpaint = 0, total = 0;
-  double in_frame = -1;  // -1: bdw off
+  double multiscale = 0;  // the multi-scale sum before lambdas.multiscale (0: off)
+  double in_frame = -1;   // -1: bdw off
 };
 
 GlobalLoss exchange_batch_sums(dist::Communicator& comm, Graph& g, const BatchSumTensors& t,

@@ -70,6 +70,11 @@ StepGraph::StepGraph(Context& ctx, const TrainConfig& cfg, const StageConfig& st
     g.keep(t.inpaint, "loss.inpaint");
     has_inpaint_ = true;
   }
+  sums_.multiscale_from = t.multiscale_norms_from;
+  if (t.multiscale.valid()) {
+    g.keep(t.multiscale, "loss.multiscale");
+    has_multiscale_ = true;
+  }
   g.backward(t.total);
   g.set_optimizer({0.9f, 0.999f, 1e-8f, cfg.weight_decay});
   g.compile();
@@ -96,6 +101,7 @@ StepResult StepGraph::run(float lr) {
   r.census = g_->read("loss.census")[0];
   r.smooth = g_->read("loss.smooth")[0];
   r.inpaint = has_inpaint_ ? g_->read("loss.inpaint")[0] : 0.0f;
+  r.multiscale = has_multiscale_ ? g_->read("loss.multiscale")[0] : 0.0f;
   r.total = g_->read("loss.total")[0];
   if (has_in_frame_) r.out_of_frame = 1.0f - g_->read("loss.in_frame")[0];
   r.finite = g_->last_step_finite() && std::isfinite(r.total);
@@ -118,6 +124,7 @@ StepResult StepGraph::run_distributed() {
   r.census = float(l.census);
   r.smooth = float(l.smooth);
   r.inpaint = float(l.inpaint);
+  r.multiscale = float(l.multiscale);
   r.total = float(l.total);
   if (has_in_frame_) r.out_of_frame = float(1.0 - l.in_frame);
   r.finite = g_->last_step_finite() && std::isfinite(r.total);

@@ -17,6 +17,7 @@ namespace occ::train {
 
 struct StepResult {
   float photo = 0, census = 0, inpaint = 0, smooth = 0, total = 0;
+  float multiscale = 0;     // the multi-scale sum before its weight (0: off)
   float out_of_frame = -1;  // fraction of BDW samples outside the raw frame; -1: bdw off
   bool finite = true;       // loss and every gradient finite (else the update was skipped)
   double grad_norm = 0;
@@ -49,7 +50,7 @@ class StepGraph {
   net::OccInpFlow model_;
   std::unique_ptr<Graph> g_;
   int n_, h_, w_, rh_, rw_;
-  bool has_inpaint_ = false;
+  bool has_inpaint_ = false, has_multiscale_ = false;
   bool has_in_frame_ = false;
 };
 

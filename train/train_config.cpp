@@ -344,7 +344,8 @@ void TrainConfig::validate() const {
     total += stages[i].steps;
     const Lambdas& l = stages[i].lambdas;
     if (!(l.photo >= 0) || !(l.census >= 0) || !(l.inpaint >= 0) || !(l.smooth >= 0) ||
-        !(l.smooth_edge >= 0) || !std::isfinite(l.smooth_edge))
+        !(l.smooth_edge >= 0) || !std::isfinite(l.smooth_edge) || !(l.multiscale >= 0) ||
+        !std::isfinite(l.multiscale))
       throw ConfigError(fmt::format("config field 'stages[{}].lambdas' must all be >= 0", i));
     if (!(stages[i].lr >= 0) || stages[i].lr > 1)
       throw ConfigError(fmt::format("config field 'stages[{}].lr' must be in [0, 1]", i));

@@ -367,6 +367,7 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
                r.out_of_frame >= 0 ? nlohmann::json(r.out_of_frame) : nlohmann::json(nullptr)},
               {"grad_norm", r.grad_norm},
               {"steps_per_s", rate}};
+          if (stage.lambdas.multiscale > 0) rec["multiscale"] = r.multiscale;
           if (comm.distributed()) {
             rec["comm_ms"] = r.comm_ms;
             rec["comm_bytes"] = r.comm_bytes;
@@ -389,10 +390,12 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
           double eta = (total - global) / std::max(rate, 1e-9);
           fmt::print(stderr,
                      "{}{} [{:>6}/{}] {:.2f} step/s ETA {} loss {:.4f} (photo {:.4f} census {:.3f} "
-                     "smooth {:.4f}{}){}",
+                     "smooth {:.4f}{}{}){}",
                      tty ? "\r" : "", stage.name, global, total, rate, duration(eta), r.total,
                      r.photo, r.census, r.smooth,
                      stage.inpainting ? fmt::format(" inpaint {:.4f}", r.inpaint) : std::string(),
+                     stage.lambdas.multiscale > 0 ? fmt::format(" multiscale {:.4f}", r.multiscale)
+                                                  : std::string(),
                      tty ? "   " : "\n");
         }
         bool saved = false;

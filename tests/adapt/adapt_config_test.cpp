@@ -52,10 +52,13 @@ TEST(AdaptConfigJson, RoundTripsAndOverlays) {
   a.augment.hflip = true;
   a.early_stop.window = 10;
   EXPECT_FALSE(a.to_json()["lambdas"].contains("smooth_edge"));  // SPEC's L_s: not written
+  EXPECT_FALSE(a.to_json()["lambdas"].contains("multiscale"));   // nor the multi-scale term
   a.lambdas.smooth_edge = 10.0f;
+  a.lambdas.multiscale = 0.25f;
   const AdaptConfig b = AdaptConfig::from_json(a.to_json());
   EXPECT_EQ(b.to_json(), a.to_json());
   EXPECT_FLOAT_EQ(b.lambdas.smooth_edge, 10.0f);
+  EXPECT_FLOAT_EQ(b.lambdas.multiscale, 0.25f);
   const AdaptConfig c = AdaptConfig::from_json({{"lr", 5e-4}, {"refine", nullptr}});
   EXPECT_FLOAT_EQ(c.lr, 5e-4f);
   EXPECT_FALSE(c.refine.has_value());
@@ -86,6 +89,7 @@ TEST(AdaptConfigJson, RefusesBadFieldsByName) {
   expect_error({{"lambdas", {{"smooth", -1}}}}, "'adapt.lambdas' must all be >= 0");
   expect_error({{"lambdas", {{"smooth_edge", -1}}}}, "'adapt.lambdas' must all be >= 0");
   expect_error({{"lambdas", {{"smooth_edge", "10"}}}}, "'adapt.lambdas.smooth_edge'");
+  expect_error({{"lambdas", {{"multiscale", -0.5}}}}, "'adapt.lambdas' must all be >= 0");
   expect_error({{"early_stop", {{"window", 0}}}}, "'adapt.early_stop.window' must be 1..100000");
   expect_error({{"early_stop", {{"min_fall", 1.0}}}}, "'adapt.early_stop.min_fall'");
   expect_error({{"inpainting", true}, {"refine", false}}, "'adapt.inpainting' needs 'refine'");

@@ -75,8 +75,9 @@ fs::path data_dir() {
 // A tiny model; global batch 2 (one sample a rank with two ranks). Stage 2 has the
 // refinement, the inpainting loss and the occlusion exclusion, so every normalised term
 // crosses the ranks.
+// `lambdas`: both stages' lambdas (a JSON object), or none (SPEC's).
 std::string config(const std::string& name, int steps1, int steps2,
-                   const std::string& train_root = "") {
+                   const std::string& train_root = "", const std::string& lambdas = "") {
   fs::path d = data_dir();
   fs::path cfg = d / (name + ".json");
   std::ofstream f(cfg);
@@ -90,10 +91,11 @@ std::string config(const std::string& name, int steps1, int steps2,
        "out_dir": ")"
     << (d / name).string() << R"(", "stages": [
          {"name": "s1", "steps": )"
-    << steps1 << R"(, "lr": 1e-4},
+    << steps1 << R"(, "lr": 1e-4)" << (lambdas.empty() ? "" : ", \"lambdas\": " + lambdas) << R"(},
          {"name": "s2", "steps": )"
     << steps2 << R"(, "lr": 1e-4, "refine": true, "inpainting": true,
-          "exclude_occlusion": true}]})";
+          "exclude_occlusion": true)"
+    << (lambdas.empty() ? "" : ", \"lambdas\": " + lambdas) << "}]}";
   return cfg.string();
 }
 
@@ -224,6 +226,38 @@ TEST(DistTrain, OneStepMatchesOneProcessThenTwentyStepsAndResumeAcrossRankCounts
   EXPECT_EQ(n1[1]["step"], 2);
   EXPECT_NEAR(b[1]["loss"].get<double>(), n1[1]["loss"].get<double>(),
               1e-4 * std::abs(b[1]["loss"].get<double>()));
+}
+
+// lambdas.multiscale (not SPEC) adds a photometric and a census norm a coarse level; the
+// ranks must add those too. One step of each stage on one process and on two ranks.
+TEST(DistTrain, TheMultiscaleTermCrossesTheRanks) {
+  std::string out;
+  const std::string cfg = config("ms", 1, 1, "", R"({"smooth": 0.05, "multiscale": 0.5})");
+  for (const char* d : {"ms-np1", "ms-np2"}) fs::remove_all(run_dir(d));
+  ASSERT_EQ(sh(binary() + " train --quiet --config " + cfg + " --out " + run_dir("ms-np1").string(),
+               &out),
+            0)
+      << out;
+  ASSERT_EQ(sh(mpirun(2) + binary() + " train --quiet --config " + cfg + " --out " +
+                   run_dir("ms-np2").string(),
+               &out),
+            0)
+      << out;
+  auto a = records(run_dir("ms-np1") / "log.jsonl", "train");
+  auto b = records(run_dir("ms-np2") / "log.jsonl", "train");
+  ASSERT_EQ(a.size(), 2u);
+  ASSERT_EQ(b.size(), 2u);
+  for (size_t i = 0; i < 2; ++i) {
+    ASSERT_TRUE(a[i].contains("multiscale")) << a[i].dump();
+    EXPECT_GT(a[i]["multiscale"].get<double>(), 0);
+    // Step 1 from the same weights agrees to float rounding; step 2 (the refinement's
+    // stage) after one Adam update, which can turn that rounding into larger steps.
+    const double tol = i == 0 ? 1e-5 : 1e-4;
+    for (const char* k : {"loss", "photo", "census", "multiscale"})
+      EXPECT_NEAR(a[i][k].get<double>(), b[i][k].get<double>(),
+                  tol * std::abs(a[i][k].get<double>()))
+          << "step " << i + 1 << " " << k;
+  }
 }
 
 TEST(DistTrain, MismatchedConfigsAndAMissingDeviceStopAllRanks) {
