@@ -25,15 +25,15 @@ LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossIn
   net::OcclusionMasks m = net::occlusion_masks(g, out.flow, alpha1, alpha2);
   t.occ = m.occ;
   t.occ_in_frame = m.occ_in_frame;
-  Value valid;
-  if (sw.bdw) {
-    BdwResult r = bdw(g, in.raw_second, out.flow, in.p0);
-    t.warped = r.warped;
-    valid = t.valid = r.valid;
-    t.in_frame = nn::mean(g, g.stop_gradient(r.valid));
-  } else {
-    t.warped = nn::warp(g, in.second, out.flow);
-  }
+  // I2~ for a flow: BDW from the raw frames (with its validity), or the plain warp.
+  auto warp_second = [&](Value flow) {
+    return sw.bdw ? bdw(g, in.raw_second, flow, in.p0)
+                  : BdwResult{nn::warp(g, in.second, flow), Value{}};
+  };
+  const BdwResult wr = warp_second(out.flow);
+  t.warped = wr.warped;
+  const Value valid = t.valid = wr.valid;
+  if (sw.bdw) t.in_frame = nn::mean(g, g.stop_gradient(wr.valid));
   // Weights: (1 - M_Omega) * valid with exclusion on, valid alone with it off.
   Value photo_norm, census_norm;
   if (sw.exclude_occlusion) {
@@ -77,18 +77,10 @@ LossTerms unsupervised_loss(Graph& g, const net::ModelOutputs& out, const LossIn
     for (const auto& lv : out.levels) {
       if (lv.level >= 4) continue;
       const int f = fs.h / lv.h;
-      Value up = nn::upsample(g, lv.V, f, fs.h, fs.w, true);
-      Value warped, v;
-      if (sw.bdw) {
-        BdwResult r = bdw(g, in.raw_second, up, in.p0);
-        warped = r.warped;
-        v = r.valid;
-      } else {
-        warped = nn::warp(g, in.second, up);
-      }
+      const BdwResult r = warp_second(nn::upsample(g, lv.V, f, fs.h, fs.w, true));
       Value pn, cn;
-      Value p = photometric(g, in.first, warped, v, Value{}, N, false, &pn);
-      Value c = census(g, in.first, warped, v, Value{}, N, false, &cn);
+      Value p = photometric(g, in.first, r.warped, r.valid, Value{}, N, false, &pn);
+      Value c = census(g, in.first, r.warped, r.valid, Value{}, N, false, &cn);
       t.norms.push_back(pn);
       t.norms.push_back(cn);
       Value term = nn::axpby(g, p, lambdas.photo, c, lambdas.census, "loss.multiscale.level");

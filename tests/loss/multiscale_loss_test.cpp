@@ -37,7 +37,7 @@ LossRun run_loss(const loss::Lambdas& lambdas) {
   const int N2 = 2 * kHalf;
   const Shape is{N2, 3, kH, kW}, rs{N2, 3, kH + 2 * kRawPad, kW + 2 * kRawPad};
   ref::RefTensor raw = rng.tensor(rs, 0, 1);
-  // The crops are the raw windows' centres; the second frames are the first shifted.
+  // The crops are the raw windows' centres; BDW warps the raw frames themselves.
   std::vector<float> first(size_t(is.n) * 3 * kH * kW), raw2 = raw.to_float();
   for (int n = 0; n < N2; ++n)
     for (int c = 0; c < 3; ++c)
