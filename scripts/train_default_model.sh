@@ -2,8 +2,8 @@
 # Reproduces the shipped model, models/default.safetensors (docs/TRAINING.md, "The default
 # model"): fetches the photographs and videos (scripts/fetch_photos.sh), generates the
 # layered training set and a held-out set of another seed, trains configs/default-model.json
-# (unsupervised, SPEC's stage-1 losses; its last three stages add opencv-doc's videos as
-# real footage, the last one scenes with larger motions too; rerunning resumes from the last
+# (unsupervised, SPEC's stage-1 losses; its last four stages add opencv-doc's videos as
+# real footage, the last two scenes with larger motions too; rerunning resumes from the last
 # checkpoint), exports the last checkpoint's weights, then evaluates them on the shared real
 # samples beside the baselines (out/default-model/eval/*.md). Run it in the background:
 #   nohup scripts/train_default_model.sh > out/default-model.log 2>&1 &

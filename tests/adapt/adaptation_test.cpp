@@ -88,7 +88,7 @@ Outcome adapt(const Crop& c, int steps, float lr) {
 
 constexpr int kSteps = 40;
 // On Dimetrodon's crop the EPE after kSteps at the default learning rate is at most this
-// share of the model's (measured: 0.461 -> 0.274 px, a factor of 0.59; 0.256 after 60 steps).
+// share of the model's (measured on the shipped model: 0.449 -> 0.211 px, a factor of 0.47).
 constexpr double kFactor = 0.75;
 
 TEST(Adaptation, LowersTheEpeOfARealPairAndNothingAtLearningRateZero) {

@@ -94,7 +94,7 @@ TEST_F(DefaultModel, IsSaneOnKitti2015AtFullSize) {
 }
 
 // The test that fails when real-image quality breaks: on KITTI 2012's pair the shipped model
-// stays below Farneback in EPE and in Fl-all (1.31 px / 8.4 % against 3.89 / 25.7 % when
+// stays below Farneback in EPE and in Fl-all (1.50 px / 9.1 % against 3.89 / 25.7 % when
 // shipped).
 TEST_F(DefaultModel, BeatsFarnebackOnKitti2012) {
   OCCFLOW_REQUIRE_DATA("kitti2012");
