@@ -68,6 +68,9 @@ occ::tools::Registration reg(
       c->add_option("--size", o.size, "Frame size HxW");
       c->add_option("--seed", o.seed, "Seed; sample i depends only on (seed, i) and the photos");
       c->add_option("--layers", o.layers, "Foreground layers: N or MIN-MAX");
+      c->add_option("--frames", f.frame_fraction,
+                    "Share of foreground layers cut as chair-like frames of thin bars")
+          ->check(CLI::Range(0.0, 1.0));
       c->add_option("--motion", f.foreground.translation,
                     "Max foreground translation (px; log-uniform magnitude)")
           ->check(CLI::NonNegativeNumber);

@@ -187,6 +187,7 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
         "alpha2",
         "weight_decay",
         "flow_head_init_scale",
+        "init_weights",
         "stages",
         "log_interval",
         "val_interval",
@@ -228,6 +229,7 @@ TrainConfig TrainConfig::from_json(const json& j, TrainConfig c) {
   field(j, "", "alpha2", c.alpha2);
   field(j, "", "weight_decay", c.weight_decay);
   field(j, "", "flow_head_init_scale", c.flow_head_init_scale);
+  field(j, "", "init_weights", c.init_weights);
   if (j.contains("stages")) {
     if (!j["stages"].is_array()) throw ConfigError("config field 'stages' must be a list");
     c.stages.clear();
@@ -303,6 +305,7 @@ json TrainConfig::to_json() const {
           {"alpha2", alpha2},
           {"weight_decay", weight_decay},
           {"flow_head_init_scale", flow_head_init_scale},
+          {"init_weights", init_weights},
           {"stages", st},
           {"log_interval", log_interval},
           {"val_interval", val_interval},

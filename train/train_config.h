@@ -71,6 +71,9 @@ struct TrainConfig {
   // Multiplies the flow-predicting convs at initialisation (net::OccInpFlow::initialize);
   // 1 (default) is SPEC §2.5's init. Not SPEC: a research switch (docs/TRAINING.md).
   float flow_head_init_scale = 1.0f;
+  // A model or checkpoint file whose weights start the run instead of the initialisation
+  // (fine-tuning; Adam's moments start at zero, the step at 0). Empty: none. --resume wins.
+  std::string init_weights;
   std::vector<StageConfig> stages;
   int log_interval = 10, val_interval = 500, checkpoint_interval = 500, keep_last = 3;
   int max_bad_steps = 20;  // consecutive non-finite steps before the run stops

@@ -101,6 +101,7 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
   int start = 0;
   std::optional<net::CheckpointInfo> resume_info;
   std::optional<StFile> resume_file;
+  std::optional<StFile> init_file;  // config.init_weights, when not resuming
   on_every_rank(comm, [&] {
     if (!root) return;
     std::error_code ec;
@@ -127,6 +128,14 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
             ckpts->last().string(), resume_info->step, cfg.total_steps()));
       start = int(resume_info->step);
       sum.last_checkpoint = ckpts->last();
+    } else if (!cfg.init_weights.empty()) {
+      // Read and checked before the device, like a resume checkpoint.
+      init_file = read_safetensors(cfg.init_weights);
+      const net::CheckpointInfo info = net::checkpoint_info(*init_file, cfg.init_weights);
+      if (info.config.to_json() != cfg.model.to_json())
+        throw std::runtime_error(fmt::format(
+            "init_weights: {} holds a different model configuration than the config's 'model'",
+            cfg.init_weights));
     }
     // Written atomically, so an unwritable folder fails here, before any work.
     write_file_atomic(fs::path(cfg.out_dir) / "config.json", cfg.to_json().dump(2) + "\n");
@@ -238,6 +247,9 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
       } else if (resume_info) {
         load_into(*resume_file, ckpts->last(), sg->graph(), true);
         resume_file.reset();  // the host copy is no longer needed
+      } else if (init_file) {
+        load_into(*init_file, cfg.init_weights, sg->graph(), false);  // Adam starts afresh
+        init_file.reset();
       } else {
         sg->model().initialize(sg->graph(), cfg.seed, cfg.flow_head_init_scale);
       }

@@ -57,7 +57,42 @@ Warp random_warp(Rng& rng, double amplitude, double scale) {
   return w;
 }
 
-Shape random_mask(Rng& rng, double r) {
+// A thin structure in the manner of a chair: a wide bar (the seat) with 2-6 thin bars
+// (legs, 0.7-3 px half-width) from points along it, and sometimes a cross bar between two
+// legs, so the layer behind shows through between them.
+Shape random_frame(Rng& rng, double r) {
+  Shape s;
+  s.kind = Shape::kFrame;
+  const double dir = rng.uniform(0, 2 * M_PI), half = r * rng.uniform(0.5, 1.0);
+  const double ux = std::cos(dir), uy = std::sin(dir);
+  s.ry = r * rng.uniform(0.1, 0.3);
+  s.rx = rng.uniform(0.7, 3.0);
+  s.px = {-half * ux, half * ux};
+  s.py = {-half * uy, half * uy};
+  const int legs = int(rng.uniform_int(2, 6));
+  const double side = rng.bernoulli(0.5) ? 1 : -1;
+  std::vector<double> mx, my;  // leg midpoints, for a cross bar
+  for (int i = 0; i < legs; ++i) {
+    const double t = rng.uniform(-1, 1) * half;
+    const double a = dir + side * M_PI / 2 + rng.uniform(-0.5, 0.5);
+    const double len = r * rng.uniform(0.6, 1.6);
+    const double x0 = t * ux, y0 = t * uy, x1 = x0 + len * std::cos(a), y1 = y0 + len * std::sin(a);
+    s.px.insert(s.px.end(), {x0, x1});
+    s.py.insert(s.py.end(), {y0, y1});
+    mx.push_back((x0 + x1) / 2);
+    my.push_back((y0 + y1) / 2);
+  }
+  if (rng.bernoulli(0.5)) {
+    s.px.insert(s.px.end(), {mx[0], mx[1]});
+    s.py.insert(s.py.end(), {my[0], my[1]});
+  }
+  s.finalize();
+  return s;
+}
+
+Shape random_mask(Rng& rng, double r, double frame_fraction) {
+  // Drawn only when asked for, so scenes without frames keep their random sequence.
+  if (frame_fraction > 0 && rng.uniform() < frame_fraction) return random_frame(rng, r);
   Shape s;
   const int kind = int(rng.uniform_int(0, 2));
   if (kind == 0) {
@@ -125,7 +160,7 @@ Scene random_layered_scene(const LayeredConfig& cfg, const PhotoLibrary& lib, ui
   for (int i = 0; i < n; ++i) {
     Layer L;
     const double r = size * rng.uniform(cfg.min_radius, cfg.max_radius);
-    L.shape = random_mask(rng, r);
+    L.shape = random_mask(rng, r, cfg.frame_fraction);
     L.photo = &pick();
     L.to_photo = random_photo_map(rng, cfg, *L.photo, 0, 0, 2 * r, 2 * r);
     // Placement in frame 1: centre anywhere in the frame, any orientation.
@@ -212,6 +247,7 @@ void write_layered_dataset(const fs::path& dir, int count, const LayeredConfig& 
                       {"background_motion", motion(cfg.background)},
                       {"foreground_motion", motion(cfg.foreground)},
                       {"min_translation", cfg.min_translation},
+                      {"frame_fraction", cfg.frame_fraction},
                       {"photo_scale", {cfg.photo_scale_min, cfg.photo_scale_max}},
                       {"brightness", cfg.brightness},
                       {"contrast", cfg.contrast},

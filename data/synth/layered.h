@@ -1,13 +1,13 @@
 #pragma once
 // Layered photo scenes in the manner of Flying Chairs and AutoFlow: a background and a few
-// foreground layers, each cut from a real photograph by a random mask (ellipse, polygon or
-// smooth blob), each moving by its own random motion (translation of log-uniform magnitude
-// from a fraction of a pixel to tens of pixels, rotation, zoom, shear, and a smooth
-// non-rigid part), composited back to front with anti-aliased edges, so layers occlude one
-// another and content leaves the frame. Flow both ways and occlusion masks are exact (the
-// non-rigid part is inverted to 1e-4 px). Frame 2 may change in brightness and contrast;
-// both frames may be blurred and get noise. Deterministic: sample i of seed S depends only
-// on (S, i) and the photo library.
+// foreground layers, each cut from a real photograph by a random mask (ellipse, polygon,
+// smooth blob or, as an option, a chair-like frame of thin bars), each moving by its own random
+// motion (translation of log-uniform magnitude from a fraction of a pixel to tens of pixels,
+// rotation, zoom, shear, and a smooth non-rigid part), composited back to front with anti-aliased
+// edges, so layers occlude one another and content leaves the frame. Flow both ways and occlusion
+// masks are exact (the non-rigid part is inverted to 1e-4 px). Frame 2 may change in brightness and
+// contrast; both frames may be blurred and get noise. Deterministic: sample i of seed S depends
+// only on (S, i) and the photo library.
 #include <cstdint>
 #include <filesystem>
 
@@ -26,8 +26,9 @@ struct LayerMotion {
 
 struct LayeredConfig {
   int w = 320, h = 320;
-  int min_layers = 2, max_layers = 5;             // foreground layers
-  double min_radius = 0.08, max_radius = 0.32;    // of min(w, h)
+  int min_layers = 2, max_layers = 5;           // foreground layers
+  double min_radius = 0.08, max_radius = 0.32;  // of min(w, h)
+  double frame_fraction = 0;  // share of foreground masks drawn as thin-bar frames
   LayerMotion background{24, 3, 0.05, 0.02, 1};   // the camera's motion
   LayerMotion foreground{48, 12, 0.12, 0.06, 3};  // each layer's own, on top of the camera's
   double min_translation = 0.25;

@@ -19,6 +19,12 @@ void Shape::finalize() {
     for (double a : px) reach += std::fabs(a);
     bx0 = by0 = -rx * reach;
     bx1 = by1 = rx * reach;
+  } else if (kind == kFrame) {
+    const double pad = std::max(rx, ry);
+    bx0 = *std::min_element(px.begin(), px.end()) - pad;
+    bx1 = *std::max_element(px.begin(), px.end()) + pad;
+    by0 = *std::min_element(py.begin(), py.end()) - pad;
+    by1 = *std::max_element(py.begin(), py.end()) + pad;
   }
 }
 
@@ -35,6 +41,17 @@ bool Shape::contains(double x, double y) const {
     double r = 1;
     for (size_t k = 0; k < px.size(); ++k) r += px[k] * std::cos(double(k + 2) * t + py[k]);
     return x * x + y * y <= rx * rx * r * r;
+  }
+  if (kind == kFrame) {
+    // A union of bars (capsules): within the half-width of a segment.
+    for (size_t k = 0; k + 1 < px.size(); k += 2) {
+      const double ax = px[k], ay = py[k], dx = px[k + 1] - ax, dy = py[k + 1] - ay;
+      const double len2 = dx * dx + dy * dy;
+      const double t = len2 > 0 ? std::clamp(((x - ax) * dx + (y - ay) * dy) / len2, 0.0, 1.0) : 0;
+      const double ex = x - ax - t * dx, ey = y - ay - t * dy, hw = k == 0 ? ry : rx;
+      if (ex * ex + ey * ey <= hw * hw) return true;
+    }
+    return false;
   }
   // Crossing-number test.
   bool in = false;

@@ -15,9 +15,13 @@
 namespace occ::data::synth {
 
 struct Shape {
-  enum Kind { kPlane, kEllipse, kPolygon, kBlob } kind = kPlane;
-  double rx = 0, ry = 0;       // ellipse semi-axes (centred at the origin); blob: rx = radius
-  std::vector<double> px, py;  // polygon vertices; blob: harmonic amplitudes and phases
+  enum Kind { kPlane, kEllipse, kPolygon, kBlob, kFrame } kind = kPlane;
+  // ellipse semi-axes (centred at the origin); blob: rx = radius; frame: ry = the first
+  // bar's half-width, rx = the other bars' half-width
+  double rx = 0, ry = 0;
+  // polygon vertices; blob: harmonic amplitudes and phases; frame: bar k runs from
+  // (px[2k], py[2k]) to (px[2k + 1], py[2k + 1])
+  std::vector<double> px, py;
   double bx0 = 0, by0 = 0, bx1 = 0, by1 = 0;  // bounding box (computed by finalize)
 
   void finalize();

@@ -208,6 +208,47 @@ TEST(Layered, PhotometricOptionsChangeFrameTwoOnly) {
   EXPECT_NE(a.img1.data, generate_layered(noisy, lib, 9, 1).img1.data);
 }
 
+TEST(Layered, FramesAreThinBarsTheBackgroundShowsThrough) {
+  Shape s;
+  s.kind = Shape::kFrame;
+  s.ry = 4;  // the seat: (-20, 0) .. (20, 0)
+  s.rx = 1;  // two legs: x = -15 and x = 15, y = 0 .. 30
+  s.px = {-20, 20, -15, -15, 15, 15};
+  s.py = {0, 0, 0, 30, 0, 30};
+  s.finalize();
+  EXPECT_TRUE(s.contains(0, 3.5));
+  EXPECT_FALSE(s.contains(0, 4.5));
+  EXPECT_TRUE(s.contains(-15.9, 20));
+  EXPECT_FALSE(s.contains(-13.5, 20));
+  EXPECT_FALSE(s.contains(0, 20));  // between the legs
+  EXPECT_TRUE(s.contains(15, 30.9));
+  EXPECT_FALSE(s.contains(15, 31.5));
+  EXPECT_LE(s.bx0, -24);
+  EXPECT_GE(s.by1, 31);
+
+  // Every foreground layer a frame: the flow is still exact, and the layers are thin.
+  const PhotoLibrary lib = fake_library();
+  LayeredConfig cfg = small_config();
+  cfg.frame_fraction = 1;
+  const Scene sc = random_layered_scene(cfg, lib, 11);
+  ASSERT_GT(sc.layers.size(), 1u);
+  for (size_t l = 1; l < sc.layers.size(); ++l) {
+    const Shape& f = sc.layers[l].shape;
+    ASSERT_EQ(f.kind, Shape::kFrame);
+    int in = 0, n = 0;
+    for (double y = f.by0; y <= f.by1; y += 0.5)
+      for (double x = f.bx0; x <= f.bx1; x += 0.5, ++n) in += f.contains(x, y);
+    EXPECT_LT(in, n / 2) << "layer " << l << " covers most of its box";
+  }
+  for (uint64_t i = 1; i <= 3; ++i) {
+    Rendered r = generate_layered(cfg, lib, 7, i);
+    size_t n = 0;
+    EXPECT_LT(visible_error(r.img1, r.img2, r.flow, r.occ, &n), 0.012) << "sample " << i;
+  }
+  EXPECT_NE(generate_layered(cfg, lib, 7, 1).img1.data,
+            generate_layered(small_config(), lib, 7, 1).img1.data);
+}
+
 // The photo folder of the tests: two generated images and, when the shared samples are
 // here, copies of every evaluation image under other names.
 fs::path write_photo_folder(size_t* n_evaluation) {

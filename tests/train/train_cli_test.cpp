@@ -119,6 +119,68 @@ TEST(TrainCli, ResumeIsBitIdenticalAndStagesCarryState) {
             param(ck / "step-00000006.safetensors", "adam.v.pyramid.0.0.weight"));
 }
 
+// config.init_weights starts a run from another run's weights (fine-tuning), with Adam's
+// moments at zero; a model of another configuration or a missing file is refused by name.
+TEST(TrainCli, InitWeightsStartsFromAnotherRunsWeights) {
+  fs::path d = make_data();
+  std::string out;
+  std::string cfg = tiny_config(d, R"([{"name": "stage1", "steps": 2, "lr": 1e-3}])");
+  fs::remove_all(d / "run");
+  ASSERT_EQ(sh(binary() + " train --quiet --config " + cfg, &out), 0) << out;
+  const fs::path base = d / "base.safetensors";
+  fs::copy_file(d / "run" / "checkpoints" / "last.safetensors", base,
+                fs::copy_options::overwrite_existing);
+  ASSERT_EQ(
+      sh(binary() + " export " + base.string() + " -o " + (d / "base-model.safetensors").string()),
+      0);
+  const auto base_w = param(base, "context.3.weight");
+  ASSERT_FALSE(base_w.empty());
+
+  // lr 0: the weights are the base's exactly. lr 1e-3: Adam's first step from zero
+  // moments moves each weight by lr (m / sqrt(v) = sign(g)); the base's moments would not.
+  // (tiny_config writes one config.json: each run writes its own just before it.)
+  const std::string stages0 = R"([{"name": "tune", "steps": 2, "lr": 0}])";
+  const std::string stages1 = R"([{"name": "tune", "steps": 1, "lr": 1e-3}])";
+  const fs::path last = d / "run" / "checkpoints" / "last.safetensors";
+  for (const fs::path& from : {base, d / "base-model.safetensors"}) {
+    const std::string init = " --set init_weights=\\\"" + from.string() + "\\\"";
+    fs::remove_all(d / "run");
+    ASSERT_EQ(sh(binary() + " train --quiet --config " + tiny_config(d, stages0) + init, &out), 0)
+        << out;
+    EXPECT_EQ(param(last, "context.3.weight"), base_w) << from;
+    fs::remove_all(d / "run");
+    ASSERT_EQ(sh(binary() + " train --quiet --config " + tiny_config(d, stages1) + init, &out), 0)
+        << out;
+    const auto w = param(last, "context.3.weight");
+    ASSERT_EQ(w.size(), base_w.size());
+    size_t by_lr = 0;
+    for (size_t i = 0; i < w.size(); ++i) {
+      const double step = std::abs(double(w[i]) - double(base_w[i]));
+      by_lr += step > 0.9e-3 && step < 1.01e-3;
+    }
+    EXPECT_GT(by_lr, w.size() * 9 / 10) << from << ": " << by_lr << " of " << w.size();
+  }
+  // Against the initialisation the same run starts elsewhere.
+  const std::string cfg0 = tiny_config(d, stages0);
+  fs::remove_all(d / "run");
+  ASSERT_EQ(sh(binary() + " train --quiet --config " + cfg0, &out), 0) << out;
+  EXPECT_NE(param(d / "run" / "checkpoints" / "last.safetensors", "context.3.weight"), base_w);
+
+  fs::remove_all(d / "run");
+  EXPECT_NE(sh(binary() + " train --quiet --config " + cfg0 + " --set init_weights=\\\"" +
+                   base.string() + "\\\" --set model.nc=2",
+               &out),
+            0);
+  EXPECT_NE(out.find("different model configuration"), std::string::npos) << out;
+  EXPECT_NE(out.find(base.string()), std::string::npos) << out;
+  EXPECT_NE(sh(binary() + " train --quiet --config " + cfg0 +
+                   " --set init_weights=\\\"/nonexistent/w.safetensors\\\"",
+               &out),
+            0);
+  EXPECT_NE(out.find("/nonexistent/w.safetensors"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(d / "run" / "checkpoints" / "last.safetensors"));
+}
+
 // scripts/ablation.sh trains each stage as its own run (--steps S1,0 then S1,S2 --resume)
 // and copies a row to its siblings at the boundary: that must be the straight run.
 TEST(TrainCli, AStageRunResumedUnderLongerStagesIsTheStraightRun) {
