@@ -136,9 +136,10 @@ def make_switches(s=None):
 
 
 # Not SPEC, and absent from DEFAULT_LAMBDAS: the edge weighting of L_s (occflow's
-# `lambdas.smooth_edge`) and the multi-scale term's weight (`lambdas.multiscale`); 0 or
-# absent keeps SPEC's loss.
-OPTIONAL_LAMBDAS = ("smooth_edge", "multiscale")
+# `lambdas.smooth_edge`), the multi-scale term's weight (`lambdas.multiscale`) and, in the
+# twin alone (a research probe, bench/torch_adapt_probe.py), the weight of the coarse levels'
+# terms at their own resolution (`coarse_level`); 0 or absent keeps SPEC's loss.
+OPTIONAL_LAMBDAS = ("smooth_edge", "multiscale", "coarse_level")
 
 
 def make_lambdas(s=None):
@@ -730,8 +731,26 @@ def losses(out, raw1, raw2, p0, switches=None, lambdas=None, masks=None,
                 valid_l, psi(Ia - Iw_l).mean(1, keepdim=True)) + lambdas["census"] * norm_sum(
                 valid_l * border_mask(H, W, 3, dt), census_error(Ia, Iw_l))
         total = total + lambdas["multiscale"] * multiscale
+    coarse = V.new_zeros(())
+    if lambdas.get("coarse_level", 0.0) > 0:
+        # Each decoded level coarser than 1/4 at its own resolution: the frames average-pooled
+        # to it, warped by the level's flow (its own pixels, no raw window), the photometric
+        # and census terms weighted by the sample's validity. A 36 px error is 2 px at 1/16.
+        ipyr = image_pyramid(Ia)
+        for Vl in out["decoded"][:-1]:
+            h, w = Vl.shape[-2:]
+            I = ipyr[int(round(math.log2(H / h)))]
+            lx, ly = pixel_grid(h, w, dt)
+            with torch.no_grad():
+                valid_l = in_closed(lx + Vl[:, 0], ly + Vl[:, 1], w, h).unsqueeze(1).to(dt)
+            Iw_l = warp(swap_halves(I), Vl, sampler)
+            coarse = coarse + lambdas["photo"] * norm_sum(valid_l, psi(I - Iw_l).mean(1, keepdim=True))
+            if h > 6 and w > 6:
+                coarse = coarse + lambdas["census"] * norm_sum(
+                    valid_l * border_mask(h, w, 3, dt), census_error(I, Iw_l))
+        total = total + lambdas["coarse_level"] * coarse
     return {"photo": photo, "census": census, "inpaint": inpaint, "smooth": smooth,
-            "multiscale": multiscale, "total": total, "occ": M}
+            "multiscale": multiscale, "coarse_level": coarse, "total": total, "occ": M}
 
 
 def step_forward(params, cfg, img1, img2, raw1, raw2, p0, switches=None, lambdas=None,

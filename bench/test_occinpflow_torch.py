@@ -330,6 +330,38 @@ class Step(unittest.TestCase):
         self.assertAlmostEqual(float(tot["total"]), float(ref), places=12)
 
 
+    def test_coarse_level_term(self):
+        """lambdas["coarse_level"] (twin only, bench/torch_adapt_probe.py): 0 is SPEC's total;
+        w > 0 adds w times the coarse levels' terms on the average-pooled frames, which are
+        computed here again from the decoded flows."""
+        cfg = M.make_config("lite")
+        P = M.init_params(cfg, 0, dtype=torch.float64, requires_grad=False)
+        ins = _inputs(1, 128)
+        sw = "refine=0,inpainting=0"
+        spec = M.step_forward(P, cfg, *ins, switches=sw)["loss"]
+        zero = M.step_forward(P, cfg, *ins, switches=sw, lambdas=M.make_lambdas({"coarse_level": 0.0}))["loss"]
+        self.assertEqual(float(spec["total"]), float(zero["total"]))
+        r = M.step_forward(P, cfg, *ins, switches=sw, lambdas=M.make_lambdas({"coarse_level": 0.5}))
+        self.assertAlmostEqual(float(r["loss"]["total"]),
+                               float(spec["total"]) + 0.5 * float(r["loss"]["coarse_level"]),
+                               places=12)
+        Ia = torch.cat([ins[0], ins[1]], 0)
+        want = 0.0
+        for Vl in r["out"]["decoded"][:-1]:
+            h, w = Vl.shape[-2:]
+            I = F.avg_pool2d(Ia, 128 // h)
+            Iw = M.warp(torch.cat([I[1:], I[:1]], 0), Vl)
+            ys, xs = torch.meshgrid(torch.arange(h, dtype=torch.float64),
+                                    torch.arange(w, dtype=torch.float64), indexing="ij")
+            qx, qy = xs + Vl[:, 0], ys + Vl[:, 1]
+            valid = ((qx >= 0) & (qx <= w - 1) & (qy >= 0) & (qy <= h - 1)).unsqueeze(1).double()
+            want += float(M.norm_sum(valid, M.psi(I - Iw).mean(1, keepdim=True)))
+            if h > 6:
+                want += 0.01 * float(M.norm_sum(valid * M.border_mask(h, w, 3, torch.float64),
+                                                M.census_error(I, Iw)))
+        self.assertAlmostEqual(float(r["loss"]["coarse_level"]), want, places=10)
+
+
 class DumpRoundTrip(unittest.TestCase):
     def test_make_then_check(self):
         with tempfile.TemporaryDirectory() as tmp:
