@@ -3,7 +3,10 @@
 by each given flow, averaged over a region: does the unsupervised loss prefer the ground
 truth to a model's flow there? A diagnostic for docs/TRAINING.md, not a test.
 
-  bench/census_probe.py IMG1.ppm IMG2.ppm [--region Y0:Y1,X0:X1] NAME=FLOW.flo ...
+  bench/census_probe.py IMG1.ppm IMG2.ppm [--region Y0:Y1,X0:X1] [--pool K] NAME=FLOW.flo ...
+
+--pool K averages the frames and the flows over K x K blocks (flows divided by K) first,
+as a pyramid level 1/K sees them; the region stays in full-resolution pixels.
 
 Frames are binary PPM (P6); flows are Middlebury .flo. Warping is bilinear with the sample
 position clamped to the frame (the loss's own invalid-pixel weighting is not modelled), and
@@ -38,6 +41,11 @@ def grey(rgb):  # SPEC 5: 0..255
     return 0.2989 * rgb[..., 0] + 0.5870 * rgb[..., 1] + 0.1140 * rgb[..., 2]
 
 
+def pool(a, k):
+    h, w = a.shape
+    return a.reshape(h // k, k, w // k, k).mean((1, 3))
+
+
 def warp(img, flow):
     h, w = img.shape
     ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
@@ -67,24 +75,30 @@ def main():
     ap.add_argument("img2")
     ap.add_argument("flows", nargs="+", help="NAME=FLOW.flo")
     ap.add_argument("--region", help="Y0:Y1,X0:X1 (default: the whole frame)")
+    ap.add_argument("--pool", type=int, default=1, help="average over K x K blocks first")
     a = ap.parse_args()
     g1, g2 = grey(read_ppm(a.img1)), grey(read_ppm(a.img2))
     if g1.shape != g2.shape:
         sys.exit(f"{a.img1} and {a.img2} differ in size")
+    K = a.pool
+    if K < 1 or g1.shape[0] % K or g1.shape[1] % K:
+        sys.exit(f"--pool {K} does not divide {g1.shape[1]}x{g1.shape[0]}")
+    g1, g2 = pool(g1, K), pool(g2, K)
     h, w = g1.shape
     keep = np.zeros((h, w), bool)
     keep[3:-3, 3:-3] = True
     if a.region:
         (y0, y1), (x0, x1) = [map(int, s.split(":")) for s in a.region.split(",")]
         box = np.zeros_like(keep)
-        box[y0:y1, x0:x1] = True
+        box[y0 // K:-(-y1 // K), x0 // K:-(-x1 // K)] = True
         keep &= box
     t1 = census_transform(g1)
     for item in a.flows:
         name, _, path = item.partition("=")
-        flow = read_flo(path) if path != "zero" else np.zeros((h, w, 2))
-        if flow.shape[:2] != (h, w):
-            sys.exit(f"{path}: {flow.shape[1]}x{flow.shape[0]}, the frames are {w}x{h}")
+        flow = read_flo(path) if path != "zero" else np.zeros((h * K, w * K, 2))
+        if flow.shape[:2] != (h * K, w * K):
+            sys.exit(f"{path}: {flow.shape[1]}x{flow.shape[0]}, the frames are {w * K}x{h * K}")
+        flow = np.stack([pool(flow[..., c], K) for c in (0, 1)], -1) / K
         d = (t1 - census_transform(warp(g2, flow))) ** 2
         dist = (d / (0.1 + d)).sum(0)
         print(f"{name:12s} census loss {np.mean((dist[keep] + 0.01) ** 0.4):.3f}"
