@@ -8,6 +8,8 @@
 # Environment: OCCFLOW (default build/occflow), PYTHON (default /usr/bin/python3, Debian's
 # python3-torch), THREADS (default nproc), STEPS (timed steps of each side, default 5), WARMUP
 # (untimed steps first, default 2; occflow's first compiles its pipelines),
+# RANKS (default 1; N > 1 runs occflow's side as N data-parallel ranks under mpirun, each
+# with THREADS / N lavapipe threads and batch / N, `bench train --mpi`; docs/BENCH.md),
 # OUT (folder for the JSON files, default bench/out), ROUNDS (default 2: occflow, PyTorch,
 # occflow, PyTorch, ...; this machine's speed drifts within minutes, so the two sides are
 # interleaved and each side's median over the rounds is compared, with every round's ratio).
@@ -21,6 +23,7 @@ STEPS="${STEPS:-5}"
 WARMUP="${WARMUP:-2}"
 OUT="${OUT:-$here/out}"
 ROUNDS="${ROUNDS:-2}"
+RANKS="${RANKS:-1}"
 ALL_ON="bdw=1,exclude_occlusion=1,inpainting=1,refine=1"
 mkdir -p "$OUT"
 
@@ -48,6 +51,19 @@ if ! "$PYTHON" -c 'import torch, numpy' >/dev/null 2>&1; then
   exit 2
 fi
 
+occ_launch=(env LP_NUM_THREADS="$THREADS" "$OCCFLOW")
+occ_mpi=()
+if [ "$RANKS" -gt 1 ]; then
+  if ! command -v mpirun >/dev/null; then
+    echo "compare.sh: RANKS=$RANKS needs mpirun (Debian's openmpi-bin)" >&2
+    exit 2
+  fi
+  per=$((THREADS / RANKS)); [ "$per" -ge 1 ] || per=1
+  occ_launch=(env OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+    mpirun --oversubscribe --bind-to none -np "$RANKS" -x LP_NUM_THREADS="$per" "$OCCFLOW")
+  occ_mpi=(--mpi)
+fi
+
 have_occflow_bench=0
 if [ -x "$OCCFLOW" ]; then
   if "$OCCFLOW" bench train --help >/dev/null 2>&1; then
@@ -71,7 +87,7 @@ for c in "${configs[@]}"; do
     o=""; p=""
     if [ $have_occflow_bench = 1 ]; then
       rm -f "$OUT/occflow_$tag.json"
-      if LP_NUM_THREADS="$THREADS" "$OCCFLOW" bench train --preset "$preset" --batch "$batch" --size "$size" \
+      if "${occ_launch[@]}" bench train "${occ_mpi[@]}" --preset "$preset" --batch "$batch" --size "$size" \
            --switches "$switches" --warmup "$WARMUP" --repeats "$STEPS" --json "$OUT/occflow_$tag.json"; then
         o="$(json_ms "$OUT/occflow_$tag.json")"
         [ -n "$o" ] && occ_list+=("$o")
@@ -122,7 +138,7 @@ echo
 cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -1)"
 isa="$(grep -qw avx512f /proc/cpuinfo && echo avx512f || (grep -qw avx2 /proc/cpuinfo && echo avx2 || echo 'no avx2'))"
 echo "host: ${cpu:-unknown} ($isa)"
-echo "threads $THREADS, $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "threads $THREADS, occflow ranks $RANKS, $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)"
 for s in "${summary[@]}"; do echo "$s"; done
 if [ -n "$peak" ]; then
   echo "device multiply-add peak (occflow bench ops --filter fma_peak): $peak GFLOP/s"
