@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""SPEC 5's census distance (7x7, soft Hamming, then psi) of frame 1 against frame 2 warped
-by each given flow, averaged over a region: does the unsupervised loss prefer the ground
-truth to a model's flow there? A diagnostic for docs/TRAINING.md, not a test.
+"""SPEC 5's census distance (7x7, soft Hamming, then psi) and photometric error (mean_c
+psi(I1 - I2~), RGB in 0..1) of frame 1 against frame 2 warped by each given flow, averaged
+over a region: does each term of the unsupervised loss prefer the ground truth to a model's
+flow there? A diagnostic for docs/TRAINING.md, not a test.
 
   bench/census_probe.py IMG1.ppm IMG2.ppm [--region Y0:Y1,X0:X1] [--pool K] NAME=FLOW.flo ...
 
@@ -77,13 +78,15 @@ def main():
     ap.add_argument("--region", help="Y0:Y1,X0:X1 (default: the whole frame)")
     ap.add_argument("--pool", type=int, default=1, help="average over K x K blocks first")
     a = ap.parse_args()
-    g1, g2 = grey(read_ppm(a.img1)), grey(read_ppm(a.img2))
+    rgb1, rgb2 = read_ppm(a.img1), read_ppm(a.img2)
+    g1, g2 = grey(rgb1), grey(rgb2)
     if g1.shape != g2.shape:
         sys.exit(f"{a.img1} and {a.img2} differ in size")
     K = a.pool
     if K < 1 or g1.shape[0] % K or g1.shape[1] % K:
         sys.exit(f"--pool {K} does not divide {g1.shape[1]}x{g1.shape[0]}")
     g1, g2 = pool(g1, K), pool(g2, K)
+    c1, c2 = [np.stack([pool(rgb[..., c], K) / 255 for c in range(3)]) for rgb in (rgb1, rgb2)]
     h, w = g1.shape
     keep = np.zeros((h, w), bool)
     keep[3:-3, 3:-3] = True
@@ -101,8 +104,10 @@ def main():
         flow = np.stack([pool(flow[..., c], K) for c in (0, 1)], -1) / K
         d = (t1 - census_transform(warp(g2, flow))) ** 2
         dist = (d / (0.1 + d)).sum(0)
+        photo = np.mean([(np.abs(c1[c] - warp(c2[c], flow)) + 0.01) ** 0.4 for c in range(3)], 0)
         print(f"{name:12s} census loss {np.mean((dist[keep] + 0.01) ** 0.4):.3f}"
-              f"  (distance {dist[keep].mean():.2f}) over {keep.sum()} pixels")
+              f"  (distance {dist[keep].mean():.2f})  photometric {photo[keep].mean():.4f}"
+              f" over {keep.sum()} pixels")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ whole frame, batch 1, SPEC's stage-1 losses (BDW on, refinement off), plus
 `--coarse-level W` times each coarse level's photometric and census terms on the frames
 average-pooled to that level (the twin's lambdas["coarse_level"], not SPEC, not in
 occflow). Writes a checkpoint that `occflow infer --model` / `eval --model` reads, so
-occflow scores both arms. A research probe (issue 30, docs/TRAINING.md); nothing in the
+occflow scores both arms. `--photo` / `--census` set lambda_p and lambda_c (SPEC 5 calls them
+configurable: 1 and 0.01). A research probe (issue 30, docs/TRAINING.md); nothing in the
 product depends on it.
 
   /usr/bin/python3 bench/torch_adapt_probe.py --init models/default.safetensors \\
@@ -37,6 +38,8 @@ def main():
     ap.add_argument("--lr", type=float, default=2e-4)
     ap.add_argument("--coarse-level", type=float, default=0.0)
     ap.add_argument("--multiscale", type=float, default=0.0)
+    ap.add_argument("--photo", type=float, default=1.0, help="lambda_p (SPEC: 1)")
+    ap.add_argument("--census", type=float, default=0.01, help="lambda_c (SPEC: 0.01)")
     ap.add_argument("--threads", type=int, default=1)
     a = ap.parse_args()
 
@@ -48,7 +51,8 @@ def main():
     if H % 64 or W % 64:
         sys.exit("%s: %dx%d is not a multiple of 64" % (a.img1, W, H))
     sw = M.make_switches("bdw=1,exclude_occlusion=0,inpainting=0,refine=0")
-    lam = M.make_lambdas({"coarse_level": a.coarse_level, "multiscale": a.multiscale})
+    lam = M.make_lambdas({"coarse_level": a.coarse_level, "multiscale": a.multiscale,
+                          "photo": a.photo, "census": a.census})
     p0 = torch.zeros(1, 2)
     t0 = time.time()
     for s in range(1, a.steps + 1):
