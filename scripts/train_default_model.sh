@@ -3,9 +3,11 @@
 # model"): fetches the photographs and videos (scripts/fetch_photos.sh), generates the
 # layered training set and a held-out set of another seed, trains configs/default-model.json
 # (unsupervised, SPEC's stage-1 losses; its last four stages add opencv-doc's videos as
-# real footage, the last two scenes with larger motions too; rerunning resumes from the last
-# checkpoint), exports the last checkpoint's weights, then evaluates them on the shared real
-# samples beside the baselines (out/default-model/eval/*.md). Run it in the background:
+# real footage, the last two scenes with larger motions too), fine-tunes those weights with
+# configs/default-model-census.json (the census stage: lambda_p 0.1, lambda_c 0.02), exports
+# the last checkpoint's weights, then evaluates them on the shared real samples beside the
+# baselines (out/default-model/eval/*.md). Rerunning resumes each run from its last
+# checkpoint. Run it in the background:
 #   nohup scripts/train_default_model.sh > out/default-model.log 2>&1 &
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,6 +31,14 @@ resume=()
 [ -f $out/run/checkpoints/last.safetensors ] && resume=(--resume)
 # A finished run resumes into nothing (its last checkpoint is the last step).
 $B train --config configs/default-model.json "${resume[@]}"
-$B export $out/run/checkpoints/last.safetensors -o models/default.safetensors \
+$B export $out/run/checkpoints/last.safetensors -o $out/stage1f.safetensors \
   --note "scripts/train_default_model.sh: configs/default-model.json, layered photo scenes"
+# The census stage: 2,000 steps from those weights (Adam from zero) with the photometric term at a
+# tenth and the census term at twice SPEC's weight (docs/TRAINING.md, "The photometric term
+# chooses the water's wrong flow").
+resume=()
+[ -f $out/census-run/checkpoints/last.safetensors ] && resume=(--resume)
+$B train --config configs/default-model-census.json "${resume[@]}"
+$B export $out/census-run/checkpoints/last.safetensors -o models/default.safetensors \
+  --note "scripts/train_default_model.sh: configs/default-model.json, then configs/default-model-census.json (lambda_p 0.1, lambda_c 0.02)"
 scripts/eval_real.sh models/default.safetensors $out/eval
