@@ -11,7 +11,8 @@ as a pyramid level 1/K sees them; the region stays in full-resolution pixels.
 
 Frames are binary PPM (P6); flows are Middlebury .flo. Warping is bilinear with the sample
 position clamped to the frame (the loss's own invalid-pixel weighting is not modelled), and
-pixels within 3 of the border are left out, as in the loss. Needs numpy only.
+pixels within 3 of the border are left out of both terms (the loss leaves them out of the
+census term only). Needs numpy only.
 """
 import argparse
 import sys
