@@ -4,8 +4,9 @@
 # layered training set and a held-out set of another seed, trains configs/default-model.json
 # (unsupervised, SPEC's stage-1 losses; its last four stages add opencv-doc's videos as
 # real footage, the last two scenes with larger motions too), fine-tunes those weights with
-# configs/default-model-census.json (the census stage: lambda_p 0.1, lambda_c 0.02), exports
-# the last checkpoint's weights, then evaluates them on the shared real samples beside the
+# configs/default-model-census.json (the census stage: lambda_p 0.1, lambda_c 0.02), then
+# with configs/default-model-frames.json (the same lambdas, chair-like frames added to the
+# mix), exports the last checkpoint's weights, then evaluates them on the shared real samples beside the
 # baselines (out/default-model/eval/*.md). Rerunning resumes each run from its last
 # checkpoint. Run it in the background:
 #   nohup scripts/train_default_model.sh > out/default-model.log 2>&1 &
@@ -21,6 +22,10 @@ out=out/default-model
 [ -f $out/layered-large/layered.json ] ||
   $B layered --photos "$photos" --out $out/layered-large --count 800 --size 320x320 --seed 2 \
     --motion 96 --bg-motion 48 --min-motion 1
+# Chair-like frames: 60 % of the layers are a seat on thin legs (the frames stage's scenes).
+[ -f $out/layered-frames/layered.json ] ||
+  $B layered --photos "$photos" --out $out/layered-frames --count 800 --size 320x320 --seed 4 \
+    --frames 0.6 --motion 96 --min-motion 1
 [ -f $out/layered-val/layered.json ] ||
   $B layered --photos "$photos" --out $out/layered-val --count 48 --size 320x320 \
     --seed 1000003 --val-fraction 0
@@ -39,6 +44,13 @@ $B export $out/run/checkpoints/last.safetensors -o $out/stage1f.safetensors \
 resume=()
 [ -f $out/census-run/checkpoints/last.safetensors ] && resume=(--resume)
 $B train --config configs/default-model-census.json "${resume[@]}"
-$B export $out/census-run/checkpoints/last.safetensors -o models/default.safetensors \
+$B export $out/census-run/checkpoints/last.safetensors -o $out/census.safetensors \
   --note "scripts/train_default_model.sh: configs/default-model.json, then configs/default-model-census.json (lambda_p 0.1, lambda_c 0.02)"
+# The frames stage: 3,000 steps from those weights at 3e-5 with the chair-like frames added
+# (docs/TRAINING.md, "The frames stage").
+resume=()
+[ -f $out/frames-run/checkpoints/last.safetensors ] && resume=(--resume)
+$B train --config configs/default-model-frames.json "${resume[@]}"
+$B export $out/frames-run/checkpoints/last.safetensors -o models/default.safetensors \
+  --note "scripts/train_default_model.sh: configs/default-model.json, configs/default-model-census.json, then configs/default-model-frames.json (lambda_p 0.1, lambda_c 0.02, chair-like frames)"
 scripts/eval_real.sh models/default.safetensors $out/eval
