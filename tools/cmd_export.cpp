@@ -1,5 +1,6 @@
 // occflow export: a training checkpoint to a weights-only model file (no Adam moments, no
 // training RNG state), the form in which models are shipped (models/default.safetensors).
+// It keeps what inference and adaptation read of the training: "refine" and "lambdas".
 #include <fmt/format.h>
 
 #include <filesystem>
@@ -10,6 +11,7 @@
 #include "engine/io/safetensors.h"
 #include "net/model_checkpoint.h"
 #include "tools/commands.h"
+#include "train/config_json.h"
 
 namespace {
 namespace fs = std::filesystem;
@@ -35,15 +37,35 @@ std::string refinement_trained(const occ::StFile& f, const std::string& path) {
   }
 }
 
+// For checkpoints written before they recorded "lambdas": the loss weights of the
+// checkpoint's own stage (its train_config and stage_index), "" where it has neither.
+std::string stage_lambdas(const occ::StFile& f, const std::string& path) {
+  auto cfg = f.metadata.find("train_config"), idx = f.metadata.find("stage_index");
+  if (cfg == f.metadata.end() || idx == f.metadata.end()) return "";
+  try {
+    const nlohmann::json j = nlohmann::json::parse(cfg->second);
+    const nlohmann::json& stage = j.at("stages").at(size_t(std::stoi(idx->second)));
+    occ::loss::Lambdas l;  // SPEC's, overlaid as the training config reads them
+    if (stage.contains("lambdas")) occ::train::lambdas_from_json(stage["lambdas"], "lambdas.", l);
+    return occ::train::lambdas_to_json(l).dump();
+  } catch (const std::exception& e) {
+    throw std::invalid_argument(
+        fmt::format("{}: metadata train_config / stage_index unreadable ({})", path, e.what()));
+  }
+}
+
 int run_export() {
   if (!fs::exists(g_in)) throw std::invalid_argument(fmt::format("{}: checkpoint not found", g_in));
   const occ::StFile in = occ::read_safetensors(g_in);
   const occ::net::CheckpointInfo info = occ::net::checkpoint_info(in, g_in);
   occ::require_finite(in, g_in);
   occ::StFile out;
-  for (const char* key : {"format", "config", "preset", "step", "stage", "rng", "refine"})
+  for (const char* key :
+       {"format", "config", "preset", "step", "stage", "rng", "refine", "lambdas"})
     if (auto it = in.metadata.find(key); it != in.metadata.end()) out.metadata[key] = it->second;
   if (!out.metadata.count("refine")) out.metadata["refine"] = refinement_trained(in, g_in);
+  if (!out.metadata.count("lambdas"))
+    if (std::string l = stage_lambdas(in, g_in); !l.empty()) out.metadata["lambdas"] = l;
   out.metadata["exported_from"] = fs::path(g_in).filename().string();
   if (!g_note.empty()) out.metadata["note"] = g_note;
   size_t params = 0;

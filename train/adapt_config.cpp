@@ -47,7 +47,15 @@ AdaptConfig AdaptConfig::from_json(const json& j, AdaptConfig c) {
       c.refine = r;
     }
   }
-  if (j.contains("lambdas")) lambdas_from_json(j["lambdas"], p + "lambdas.", c.lambdas);
+  if (j.contains("lambdas")) {
+    if (j["lambdas"].is_null()) {
+      c.lambdas.reset();
+    } else {
+      Lambdas l;  // SPEC's, overlaid
+      lambdas_from_json(j["lambdas"], p + "lambdas.", l);
+      c.lambdas = l;
+    }
+  }
   if (j.contains("augment")) augment_from_json(j["augment"], p + "augment.", c.augment);
   if (j.contains("early_stop")) {
     const json& e = j["early_stop"];
@@ -80,7 +88,7 @@ json AdaptConfig::to_json() const {
           {"exclude_occlusion", exclude_occlusion},
           {"inpainting", inpainting},
           {"refine", refine ? json(*refine) : json(nullptr)},
-          {"lambdas", lambdas_to_json(lambdas)},
+          {"lambdas", lambdas ? lambdas_to_json(*lambdas) : json(nullptr)},
           {"augment", augment_to_json(augment)},
           {"early_stop",
            {{"enabled", early_stop.enabled},
@@ -111,11 +119,13 @@ void AdaptConfig::validate() const {
         kMaxBatchPixels, max_crop_pixels));
   if (margin < 0 || margin > 256)
     throw ConfigError(fmt::format("config field 'adapt.margin' must be 0..256, is {}", margin));
-  const Lambdas& l = lambdas;
-  if (!(l.photo >= 0) || !(l.census >= 0) || !(l.inpaint >= 0) || !(l.smooth >= 0) ||
-      !(l.smooth_edge >= 0) || !std::isfinite(l.smooth_edge) || !(l.multiscale >= 0) ||
-      !std::isfinite(l.multiscale))
-    throw ConfigError("config field 'adapt.lambdas' must all be >= 0");
+  if (lambdas) {
+    const Lambdas& l = *lambdas;
+    if (!(l.photo >= 0) || !(l.census >= 0) || !(l.inpaint >= 0) || !(l.smooth >= 0) ||
+        !(l.smooth_edge >= 0) || !std::isfinite(l.smooth_edge) || !(l.multiscale >= 0) ||
+        !std::isfinite(l.multiscale))
+      throw ConfigError("config field 'adapt.lambdas' must all be >= 0");
+  }
   if (inpainting && refine.has_value() && !*refine)
     throw ConfigError(
         "config field 'adapt.inpainting' needs 'refine' on (the loss trains the refinement "
@@ -156,7 +166,7 @@ AdaptCrop adapt_crop(int frame_w, int frame_h, int max_crop_pixels) {
 }
 
 TrainConfig adapt_train_config(const AdaptConfig& a, const net::ModelConfig& model,
-                               bool model_refine, const AdaptCrop& crop) {
+                               const ModelTraining& trained, const AdaptCrop& crop) {
   TrainConfig c;
   c.model = model;
   c.train = {{"adapt", "-", "", 0}};
@@ -173,11 +183,11 @@ TrainConfig adapt_train_config(const AdaptConfig& a, const net::ModelConfig& mod
   s.lr = a.lr;
   s.lr_schedule = a.lr_schedule;
   s.lr_final = a.lr_final;
-  s.refine = a.refine.value_or(model_refine) || a.inpainting;
+  s.refine = a.refine.value_or(trained.refine) || a.inpainting;
   s.bdw = a.bdw;
   s.exclude_occlusion = a.exclude_occlusion;
   s.inpainting = a.inpainting;
-  s.lambdas = a.lambdas;
+  s.lambdas = a.lambdas.value_or(trained.lambdas);
   c.stages = {s};
   c.max_bad_steps = a.max_bad_steps;
   return c;

@@ -36,7 +36,11 @@ struct AdaptConfig {
   // (its metadata "refine"), so a stage-1 model is not trained through an untrained block.
   bool bdw = true, exclude_occlusion = false, inpainting = false;
   std::optional<bool> refine;
-  Lambdas lambdas;
+  // The losses' weights. Unset: the model's own, those of the stage that trained it last
+  // (its metadata "lambdas": `occflow train` writes them, `occflow export` keeps them), so
+  // the adaptation goes on with the objective the model learned; SPEC's for a model without
+  // them. A "lambdas" object sets them, its missing fields SPEC's defaults.
+  std::optional<Lambdas> lambdas;
   AugmentConfig augment = no_augmentation();
   EarlyStop early_stop;
   int max_bad_steps = 1;  // non-finite steps in a row before the adaptation stops
@@ -56,8 +60,14 @@ struct AdaptCrop {
 };
 AdaptCrop adapt_crop(int frame_w, int frame_h, int max_crop_pixels);
 
+// What a model file says of its own training, which the recipe's unset fields take.
+struct ModelTraining {
+  bool refine = true;  // the refinement block trained (metadata "refine")
+  Lambdas lambdas;     // its last stage's loss weights (metadata "lambdas"), else SPEC's
+};
+
 // The training configuration of the adaptation's single stage, for StepGraph and Loader.
 TrainConfig adapt_train_config(const AdaptConfig& a, const net::ModelConfig& model,
-                               bool model_refine, const AdaptCrop& crop);
+                               const ModelTraining& trained, const AdaptCrop& crop);
 
 }  // namespace occ::train

@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "engine/io/checkpoint.h"
+#include "train/config_json.h"
 #include "train/datasets.h"
 #include "train/signals.h"
 
@@ -16,9 +17,19 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool model_refine(const net::CheckpointInfo& info) {
-  auto it = info.metadata.find("refine");
-  return it == info.metadata.end() || it->second != "false";  // FlowPredictor's default
+ModelTraining model_training(const net::CheckpointInfo& info, const fs::path& path) {
+  ModelTraining t;
+  auto r = info.metadata.find("refine");
+  t.refine = r == info.metadata.end() || r->second != "false";  // FlowPredictor's default
+  if (auto l = info.metadata.find("lambdas"); l != info.metadata.end()) {
+    try {
+      lambdas_from_json(nlohmann::json::parse(l->second), "lambdas.", t.lambdas);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument(
+          fmt::format("{}: metadata \"lambdas\" unreadable ({})", path.string(), e.what()));
+    }
+  }
+  return t;
 }
 
 data::LoaderConfig adapt_loader(const TrainConfig& c) {
@@ -44,7 +55,7 @@ Adapter::Adapter(Context& ctx, StFile model, const fs::path& model_path,
   // The crop from the first pair's size (the loader fixes one window size for all).
   const data::Sample first = pairs_->get(0);
   crop_ = adapt_crop(first.img1.w, first.img1.h, cfg_.max_crop_pixels);
-  train_ = adapt_train_config(cfg_, info_.config, model_refine(info_), crop_);
+  train_ = adapt_train_config(cfg_, info_.config, model_training(info_, model_path_), crop_);
   train_.validate();
 }
 
@@ -148,6 +159,7 @@ void Adapter::save(const fs::path& path, int steps_run) const {
   meta["adapted_from"] = model_path_.filename().string();
   meta["adapt_steps"] = std::to_string(steps_run);
   meta["adapt_config"] = cfg_.to_json().dump();
+  meta["lambdas"] = lambdas_to_json(lambdas()).dump();  // what it was adapted with
   net::save_model_checkpoint(path, const_cast<Graph&>(graph()), info_.config, meta, false);
 }
 

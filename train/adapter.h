@@ -60,8 +60,10 @@ class Adapter {
   // Whether the adapted model runs its refinement block (the stage's refine switch).
   bool refine() const { return train_.stages[0].refine; }
   const AdaptCrop& crop() const { return crop_; }
+  // The losses' weights it adapts with (AdaptConfig::lambdas, else the model's own).
+  const Lambdas& lambdas() const { return train_.stages[0].lambdas; }
   // Writes the adapted weights as a model file (weights only, atomically), with the model's
-  // metadata and the adaptation's: "adapted_from", "adapt_steps", "adapt_config".
+  // metadata and the adaptation's: "adapted_from", "adapt_steps", "adapt_config", "lambdas".
   void save(const std::filesystem::path& path, int steps_run) const;
 
  private:

@@ -16,6 +16,7 @@
 #include "engine/runtime/transfer.h"
 #include "net/model_checkpoint.h"
 #include "train/checkpoints.h"
+#include "train/config_json.h"
 #include "train/datasets.h"
 #include "train/ranks.h"
 #include "train/run_log.h"
@@ -59,6 +60,8 @@ std::map<std::string, std::string> checkpoint_meta(const TrainConfig& cfg, int s
           {"stage", cfg.stages[stage_index].name},
           {"refine", refine ? "true" : "false"},
           {"stage_index", std::to_string(stage_index)},
+          // The objective it was trained with, which test-time adaptation goes on with.
+          {"lambdas", lambdas_to_json(cfg.stages[stage_index].lambdas).dump()},
           {"rng", fmt::format("loader seed {} batch {}", cfg.seed, step)},
           {"train_config", cfg.to_json().dump()}};
 }

@@ -64,6 +64,9 @@ TEST_F(AdaptCli, IsDeterministicAndTheSavedWeightsGiveTheSameFlow) {
   for (const StTensor& t : f.tensors) EXPECT_NE(t.name.rfind("adam.", 0), 0u) << t.name;
   EXPECT_EQ(f.metadata.at("adapted_from"), "default.safetensors");
   EXPECT_EQ(f.metadata.at("adapt_steps"), "4");
+  // It adapted with the shipped model's own loss weights, said so, and keeps them.
+  EXPECT_EQ(f.metadata.at("lambdas"),
+            read_safetensors(testing::shipped_model()).metadata.at("lambdas"));
   r = run_occflow(
       "infer " + pair + " --model " + q(dir / "adapted.safetensors") + " -o " + q(dir / "d.flo"),
       dir);
@@ -81,6 +84,9 @@ TEST_F(AdaptCli, AFrameFolderAdaptsOnItsOwnPairs) {
                                      dir);
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("adapting on 2 pairs"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("the model's loss weights: photo 0.1, census 0.02, smooth 0.05"),
+            std::string::npos)
+      << r.out;
   EXPECT_TRUE(fs::exists(dir / "seq/f0.flo"));
   EXPECT_TRUE(fs::exists(dir / "seq/f1.flo"));
 }

@@ -51,18 +51,30 @@ TEST(AdaptConfigJson, RoundTripsAndOverlays) {
   a.refine = true;
   a.augment.hflip = true;
   a.early_stop.window = 10;
+  EXPECT_TRUE(a.to_json()["lambdas"].is_null());  // unset: the model's own
+  EXPECT_EQ(AdaptConfig::from_json(a.to_json()).to_json(), a.to_json());
+  a.lambdas = Lambdas{};
   EXPECT_FALSE(a.to_json()["lambdas"].contains("smooth_edge"));  // SPEC's L_s: not written
   EXPECT_FALSE(a.to_json()["lambdas"].contains("multiscale"));   // nor the multi-scale term
-  a.lambdas.smooth_edge = 10.0f;
-  a.lambdas.multiscale = 0.25f;
+  a.lambdas->smooth_edge = 10.0f;
+  a.lambdas->multiscale = 0.25f;
   const AdaptConfig b = AdaptConfig::from_json(a.to_json());
   EXPECT_EQ(b.to_json(), a.to_json());
-  EXPECT_FLOAT_EQ(b.lambdas.smooth_edge, 10.0f);
-  EXPECT_FLOAT_EQ(b.lambdas.multiscale, 0.25f);
+  ASSERT_TRUE(b.lambdas.has_value());
+  EXPECT_FLOAT_EQ(b.lambdas->smooth_edge, 10.0f);
+  EXPECT_FLOAT_EQ(b.lambdas->multiscale, 0.25f);
   const AdaptConfig c = AdaptConfig::from_json({{"lr", 5e-4}, {"refine", nullptr}});
   EXPECT_FLOAT_EQ(c.lr, 5e-4f);
   EXPECT_FALSE(c.refine.has_value());
+  EXPECT_FALSE(c.lambdas.has_value());
   EXPECT_EQ(c.steps, AdaptConfig{}.steps);
+  // A lambdas object's missing fields are SPEC's, whatever the base held; null unsets them.
+  const AdaptConfig d = AdaptConfig::from_json({{"lambdas", {{"photo", 0.1}}}}, b);
+  ASSERT_TRUE(d.lambdas.has_value());
+  EXPECT_FLOAT_EQ(d.lambdas->photo, 0.1f);
+  EXPECT_FLOAT_EQ(d.lambdas->census, Lambdas{}.census);
+  EXPECT_FLOAT_EQ(d.lambdas->smooth_edge, 0.0f);
+  EXPECT_FALSE(AdaptConfig::from_json({{"lambdas", nullptr}}, b).lambdas.has_value());
 }
 
 void expect_error(const nlohmann::json& j, const std::string& message) {
@@ -101,7 +113,9 @@ TEST(AdaptTrainConfig, IsOneStageOfTheRecipe) {
   a.steps = 30;
   a.lr = 3e-4f;
   const net::ModelConfig m = net::ModelConfig::preset_named("lite");
-  const TrainConfig t = adapt_train_config(a, m, false, {320, 192, true});
+  ModelTraining stage1;
+  stage1.refine = false;
+  const TrainConfig t = adapt_train_config(a, m, stage1, {320, 192, true});
   t.validate();
   ASSERT_EQ(t.stages.size(), 1u);
   EXPECT_EQ(t.stages[0].steps, 30);
@@ -109,9 +123,27 @@ TEST(AdaptTrainConfig, IsOneStageOfTheRecipe) {
   EXPECT_FALSE(t.stages[0].refine);  // the model's own: a stage-1 model stays stage 1
   EXPECT_EQ(t.crop_w, 320);
   EXPECT_EQ(t.crop_h, 192);
-  EXPECT_TRUE(adapt_train_config(a, m, true, {64, 64, true}).stages[0].refine);
+  EXPECT_TRUE(adapt_train_config(a, m, ModelTraining{}, {64, 64, true}).stages[0].refine);
   a.refine = false;
-  EXPECT_FALSE(adapt_train_config(a, m, true, {64, 64, true}).stages[0].refine);
+  EXPECT_FALSE(adapt_train_config(a, m, ModelTraining{}, {64, 64, true}).stages[0].refine);
+}
+
+TEST(AdaptTrainConfig, TakesTheModelsLossWeightsUnlessTheRecipeSetsThem) {
+  const net::ModelConfig m = net::ModelConfig::preset_named("lite");
+  ModelTraining trained;
+  trained.lambdas.photo = 0.1f;
+  trained.lambdas.census = 0.02f;
+  AdaptConfig a;
+  const Lambdas got = adapt_train_config(a, m, trained, {64, 64, true}).stages[0].lambdas;
+  EXPECT_FLOAT_EQ(got.photo, 0.1f);
+  EXPECT_FLOAT_EQ(got.census, 0.02f);
+  EXPECT_FLOAT_EQ(got.smooth, Lambdas{}.smooth);
+  a.lambdas = Lambdas{};
+  a.lambdas->smooth = 0.5f;
+  const Lambdas set = adapt_train_config(a, m, trained, {64, 64, true}).stages[0].lambdas;
+  EXPECT_FLOAT_EQ(set.photo, Lambdas{}.photo);
+  EXPECT_FLOAT_EQ(set.census, Lambdas{}.census);
+  EXPECT_FLOAT_EQ(set.smooth, 0.5f);
 }
 
 }  // namespace

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <optional>
+#include <stdexcept>
 
 #include "data/augment.h"
 #include "data/dataset.h"
@@ -20,8 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path default_model() {
-  const char* s = std::getenv("OCCFLOW_SOURCE_DIR");
-  return fs::path(s && *s ? s : ".") / "models/default.safetensors";
+  return testing::shipped_model();
 }
 
 // Frames only (no ground truth reaches the adaptation) and the crop's ground truth.
@@ -88,7 +89,8 @@ Outcome adapt(const Crop& c, int steps, float lr) {
 
 constexpr int kSteps = 40;
 // On Dimetrodon's crop the EPE after kSteps at the default learning rate is at most this
-// share of the model's (measured on the shipped model: 0.449 -> 0.211 px, a factor of 0.47).
+// share of the model's (measured on the shipped model, with its own loss weights: 0.401 ->
+// 0.213 px, a factor of 0.53).
 constexpr double kFactor = 0.75;
 
 TEST(Adaptation, LowersTheEpeOfARealPairAndNothingAtLearningRateZero) {
@@ -112,6 +114,55 @@ TEST(Adaptation, IsDeterministic) {
   const Outcome a = adapt(c, 6, 2e-4f), b = adapt(c, 6, 2e-4f);
   EXPECT_EQ(a.flow, b.flow);
   EXPECT_NE(a.flow, predict(c, nullptr).flow);  // and it did something
+}
+
+// The loss weights: the model file's own ("lambdas", what its last stage trained with),
+// SPEC's where it has none, the recipe's where it sets them; unreadable ones are refused
+// naming the file. (Built, not run: the step graph is only made by run().)
+TEST(Adaptation, GoesOnWithTheModelsOwnLossWeights) {
+  OCCFLOW_REQUIRE_DATA("middlebury");
+  const Crop c = real_crop("middlebury", "middlebury");
+  auto lambdas_of = [&](const std::optional<std::string>& meta, const train::AdaptConfig& cfg) {
+    StFile m = read_safetensors(default_model());
+    m.metadata.erase("lambdas");
+    if (meta) m.metadata["lambdas"] = *meta;
+    train::Adapter ad(testing::context(), std::move(m), "model.safetensors",
+                      data::frames_only(c.frames), cfg);
+    return ad.lambdas();
+  };
+  const train::AdaptConfig plain;
+  const loss::Lambdas own = lambdas_of(R"({"photo": 0.25, "census": 0.03, "smooth": 0.07})", plain);
+  EXPECT_FLOAT_EQ(own.photo, 0.25f);
+  EXPECT_FLOAT_EQ(own.census, 0.03f);
+  EXPECT_FLOAT_EQ(own.smooth, 0.07f);
+  EXPECT_FLOAT_EQ(own.inpaint, loss::Lambdas{}.inpaint);
+  const loss::Lambdas spec = lambdas_of(std::nullopt, plain);
+  EXPECT_FLOAT_EQ(spec.photo, 1.0f);
+  EXPECT_FLOAT_EQ(spec.census, 0.01f);
+  train::AdaptConfig set;
+  set.lambdas = loss::Lambdas{};
+  set.lambdas->census = 0.5f;
+  const loss::Lambdas given = lambdas_of(R"({"photo": 0.25})", set);
+  EXPECT_FLOAT_EQ(given.photo, 1.0f);
+  EXPECT_FLOAT_EQ(given.census, 0.5f);
+  for (const char* bad : {"{\"photo\": ", R"({"colour": 1})", R"({"photo": "0.1"})"}) {
+    try {
+      lambdas_of(std::string(bad), plain);
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("model.safetensors: metadata \"lambdas\""),
+                std::string::npos)
+          << e.what();
+    }
+  }
+  // The shipped model carries the weights of its last stage (configs/default-model-frames.json).
+  const loss::Lambdas shipped = [&] {
+    train::Adapter ad(testing::context(), read_safetensors(default_model()), default_model(),
+                      data::frames_only(c.frames), plain);
+    return ad.lambdas();
+  }();
+  EXPECT_FLOAT_EQ(shipped.photo, 0.1f);
+  EXPECT_FLOAT_EQ(shipped.census, 0.02f);
 }
 
 }  // namespace

@@ -14,6 +14,11 @@ std::filesystem::path shared_data_dir() {
   return {};
 }
 
+std::filesystem::path shipped_model() {
+  const char* s = std::getenv("OCCFLOW_SOURCE_DIR");
+  return std::filesystem::path(s && *s ? s : ".") / "models/default.safetensors";
+}
+
 std::filesystem::path temp_dir(const std::string& tag) {
   namespace fs = std::filesystem;
   std::random_device rd;

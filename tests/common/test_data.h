@@ -10,6 +10,8 @@ namespace occ::testing {
 
 // Empty path when the data folder is missing.
 std::filesystem::path shared_data_dir();
+// models/default.safetensors of the source tree ($OCCFLOW_SOURCE_DIR, else the working folder).
+std::filesystem::path shipped_model();
 // A fresh, empty temporary folder for this test (removed at process exit is not promised).
 std::filesystem::path temp_dir(const std::string& tag);
 

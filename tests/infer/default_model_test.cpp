@@ -23,8 +23,7 @@ using testing::q;
 using testing::run_occflow;
 
 fs::path default_model() {
-  const char* s = std::getenv("OCCFLOW_SOURCE_DIR");
-  return fs::path(s && *s ? s : ".") / "models/default.safetensors";
+  return testing::shipped_model();
 }
 
 class DefaultModel : public ::testing::Test {

@@ -181,6 +181,51 @@ TEST(TrainCli, InitWeightsStartsFromAnotherRunsWeights) {
   EXPECT_FALSE(fs::exists(d / "run" / "checkpoints" / "last.safetensors"));
 }
 
+// A checkpoint records its stage's loss weights ("lambdas"), which test-time adaptation
+// goes on with; export keeps them, and derives them from train_config for a checkpoint
+// written before they were recorded.
+TEST(TrainCli, CheckpointsAndExportsCarryTheStagesLossWeights) {
+  fs::path d = make_data();
+  const std::string stages =
+      R"([{"name": "a", "steps": 2, "lr": 1e-3},
+          {"name": "b", "steps": 2, "lr": 1e-3, "lambdas": {"photo": 0.1, "census": 0.02}}])";
+  fs::remove_all(d / "run");
+  std::string out;
+  ASSERT_EQ(sh(binary() + " train --quiet --config " + tiny_config(d, stages), &out), 0) << out;
+  const fs::path ck = d / "run" / "checkpoints";
+  auto lambdas = [](const fs::path& f) {
+    const occ::StFile m = occ::read_safetensors(f.string());
+    auto it = m.metadata.find("lambdas");
+    return it == m.metadata.end() ? nlohmann::json() : nlohmann::json::parse(it->second);
+  };
+  const nlohmann::json spec = {
+      {"photo", 1.0}, {"census", 0.01}, {"inpaint", 1.0}, {"smooth", 0.05}};
+  const nlohmann::json tuned = {
+      {"photo", 0.1}, {"census", 0.02}, {"inpaint", 1.0}, {"smooth", 0.05}};
+  auto near = [](const nlohmann::json& a, const nlohmann::json& b) {
+    if (!a.is_object() || a.size() != b.size()) return false;
+    for (const auto& [k, v] : b.items())
+      if (!a.contains(k) || std::abs(a[k].get<double>() - v.get<double>()) > 1e-7) return false;
+    return true;
+  };
+  EXPECT_TRUE(near(lambdas(ck / "step-00000002.safetensors"), spec))
+      << lambdas(ck / "step-00000002.safetensors");
+  EXPECT_TRUE(near(lambdas(ck / "last.safetensors"), tuned)) << lambdas(ck / "last.safetensors");
+  const fs::path model = d / "tuned-model.safetensors";
+  ASSERT_EQ(sh(binary() + " export " + (ck / "last.safetensors").string() + " -o " + model.string(),
+               &out),
+            0)
+      << out;
+  EXPECT_TRUE(near(lambdas(model), tuned)) << lambdas(model);
+  // An older checkpoint: no "lambdas", only train_config and stage_index.
+  occ::StFile old = occ::read_safetensors((ck / "last.safetensors").string());
+  old.metadata.erase("lambdas");
+  const fs::path old_ck = d / "old-checkpoint.safetensors";
+  occ::write_safetensors(old_ck.string(), old);
+  ASSERT_EQ(sh(binary() + " export " + old_ck.string() + " -o " + model.string(), &out), 0) << out;
+  EXPECT_TRUE(near(lambdas(model), tuned)) << lambdas(model);
+}
+
 // scripts/ablation.sh trains each stage as its own run (--steps S1,0 then S1,S2 --resume)
 // and copies a row to its siblings at the boundary: that must be the straight run.
 TEST(TrainCli, AStageRunResumedUnderLongerStagesIsTheStraightRun) {
