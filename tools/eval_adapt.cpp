@@ -75,6 +75,9 @@ void AdaptedFlows::adapt(const data::Sample& s) {
   const train::AdaptConfig cfg = adapt_config(flags_);
   train::install_stop_handlers();
   train::Adapter adapter(ctx_, read_safetensors(model_), model_, data::frames_only(s), cfg);
+  if (done_.size() == 1)  // the first pair: every pair adapts with the same weights
+    fmt::print(stderr, "eval: adapting each pair alone, with {}\n",
+               adapt_weights_line(cfg, adapter));
   if (!po.refine) po.refine = adapter.refine();
   net::FlowPredictor pred(ctx_, model_, po);
   double predicting = 0;  // time spent on snapshots, kept out of the adaptation's

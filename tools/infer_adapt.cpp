@@ -61,6 +61,15 @@ train::AdaptConfig adapt_config(const AdaptFlags& f) {
   }
 }
 
+std::string adapt_weights_line(const train::AdaptConfig& cfg, const train::Adapter& adapter) {
+  const loss::Lambdas& l = adapter.lambdas();
+  const char* whose = cfg.lambdas                                      ? "the config's"
+                      : adapter.model_info().metadata.count("lambdas") ? "the model's"
+                                                                       : "SPEC's";
+  return fmt::format("{} loss weights: photo {:g}, census {:g}, smooth {:g}", whose, l.photo,
+                     l.census, l.smooth);
+}
+
 namespace {
 
 int inject_step(const AdaptFlags& f) {
@@ -101,18 +110,11 @@ std::unique_ptr<train::Adapter> run_adaptation(Context& ctx, const std::string& 
   auto adapter =
       std::make_unique<train::Adapter>(ctx, read_safetensors(model_path), model_path, pairs, cfg);
   const train::AdaptCrop& crop = adapter->crop();
-  if (!f.quiet) {
-    const loss::Lambdas& l = adapter->lambdas();
-    const char* whose = cfg.lambdas                                       ? "the config's"
-                        : adapter->model_info().metadata.count("lambdas") ? "the model's"
-                                                                          : "SPEC's";
-    fmt::print(stderr,
-               "adapting on {} pair{} for up to {} steps (lr {:g}, crop {}x{}{}{}; {} loss "
-               "weights: photo {:g}, census {:g}, smooth {:g})\n",
+  if (!f.quiet)
+    fmt::print(stderr, "adapting on {} pair{} for up to {} steps (lr {:g}, crop {}x{}{}{}; {})\n",
                pairs->size(), pairs->size() == 1 ? "" : "s", cfg.steps, cfg.lr, crop.w, crop.h,
                crop.whole ? ", the whole frame" : ", random crops",
-               cfg.early_stop.enabled ? ", early stop" : "", whose, l.photo, l.census, l.smooth);
-  }
+               cfg.early_stop.enabled ? ", early stop" : "", adapt_weights_line(cfg, *adapter));
   Progress bar(size_t(cfg.steps), "steps");
   train::AdaptOptions opt;
   opt.inject_nonfinite_at = inject_step(f);

@@ -26,6 +26,9 @@ void add_adapt_flags(CLI::App* s, AdaptFlags& f);
 void add_adapt_recipe_flags(CLI::App* s, AdaptFlags& f);
 // The recipe: defaults, then --adapt-config, then the flags. ConfigError names a bad field.
 train::AdaptConfig adapt_config(const AdaptFlags& f);
+// "the model's loss weights: photo 0.1, census 0.02, smooth 0.05" (or the config's, or
+// SPEC's): what an adaptation optimises, for its start line.
+std::string adapt_weights_line(const train::AdaptConfig& cfg, const train::Adapter& adapter);
 // Fails before any work when --save-adapted cannot be written or a flag is inconsistent.
 void check_adapt_flags(const AdaptFlags& f);
 

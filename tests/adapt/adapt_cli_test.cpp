@@ -134,6 +134,10 @@ TEST_F(AdaptCli, EvalReportsEachStepCountFromOneRun) {
   EXPECT_EQ(j[1]["method"], "model:default.safetensors adapt 2");
   EXPECT_NE(j[0]["overall"]["epe"], j[1]["overall"]["epe"]);
   EXPECT_GT(j[1]["overall"]["seconds"].get<double>(), 0.0);
+  EXPECT_NE(r.out.find("eval: adapting each pair alone, with the model's loss weights: photo "
+                       "0.1, census 0.02, smooth 0.05"),
+            std::string::npos)
+      << r.out;
 }
 
 }  // namespace
