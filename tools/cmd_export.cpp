@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -18,36 +19,36 @@ namespace fs = std::filesystem;
 
 std::string g_in, g_out, g_note;
 
-// For checkpoints written before they recorded "refine": whether any stage up to the
-// checkpoint's own trained the refinement block (its train_config and stage_index), else
-// "true", inference's default.
-std::string refinement_trained(const occ::StFile& f, const std::string& path) {
+// For checkpoints written before they recorded "refine" or "lambdas": each one missing from
+// `meta` is derived from the checkpoint's train_config and stage_index, parsed once:
+// whether any stage up to its own trained the refinement block, and its own stage's loss
+// weights. A checkpoint without those gets "refine" "true" (inference's default) and no
+// "lambdas" (adaptation then takes SPEC's).
+void derive_training_metadata(const occ::StFile& f, const std::string& path,
+                              std::map<std::string, std::string>& meta) {
+  const bool refine_missing = !meta.count("refine"), lambdas_missing = !meta.count("lambdas");
+  if (!refine_missing && !lambdas_missing) return;
   auto cfg = f.metadata.find("train_config"), idx = f.metadata.find("stage_index");
-  if (cfg == f.metadata.end() || idx == f.metadata.end()) return "true";
-  try {
-    const nlohmann::json j = nlohmann::json::parse(cfg->second);
-    const int last = std::stoi(idx->second);
-    bool refine = false;
-    for (int i = 0; i <= last && i < int(j.at("stages").size()); ++i)
-      refine = refine || j.at("stages").at(size_t(i)).value("refine", false);
-    return refine ? "true" : "false";
-  } catch (const std::exception& e) {
-    throw std::invalid_argument(
-        fmt::format("{}: metadata train_config / stage_index unreadable ({})", path, e.what()));
+  if (cfg == f.metadata.end() || idx == f.metadata.end()) {
+    if (refine_missing) meta["refine"] = "true";
+    return;
   }
-}
-
-// For checkpoints written before they recorded "lambdas": the loss weights of the
-// checkpoint's own stage (its train_config and stage_index), "" where it has neither.
-std::string stage_lambdas(const occ::StFile& f, const std::string& path) {
-  auto cfg = f.metadata.find("train_config"), idx = f.metadata.find("stage_index");
-  if (cfg == f.metadata.end() || idx == f.metadata.end()) return "";
   try {
     const nlohmann::json j = nlohmann::json::parse(cfg->second);
-    const nlohmann::json& stage = j.at("stages").at(size_t(std::stoi(idx->second)));
-    occ::loss::Lambdas l;  // SPEC's, overlaid as the training config reads them
-    if (stage.contains("lambdas")) occ::train::lambdas_from_json(stage["lambdas"], "lambdas.", l);
-    return occ::train::lambdas_to_json(l).dump();
+    const nlohmann::json& stages = j.at("stages");
+    const int own = std::stoi(idx->second);
+    if (refine_missing) {
+      bool refine = false;
+      for (int i = 0; i <= own && i < int(stages.size()); ++i)
+        refine = refine || stages.at(size_t(i)).value("refine", false);
+      meta["refine"] = refine ? "true" : "false";
+    }
+    if (lambdas_missing) {
+      const nlohmann::json& stage = stages.at(size_t(own));
+      occ::loss::Lambdas l;  // SPEC's, overlaid as the training config reads them
+      if (stage.contains("lambdas")) occ::train::lambdas_from_json(stage["lambdas"], "lambdas.", l);
+      meta["lambdas"] = occ::train::lambdas_to_json(l).dump();
+    }
   } catch (const std::exception& e) {
     throw std::invalid_argument(
         fmt::format("{}: metadata train_config / stage_index unreadable ({})", path, e.what()));
@@ -63,9 +64,7 @@ int run_export() {
   for (const char* key :
        {"format", "config", "preset", "step", "stage", "rng", "refine", "lambdas"})
     if (auto it = in.metadata.find(key); it != in.metadata.end()) out.metadata[key] = it->second;
-  if (!out.metadata.count("refine")) out.metadata["refine"] = refinement_trained(in, g_in);
-  if (!out.metadata.count("lambdas"))
-    if (std::string l = stage_lambdas(in, g_in); !l.empty()) out.metadata["lambdas"] = l;
+  derive_training_metadata(in, g_in, out.metadata);
   out.metadata["exported_from"] = fs::path(g_in).filename().string();
   if (!g_note.empty()) out.metadata["note"] = g_note;
   size_t params = 0;

@@ -4,7 +4,6 @@
 // the same flow bit for bit when run again.
 #include <gtest/gtest.h>
 
-#include <cstdlib>
 #include <optional>
 #include <stdexcept>
 
@@ -20,10 +19,6 @@
 namespace occ {
 namespace {
 namespace fs = std::filesystem;
-
-fs::path default_model() {
-  return testing::shipped_model();
-}
 
 // Frames only (no ground truth reaches the adaptation) and the crop's ground truth.
 struct Crop {
@@ -59,7 +54,7 @@ struct Outcome {
 };
 
 Outcome predict(const Crop& c, const Graph* weights) {
-  net::FlowPredictor pred(testing::context(), default_model());
+  net::FlowPredictor pred(testing::context(), testing::shipped_model());
   if (weights) pred.use_weights_of(*weights);
   const auto& a = c.frames.img1;
   const auto& b = c.frames.img2;
@@ -77,8 +72,8 @@ Outcome adapt(const Crop& c, int steps, float lr) {
   cfg.steps = steps;
   cfg.lr = lr;
   cfg.early_stop.enabled = false;
-  train::Adapter ad(testing::context(), read_safetensors(default_model()), default_model(),
-                    data::frames_only(c.frames), cfg);
+  train::Adapter ad(testing::context(), read_safetensors(testing::shipped_model()),
+                    testing::shipped_model(), data::frames_only(c.frames), cfg);
   EXPECT_TRUE(ad.crop().whole);
   const train::AdaptResult r = ad.run();
   EXPECT_EQ(r.steps, steps);
@@ -123,7 +118,7 @@ TEST(Adaptation, GoesOnWithTheModelsOwnLossWeights) {
   OCCFLOW_REQUIRE_DATA("middlebury");
   const Crop c = real_crop("middlebury", "middlebury");
   auto lambdas_of = [&](const std::optional<std::string>& meta, const train::AdaptConfig& cfg) {
-    StFile m = read_safetensors(default_model());
+    StFile m = read_safetensors(testing::shipped_model());
     m.metadata.erase("lambdas");
     if (meta) m.metadata["lambdas"] = *meta;
     train::Adapter ad(testing::context(), std::move(m), "model.safetensors",
@@ -157,8 +152,8 @@ TEST(Adaptation, GoesOnWithTheModelsOwnLossWeights) {
   }
   // The shipped model carries the weights of its last stage (configs/default-model-frames.json).
   const loss::Lambdas shipped = [&] {
-    train::Adapter ad(testing::context(), read_safetensors(default_model()), default_model(),
-                      data::frames_only(c.frames), plain);
+    train::Adapter ad(testing::context(), read_safetensors(testing::shipped_model()),
+                      testing::shipped_model(), data::frames_only(c.frames), plain);
     return ad.lambdas();
   }();
   EXPECT_FLOAT_EQ(shipped.photo, 0.1f);

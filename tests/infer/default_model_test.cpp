@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstdlib>
 
 #include "data/dataset.h"
 #include "data/image_io.h"
@@ -22,10 +21,6 @@ namespace fs = std::filesystem;
 using testing::q;
 using testing::run_occflow;
 
-fs::path default_model() {
-  return testing::shipped_model();
-}
-
 class DefaultModel : public ::testing::Test {
  protected:
   void SetUp() override { dir = testing::temp_dir("default-model"); }
@@ -33,7 +28,7 @@ class DefaultModel : public ::testing::Test {
 };
 
 TEST_F(DefaultModel, IsShippedSmallAndWeightsOnly) {
-  const fs::path m = default_model();
+  const fs::path m = testing::shipped_model();
   ASSERT_TRUE(fs::is_regular_file(m)) << m;
   EXPECT_LT(fs::file_size(m), 25u << 20);
   const StFile f = read_safetensors(m);
@@ -114,12 +109,12 @@ TEST_F(DefaultModel, TiledPredictionMatchesTheWholeFrame) {
   auto ds = data::open_dataset("kitti2015", root);
   const data::Sample s = ds->get(0);
   net::PredictorOptions whole;
-  net::FlowPredictor a(testing::context(), default_model(), whole);
+  net::FlowPredictor a(testing::context(), testing::shipped_model(), whole);
   const net::FlowPrediction pa =
       a.predict({s.img1.w, s.img1.h, s.img1.data.data()}, {s.img2.w, s.img2.h, s.img2.data.data()});
   net::PredictorOptions tiled;
   tiled.tiles.max_pixels = 768 * 384;  // 1242 x 375 in 2 tiles of 704 x 375 (padded 704 x 384)
-  net::FlowPredictor b(testing::context(), default_model(), tiled);
+  net::FlowPredictor b(testing::context(), testing::shipped_model(), tiled);
   const net::FlowPrediction pb =
       b.predict({s.img1.w, s.img1.h, s.img1.data.data()}, {s.img2.w, s.img2.h, s.img2.data.data()});
   ASSERT_GT(b.last_tiles(), 1);
