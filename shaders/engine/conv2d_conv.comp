@@ -7,21 +7,22 @@
 // input as a stride-1 conv of dy with transposed, flipped weights).
 //   input:   conv2d_pack_input.comp layout: zero-padded, 8 channels a pixel (no bounds checks)
 //   weights: conv2d_pack_weights.comp layout: 8 M output channels a block
-// A workgroup is one subgroup of 8 lanes (the shader needs subgroupSize >= 8). It computes
+// A workgroup is one subgroup of LANES = 8 or 16 lanes (the shader needs subgroupSize >=
+// LANES; 16 where the device's subgroups are 16 wide: lavapipe at 512 bits). It computes
 // C = 8 M output channels (block gl_WorkGroupID.z); each lane R rows x P pixels of its own
 // slot. Slots enumerate (image, row block, column block) in one flat range and a workgroup
-// takes 8 consecutive ones, so a small image (the 2 x 2 coarsest level) or a row end does
-// not leave lanes idle: the lanes' loads and stores are per lane anyway.
-// Lane l loads the 8 input channels of output channel 8 mm + l; subgroupShuffle
-// with a constant lane (a register permute on lavapipe, far cheaper than a memory load)
-// hands it to every lane. Stride 1: a lane's pixels are x0 + j * DIL, so the K taps of a
+// takes LANES consecutive ones, so a small image (the 2 x 2 coarsest level) or a row end
+// does not leave lanes idle: the lanes' loads and stores are per lane anyway.
+// Lane l loads the 8 input channels of output channel 8 mm + l (16 lanes: of two blocks mm
+// at once, lanes 8-15 the second); subgroupShuffle with a constant lane (a register permute
+// on lavapipe, far cheaper than a memory load) hands it to every lane. Stride 1: a lane's pixels are x0 + j * DIL, so the K taps of a
 // row reuse P + K - 1 loaded pixels, and the products go in one output channel at a time
 // (its R x P accumulators stay in registers; faster than tap by tap on lavapipe).
 // The inner loops have constant trip counts (spec constants) and are unrolled; the only
 // runtime loop is over input channel groups (cin / 8 iterations per invocation, far below
 // the 65,535 loop limit).
 #include "common.glsl"
-layout(local_size_x = 8) in;
+layout(local_size_x_id = 10) in;
 #define MAXP 8
 #define MAXK 5
 #define MAXM 4
@@ -54,6 +55,9 @@ TENSOR_BUFFER(3, Y)
 // a row's 4 outputs go out as one vec4 store (Y4 aliases Y): on lavapipe a storage store
 // is a per-lane loop whatever its width, so 4x fewer of them.
 layout(constant_id = 9) const bool VEC4_STORE = false;
+layout(constant_id = 10) const int LANES = 8;
+// Output blocks of 8 channels one lane's weight load covers (2 with 16 lanes and M >= 2).
+const int WB = LANES > 8 && M >= 2 ? 2 : 1;
 layout(std430, set = 0, binding = 3) buffer Y4_buf { vec4 Y4[]; };
 layout(push_constant) uniform PC {
   uint xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
@@ -82,7 +86,7 @@ void main() {
   const uint lane = gl_SubgroupInvocationID;
   // This lane's slot; lanes past the last compute a copy of it (in-bounds loads) and store
   // nothing.
-  const uint slot = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 8u + lane;
+  const uint slot = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * uint(LANES) + lane;
   if (slot - lane >= pc.slots) return;  // a whole workgroup past the end (grid rounding)
   const bool live = slot < pc.slots;
   const uint sl = live ? slot : pc.slots - 1u;
@@ -105,7 +109,8 @@ void main() {
       [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) acc[r][j][ch] = 0.0;
 
   const uint xbase = pc.xp_off8 + n * pc.x_sncb * plane + oy0 * uint(STRIDE) * pc.wp + x0 * uint(STRIDE);
-  const uint wbase = pc.wp_off8 + ((pc.ob0 + ob) * pc.w_ncb + pc.cb0) * uint(K * K * M * 8) + lane;
+  // (16 lanes, M = 1: lanes 8-15 load lanes 0-7's weights.)
+  const uint wbase = pc.wp_off8 + ((pc.ob0 + ob) * pc.w_ncb + pc.cb0) * uint(K * K * M * 8) + lane % uint(8 * WB);
   for (uint cb = 0; cb < pc.ncb; ++cb) {
     const uint cbase = xbase + cb * plane;
     if (STRIDE == 1) {
@@ -118,8 +123,8 @@ void main() {
       // channel 8 mm + lane.
       float wv[MAXK * MAXK][MAXM][8];
       [[unroll]] for (int t = 0; t < K * K; ++t)
-        [[unroll]] for (int mm = 0; mm < M; ++mm)
-          load8_WP(wbase + ((cb * uint(K * K) + uint(t)) * uint(M) + uint(mm)) * 8u, wv[t][mm]);
+        [[unroll]] for (int mw = 0; mw < M / WB; ++mw)
+          load8_WP(wbase + ((cb * uint(K * K) + uint(t)) * uint(M) + uint(mw * WB)) * 8u, wv[t][mw]);
       // One output channel at a time: its R x P accumulators can stay in registers while
       // all 8 x K x K products of the block go in (x and w are re-read from the stack).
       [[unroll]] for (int mm = 0; mm < M; ++mm) {
@@ -128,7 +133,7 @@ void main() {
   [[unroll]] for (int c = 0; c < CU; ++c)                                              \
     [[unroll]] for (int ky = 0; ky < K; ++ky)                                          \
       [[unroll]] for (int kx = 0; kx < K; ++kx) {                                      \
-        const float wb = subgroupShuffle(wv[ky * K + kx][mm][c], L);                   \
+        const float wb = subgroupShuffle(wv[ky * K + kx][mm / WB][c], (mm % WB) * 8 + L); \
         [[unroll]] for (int r = 0; r < R; ++r)                                         \
           [[unroll]] for (int j = 0; j < P; ++j)                                       \
             acc[r][j][mm * 8 + L] = fma(xin[r + ky][j + kx][c], wb, acc[r][j][mm * 8 + L]); \
@@ -141,7 +146,7 @@ void main() {
       [[unroll]] for (int kx = 0; kx < K; ++kx) {
         const uint wt = wbase + ((cb * uint(K * K) + uint(ky * K + kx)) * uint(M)) * 8u;
         float wv[MAXM][8];
-        [[unroll]] for (int mm = 0; mm < M; ++mm) load8_WP(wt + uint(mm) * 8u, wv[mm]);
+        [[unroll]] for (int mw = 0; mw < M / WB; ++mw) load8_WP(wt + uint(mw * WB) * 8u, wv[mw]);
         [[unroll]] for (int r = 0; r < R; ++r) {
           float xv[MAXP][8];
           [[unroll]] for (int j = 0; j < P; ++j)
@@ -150,7 +155,7 @@ void main() {
             [[unroll]] for (int c = 0; c < CU; ++c) {
 #define LANE(L)                                                                  \
   if (mm * 8 + L < NCH) {                                                        \
-    const float wb = subgroupShuffle(wv[mm][c], L);                              \
+    const float wb = subgroupShuffle(wv[mm / WB][c], (mm % WB) * 8 + L);         \
     [[unroll]] for (int j = 0; j < P; ++j)                                       \
       acc[r][j][mm * 8 + L] = fma(xv[j][c], wb, acc[r][j][mm * 8 + L]);          \
   }

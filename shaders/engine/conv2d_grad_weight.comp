@@ -6,7 +6,8 @@
 // Register-blocked conv2d weight/bias gradient, pass 1 of 2 (conv2d_reduce_partials.comp
 // sums the chunks in a fixed order). Operands packed by conv2d_pack_input.comp, 8 channels
 // a pixel: x zero-padded by the conv's padding, g = dy * LReLU'(y) unpadded (zero columns
-// on the right). A workgroup is one subgroup of 8 lanes; it owns 8 output channels (block
+// on the right). A workgroup is one subgroup of LANES = 8 or 16 lanes (16 where the device's
+// subgroups are 16 wide); it owns 8 output channels (block
 // ob), 8 input channels (block cb) and one kernel row ky, and sums over the output rows
 // [chunk * rows_per_chunk, ...) of the flattened N*Ho rows. A slot is P pixels of a row,
 // x0 + j * PSTEP (j < P, PSTEP = DIL for stride 1, so the K taps of a kernel row reuse
@@ -15,7 +16,7 @@
 // order): no atomics, deterministic.
 // Loops per invocation: rows_per_chunk * segments (a few thousand at most).
 #include "common.glsl"
-layout(local_size_x = 8) in;
+layout(local_size_x_id = 11) in;
 layout(constant_id = 0) const int K = 3;
 layout(constant_id = 1) const int STRIDE = 1;
 layout(constant_id = 2) const int DIL = 1;
@@ -41,6 +42,7 @@ layout(constant_id = 9) const bool ALL_ROWS = false;
 // Q): a lane's Q pieces are the same columns of output rows oy .. oy + Q - 1, whose 3
 // kernel rows read x rows oy .. oy + Q + 1: Q + 2 x rows fetched instead of 3 Q.
 layout(constant_id = 10) const bool STACKED = false;
+layout(constant_id = 11) const int LANES = 8;
 // Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
 TEXELS(0, XP)
 TEXELS(1, GP)
@@ -156,7 +158,7 @@ void main() {
   if (stacked) {
     // A slot a lane an iteration: (Q rows, column block) slots s + lane.
     const uint s1 = (r1 - r0) / uint(Q) * pc.n_inv;
-    for (uint s = 0; s < s1; s += 8u) {
+    for (uint s = 0; s < s1; s += uint(LANES)) {
       uint inv[MAXQ], xrow[MAXQ], grow[MAXQ];
       bool live[MAXQ];
       const uint sq = s + lane;
@@ -172,14 +174,14 @@ void main() {
       PIECES()
     }
   } else if (FLAT) {
-    // Q slots a lane an iteration: slots s + 8 q + lane.
+    // Q slots a lane an iteration: slots s + LANES q + lane.
     const uint s1 = (r1 - r0) * pc.n_inv;
-    for (uint s = 0; s < s1; s += uint(8 * Q)) {
+    for (uint s = 0; s < s1; s += uint(LANES * Q)) {
       uint inv[MAXQ], xrow[MAXQ], grow[MAXQ];
       bool live[MAXQ];
       [[unroll]] for (int q = 0; q < Q; ++q) {
         // Lanes past the chunk's end read a copy of its last slot with g = 0.
-        const uint sq = s + uint(8 * q) + lane;
+        const uint sq = s + uint(LANES * q) + lane;
         live[q] = sq < s1;
         const uint rel = min(sq, s1 - 1u);
         const uint dr = div_small(rel, pc.n_inv, pc.inv_ninv);
@@ -199,13 +201,13 @@ void main() {
       grow[0] = g_row(n, ob, oy);
       live[0] = true;
       for (uint seg = 0; seg < pc.segs; ++seg) {
-        inv[0] = seg * 8u + lane;
+        inv[0] = seg * uint(LANES) + lane;
         PIECES()
       }
     }
   }
 
-  // Butterfly over the 8 lanes (fixed order); lane l keeps entry i == l, and one store a
+  // Butterfly over the lanes (fixed order); lane l < 8 keeps entry i == l, and one store a
   // (kx, o) writes all 8 (a storage-buffer store costs a per-lane loop however many lanes
   // are active: 8x fewer stores than one per entry).
   const uint pbase = pc.part_off + chunk * pc.n_entries;
@@ -220,9 +222,10 @@ void main() {
         v += subgroupShuffleXor(v, 1u);
         v += subgroupShuffleXor(v, 2u);
         v += subgroupShuffleXor(v, 4u);
+        if (LANES == 16) v += subgroupShuffleXor(v, 8u);
         mine = lane == uint(i) ? v : mine;
       }
-      if (co < pc.cout && ci < pc.cin) {
+      if (lane < 8u && co < pc.cout && ci < pc.cin) {
         const uint e = pbase + ((co * pc.cin + ci) * uint(K) + ky + uint(r)) * uint(K) + uint(kx);
         Part[e] = DIRECT && pc.accumulate != 0u ? Part[e] + mine : mine;
       }
@@ -234,10 +237,11 @@ void main() {
       v += subgroupShuffleXor(v, 1u);
       v += subgroupShuffleXor(v, 2u);
       v += subgroupShuffleXor(v, 4u);
+      if (LANES == 16) v += subgroupShuffleXor(v, 8u);
       mine = lane == uint(o) ? v : mine;
     }
     const uint co = ob * 8u + lane;
-    if (co < pc.cout) {
+    if (lane < 8u && co < pc.cout) {
       if (DIRECT)
         DB[pc.db_off + co] = pc.accumulate != 0u ? DB[pc.db_off + co] + mine : mine;
       else

@@ -36,6 +36,33 @@ TEST(Conv2dTuning, PartialBlocksAndFitRowsAreKeysOfTheirOwn) {
   EXPECT_NE(t.str().find("partial_blocks=0,fit_rows=0"), std::string::npos);
 }
 
+TEST(Conv2dTuning, LanesAreAKeyOfTheirOwn) {
+  ops::Conv2dTuning t;
+  EXPECT_EQ(t.lanes, 8);
+  t.apply("lanes=16");
+  EXPECT_EQ(t.lanes, 16);
+  EXPECT_NE(t.str().find("lanes=16"), std::string::npos);
+  EXPECT_THROW(t.apply("lanes=12"), std::invalid_argument);
+  EXPECT_THROW(t.apply("lanes=32"), std::invalid_argument);
+}
+
+// The device's tuning takes 16 lanes exactly where a subgroup is 16 wide (lavapipe at 512
+// bits), else 8.
+TEST(Conv2dTuning, LanesFollowTheDevicesSubgroups) {
+  ContextOptions o;
+  o.quiet = true;
+  Context ctx(o);
+  VkPhysicalDeviceSubgroupProperties sg{};
+  sg.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES;
+  VkPhysicalDeviceProperties2 pr{};
+  pr.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2;
+  pr.pNext = &sg;
+  vkGetPhysicalDeviceProperties2(ctx.physical(), &pr);
+  const ops::Conv2dTuning& t = ops::conv2d_tuning(ctx);
+  if (!t.packed) GTEST_SKIP() << "the device runs the plain conv kernels";
+  EXPECT_EQ(t.lanes, sg.subgroupSize == 16 ? 16 : 8) << "subgroup size " << sg.subgroupSize;
+}
+
 // One 3x3 conv: input channels, output channels, height, width, dilation.
 struct ConvShape {
   int cin, cout, h, w, dil;

@@ -54,15 +54,19 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   const Conv2dParams p = effective(xs, p0);
   GradWeightPlan g{};
   const int P = t.gw_p, ho = p.out_size(xs.h), wo = p.out_size(xs.w);
-  g.x = plan(p.k, p.stride, p.dilation, 1, 1, xs.c, xs.h, xs.w, cout, ho, wo, P, 1);
+  const int lanes = t.lanes;
+  g.x =
+      plan(p.k, p.stride, p.dilation, 1, 1, xs.c, xs.h, xs.w, cout, ho, wo, P, 1, 1, false, lanes);
   g.segs = g.x.gx;
   // Flat slots where the row-by-row loop would leave a quarter or more of the lanes idle;
   // with q > 1 slots a lane an iteration always (each loaded sum takes q times the products).
-  g.flat = (t.gw_pieces > 1 || 4 * g.x.n_inv <= 3 * 8 * g.segs) && uint64_t(xs.n) * ho < (1u << 24);
-  // The row loop's lanes read column blocks up to segs * 8 - 1: x and g that wide.
+  g.flat = (t.gw_pieces > 1 || 4 * g.x.n_inv <= 3 * uint32_t(lanes) * g.segs) &&
+           uint64_t(xs.n) * ho < (1u << 24);
+  // The row loop's lanes read column blocks up to segs * lanes - 1: x and g that wide.
   if (!g.flat)
-    g.x = plan(p.k, p.stride, p.dilation, 1, 1, xs.c, xs.h, xs.w, cout, ho, wo, P, 1, 1, true);
-  const int last = g.flat ? int(g.x.n_inv) - 1 : int(g.segs) * 8 - 1, d = p.dilation;
+    g.x =
+        plan(p.k, p.stride, p.dilation, 1, 1, xs.c, xs.h, xs.w, cout, ho, wo, P, 1, 1, true, lanes);
+  const int last = g.flat ? int(g.x.n_inv) - 1 : int(g.segs) * lanes - 1, d = p.dilation;
   const int max_ox = p.stride == 1 ? (last / d) * P * d + last % d + (P - 1) * d : last * P + P - 1;
   g.wpg = uint32_t(max_ox + 1);
   g.ncb_g = uint32_t((cout + 7) / 8);
@@ -99,7 +103,7 @@ GradWeightPlan grad_weight_plan(const Shape& xs, int cout, const Conv2dParams& p
   // sums and a reduction dispatch for work that one pass does.
   constexpr uint32_t kMinIterations = 4;
   const uint32_t min_rows =
-      g.flat ? (kMinIterations * 8 * uint32_t(t.gw_pieces) + g.x.n_inv - 1) / g.x.n_inv
+      g.flat ? (kMinIterations * uint32_t(lanes * t.gw_pieces) + g.x.n_inv - 1) / g.x.n_inv
              : (kMinIterations + g.segs - 1) / g.segs;
   g.rows_per_chunk = std::max(g.rows_per_chunk, std::min(min_rows, slice_rows));
   if (const uint32_t q = gw_stack_rows(p, g.x.ho, t))  // whole stacks a chunk
@@ -173,7 +177,7 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   const Kernel& k1 =
       ctx.kernels().get(engine_shaders()["conv2d_grad_weight"], 4,
                         {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0,
-                         flat ? q : 1, no, ni, all_rows ? 1 : 0, stacked ? 1 : 0},
+                         flat ? q : 1, no, ni, all_rows ? 1 : 0, stacked ? 1 : 0, t.lanes},
                         0b0011);
   uint32_t chunk0 = 0;
   for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {

@@ -39,7 +39,7 @@ struct Packed {
   int src_k;  // the weights' kernel size: k, or > k when only the centre tap is packed
   int n, cin, src_h, src_w, cout, ho, wo;
   uint32_t ncb, nob, hp, wp, gx, nby;  // nby: row blocks (of R rows) an image
-  uint32_t n_inv;  // column blocks (invocations) a row; gx = n_inv / 8 rounded up
+  uint32_t n_inv;  // column blocks (invocations) a row; gx = n_inv / lanes rounded up
   // Channel blocks packed at a time: ncb, or fewer when one sample's packed input would
   // pass the tuning's max_packed_bytes (the partial sums of the chunks accumulate in the output).
   uint32_t cbc;
@@ -50,7 +50,7 @@ struct Packed {
 
 // The packed conv of a `cin`-channel input (its source `up`-upsampled) to `cout` channels.
 Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int src_w, int cout,
-            int ho, int wo, int P, int M, int R = 1, bool lane_rows = false);
+            int ho, int wo, int P, int M, int R = 1, bool lane_rows = false, int lanes = 8);
 
 struct GridXY {
   uint32_t x, y;

@@ -140,9 +140,11 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
   const int C = 8 * g.M;
   const int fit = channels_fitting(ctx, dst);
   const uint32_t obc = fit >= dst.c() ? g.nob : uint32_t(std::max(1, fit / C));
-  // Workgroups of 8 slots, on a 2-D grid when one row of workgroups would pass the limit.
+  // Workgroups of one subgroup's slots (the lanes: 16 needs an even M or M = 1), on a 2-D
+  // grid when one row of workgroups would pass the limit.
+  const int lanes = t.lanes == 16 && (g.M == 1 || g.M % 2 == 0) ? 16 : 8;
   const uint32_t slots = uint32_t(g.n) * g.nby * g.n_inv;
-  const GridXY grid = grid_xy(groups(slots, 8), t);
+  const GridXY grid = grid_xy(groups(slots, uint32_t(lanes)), t);
   for (uint32_t cb0 = 0; cb0 < g.ncb; cb0 += g.cbc) {
     const uint32_t nc = std::min(g.cbc, g.ncb - cb0);
     const int c0 = int(cb0) * 8, cc = std::min(int(nc) * 8, g.cin - c0);
@@ -170,7 +172,7 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
                       g.wo % 4 == 0 && vo.off % 4 == 0 && vo.cs % 4 == 0 && vo.ns % 4 == 0;
       const Kernel& k = ctx.kernels().get(
           engine_shaders()["conv2d_conv"], 4,
-          {g.k, g.stride, spec_dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0}, 0b0011);
+          {g.k, g.stride, spec_dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0, lanes}, 0b0011);
       struct {
         uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
         uint32_t ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;

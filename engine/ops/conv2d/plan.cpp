@@ -56,10 +56,10 @@ uint32_t n_chunks(const Shape& y) {
 
 // Columns: the conv kernel's slots enumerate (image, row block, column block) in one flat
 // range, so no invocation reads past column block n_inv - 1 of a row and the padded width
-// covers just those (`lane_rows`: as many as the 8 lanes of row-by-row workgroups, gx * 8
-// blocks, for grad-weight's row loop).
+// covers just those (`lane_rows`: as many as the `lanes` lanes of row-by-row workgroups,
+// gx * lanes blocks, for grad-weight's row loop).
 Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int src_w, int cout,
-            int ho, int wo, int P, int M, int R, bool lane_rows) {
+            int ho, int wo, int P, int M, int R, bool lane_rows, int lanes) {
   Packed g{};
   g.k = k;
   g.src_k = k;
@@ -82,8 +82,8 @@ Packed plan(int k, int stride, int dil, int up, int n, int cin, int src_h, int s
   // Invocations a row (as the shader maps them), rounded up to whole subgroups.
   int n_inv = stride == 1 ? (wo + P * dil - 1) / (P * dil) * dil : (wo + P - 1) / P;
   g.n_inv = uint32_t(n_inv);
-  g.gx = uint32_t((n_inv + 7) / 8);
-  const int last = lane_rows ? int(g.gx) * 8 - 1 : n_inv - 1;
+  g.gx = uint32_t((n_inv + lanes - 1) / lanes);
+  const int last = lane_rows ? int(g.gx) * lanes - 1 : n_inv - 1;
   int max_col;
   if (stride == 1)
     max_col = (last / dil) * P * dil + last % dil + (P - 1 + k - 1) * dil;

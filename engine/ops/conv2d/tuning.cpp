@@ -12,18 +12,20 @@
 namespace occ::ops {
 namespace {
 
-// Whether the device runs conv2d_conv.comp: a workgroup of 8 must be one subgroup with
-// shuffles in compute shaders, and 64-bit integers must be enabled (u64vec4 loads).
-bool packed_supported(Context& ctx) {
+// The subgroup size of the device's compute shaders when it runs conv2d_conv.comp (a
+// workgroup of 8 or 16 lanes must be one subgroup with shuffles, and 64-bit integers must
+// be enabled: u64vec4 loads), else 0.
+uint32_t packed_subgroup_size(Context& ctx) {
   VkPhysicalDeviceSubgroupProperties sg{};
   sg.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES;
   VkPhysicalDeviceProperties2 pr{};
   pr.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2;
   pr.pNext = &sg;
   vkGetPhysicalDeviceProperties2(ctx.physical(), &pr);
-  return ctx.shader_int64() && sg.subgroupSize >= 8 &&
-         (sg.supportedStages & VK_SHADER_STAGE_COMPUTE_BIT) &&
-         (sg.supportedOperations & VK_SUBGROUP_FEATURE_SHUFFLE_BIT);
+  const bool ok = ctx.shader_int64() && sg.subgroupSize >= 8 &&
+                  (sg.supportedStages & VK_SHADER_STAGE_COMPUTE_BIT) &&
+                  (sg.supportedOperations & VK_SUBGROUP_FEATURE_SHUFFLE_BIT);
+  return ok ? sg.subgroupSize : 0;
 }
 
 uint64_t parse_number(std::string_view key, std::string_view v, uint64_t lo, uint64_t hi) {
@@ -37,8 +39,12 @@ uint64_t parse_number(std::string_view key, std::string_view v, uint64_t lo, uin
 
 // base's knobs with the device's limits, then $OCCFLOW_CONV_TUNING's overrides.
 Conv2dTuning on_device(Context& ctx, Conv2dTuning t) {
-  const bool supported = packed_supported(ctx);
+  const uint32_t subgroup = packed_subgroup_size(ctx);
+  const bool supported = subgroup != 0;
   t.packed = t.packed && supported;
+  // 16 lanes where a subgroup is exactly 16 wide (lavapipe at 512 bits); 8 elsewhere, as the
+  // kernels were first measured (a GPU's 32- or 64-wide subgroups run a workgroup of 8 too).
+  t.lanes = subgroup == 16 ? 16 : 8;
   // The packed operands are read as RGBA32F texels: slices and channel chunks that fit the
   // device's texel limit keep the texel path (a device at the Vulkan minimum of 65,536
   // texels takes 1 MiB a dispatch) rather than the slower storage-buffer variants.
@@ -46,6 +52,9 @@ Conv2dTuning on_device(Context& ctx, Conv2dTuning t) {
       std::min<uint64_t>(t.max_packed_bytes, 16ull * ctx.limits().maxTexelBufferElements);
   if (const char* e = std::getenv("OCCFLOW_CONV_TUNING"); e && *e) t.apply(e);
   t.packed = t.packed && supported;  // an override cannot enable kernels the device lacks
+  if (t.packed && uint32_t(t.lanes) > subgroup)
+    throw std::invalid_argument(fmt::format(
+        "conv2d tuning: lanes={} is wider than the device's subgroups ({})", t.lanes, subgroup));
   return t;
 }
 
@@ -116,7 +125,11 @@ void Conv2dTuning::apply(std::string_view overrides) {
       gw_pieces = small(1, 4);
     else if (key == "gw_p")
       gw_p = small(1, 4);
-    else if (key == "tile_p")
+    else if (key == "lanes") {
+      lanes = small(8, 16);
+      if (lanes != 8 && lanes != 16)
+        throw std::invalid_argument(fmt::format("conv2d tuning: lanes={} is not 8 or 16", v));
+    } else if (key == "tile_p")
       tile_p = small(0, 4);
     else if (key == "tile_r")
       tile_r = small(0, 4);
@@ -135,12 +148,12 @@ std::string Conv2dTuning::str() const {
   return fmt::format(
       "packed={},mirrors={},share_packed_weights={},pack_vec4={},pack_flat={},"
       "conv_vec4_store={},dil_shared={},dil_shared_rate1={},rows4={},partial_blocks={},"
-      "fit_rows={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},"
+      "fit_rows={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},lanes={},"
       "tile_p={},tile_r={},tile_m={},max_packed_bytes={},max_grid_x={}",
       int(packed), int(mirrors), int(share_packed_weights), int(pack_vec4), int(pack_flat),
       int(conv_vec4_store), int(dil_shared), int(dil_shared_rate1), int(rows4), int(partial_blocks),
-      int(fit_rows), int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p, tile_p, tile_r, tile_m,
-      max_packed_bytes, max_grid_x);
+      int(fit_rows), int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p, lanes, tile_p, tile_r,
+      tile_m, max_packed_bytes, max_grid_x);
 }
 
 const Conv2dTuning& conv2d_tuning(Context& ctx) {

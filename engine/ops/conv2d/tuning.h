@@ -52,6 +52,9 @@ struct Conv2dTuning {
   // small map, or a dilation near its height); off, the tile keeps its rows there (those
   // past the end are computed and not stored), so those convs share the tile's pipeline.
   bool fit_rows = true;
+  // Lanes a workgroup of the conv and grad-weight kernels (one subgroup): 8, or 16 where
+  // the device's subgroups are 16 wide (lavapipe at 512 bits: twice the work an instruction).
+  int lanes = 8;
   // The conv kernel's tile: P pixels x R rows x 8 M channels a lane; 0 = by shape.
   int tile_p = 0, tile_r = 0, tile_m = 0;
   // The packed operands of one dispatch stay under this many bytes (bigger batches run
