@@ -13,12 +13,16 @@ set(OCCFLOW_LVP_ICD /usr/share/vulkan/icd.d/lvp_icd.x86_64.json
 # LP_NUM_THREADS=1: ctest -j$(nproc) runs a test a core, and two lavapipe thread pools on
 # the same cores slow each other about 2x (net and train side by side: 222 s with lavapipe's
 # default threads, 109 s with one each).
-set(OCCFLOW_TEST_ENV
+# LP_NATIVE_VECTOR_WIDTH=256: the suite takes lavapipe's default width on every host (512
+# bits, occflow's choice on AVX-512 CPUs, builds pipelines ~1.5x slower; conv2d_512 below
+# checks the kernels there).
+set(OCCFLOW_TEST_ENV_NO_WIDTH
     "VK_ICD_FILENAMES=${OCCFLOW_LVP_ICD}"
     "LP_NUM_THREADS=1"
     "OCCFLOW_TEST_DATA=${CMAKE_SOURCE_DIR}/../shared/data"
     "OCCFLOW_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
     "OCCFLOW_BINARY=$<TARGET_FILE:occflow>")
+set(OCCFLOW_TEST_ENV ${OCCFLOW_TEST_ENV_NO_WIDTH} "LP_NATIVE_VECTOR_WIDTH=256")
 
 file(GLOB areas LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(area_dir ${areas})
@@ -93,6 +97,14 @@ if(TARGET test_ops)
     ENVIRONMENT
     "${OCCFLOW_TEST_ENV};OCCFLOW_MIN_LIMITS=1;OCCFLOW_FORCE_STAGING=1;OCCFLOW_CONFORMANCE_QUICK=1"
     TIMEOUT 900)
+  # The conv kernels at lavapipe's other width (engine/runtime/lavapipe_width.h: occflow
+  # takes 512 bits on AVX-512 CPUs): 16-lane workgroups on 16-wide subgroups (the suite's
+  # 256 bits run 8 lanes on 8), on any host (LLVM splits the vectors where the CPU lacks
+  # AVX-512).
+  add_test(NAME conv2d_512 COMMAND test_ops --gtest_filter=*conv2d*)
+  set_tests_properties(conv2d_512 PROPERTIES
+    ENVIRONMENT "${OCCFLOW_TEST_ENV_NO_WIDTH};LP_NATIVE_VECTOR_WIDTH=512;OCCFLOW_CONFORMANCE_QUICK=1"
+    TIMEOUT 900)
 endif()
 if(TARGET test_engine)
   add_test(NAME engine_staging COMMAND test_engine)
@@ -121,7 +133,7 @@ endforeach()
 # with no timings of its own yet, does not end on one long test running alone.
 foreach(t_cost dist:110 reliability_faults:170 adapt:130 reliability:100 infer:95 net:90 learning:85 ops:80
         train:65 ops_min_limits:60 ops_validated:55 swiftshader_net:55 swiftshader_train:35
-        engine_staging:30 swiftshader_ops:30)
+        conv2d_512:60 engine_staging:30 swiftshader_ops:30)
   string(REPLACE ":" ";" pair ${t_cost})
   list(GET pair 0 t)
   list(GET pair 1 c)

@@ -2,7 +2,10 @@
 // is chosen.
 #include <fmt/format.h>
 
+#include <cstdlib>
+
 #include "engine/runtime/context.h"
+#include "engine/runtime/lavapipe_width.h"
 #include "tools/commands.h"
 
 namespace {
@@ -22,6 +25,13 @@ int run_devices() {
   occ::Context ctx(o);
   fmt::print("selected: {} ({}; OCCFLOW_DEVICE or --device picks another)\n", ctx.info().name,
              ctx.info().index);
+  // lavapipe's vector width: who chose it, and where its compiled shaders are cached.
+  const occ::LavapipeWidth& w = occ::prepare_lavapipe_width();
+  fmt::print("lavapipe vector width: {} bits ({}){}\n", w.bits,
+             w.chosen ? "occflow's choice on this AVX-512 CPU; LP_NATIVE_VECTOR_WIDTH=256 for 256"
+             : std::getenv("LP_NATIVE_VECTOR_WIDTH") ? "LP_NATIVE_VECTOR_WIDTH"
+                                                     : "the driver's default",
+             w.shader_cache.empty() ? "" : fmt::format("; Mesa shader cache {}", w.shader_cache));
   return 0;
 }
 

@@ -82,6 +82,7 @@ void write_colour(Context& ctx, const fs::path& path, const data::FlowField& f) 
 Model load_model(std::shared_ptr<const data::Dataset> pairs, bool one_pair) {
   Model m;
   net::PredictorOptions po = predictor_options();
+  if (one_pair && o.adapt.steps == 0) tools::prepare_one_pair_device();
   m.ctx = std::make_unique<Context>(po.context);
   if (o.adapt.steps == 0) {  // else the training step's tiles
     if (one_pair)

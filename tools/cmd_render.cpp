@@ -91,6 +91,7 @@ int run_render() {
   ContextOptions co;
   co.device = g.device;
   co.quiet = true;
+  if (predict) tools::prepare_one_pair_device();
   Context ctx(co);
   if (predict) {
     tools::use_one_pair_tuning(ctx);

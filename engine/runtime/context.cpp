@@ -13,6 +13,7 @@
 
 #include "engine/runtime/error.h"
 #include "engine/runtime/kernel.h"
+#include "engine/runtime/lavapipe_width.h"
 
 namespace occ {
 namespace {
@@ -69,6 +70,7 @@ VKAPI_ATTR VkBool32 VKAPI_CALL on_validation(VkDebugUtilsMessageSeverityFlagBits
 }
 
 VkInstance create_instance(bool validate, bool* debug_utils) {
+  prepare_lavapipe_width();  // before the driver loads
   VkApplicationInfo app{};
   app.sType = VK_STRUCTURE_TYPE_APPLICATION_INFO;
   app.pApplicationName = "occflow";

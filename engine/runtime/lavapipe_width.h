@@ -1,0 +1,32 @@
+#pragma once
+// lavapipe (Mesa's CPU Vulkan driver) compiles every compute shader for vectors of
+// $LP_NATIVE_VECTOR_WIDTH bits, read once a process when the driver loads: 256 by default,
+// even on a CPU with AVX-512. On the AVX-512 hosts measured (docs/BENCH.md) 512 bits run the
+// conv kernels' 16-lane workgroups ~1.3x faster, so occflow asks for 512 there unless the
+// environment names a width. Mesa's on-disk shader cache does not tell the widths apart
+// (code built for 256 bits comes back at 512), so a width other than 256 gets a cache
+// folder of its own, unless the environment names one. A process that predicts one pair
+// and exits keeps 256 bits: its wait is mostly the pipelines' build, which takes ~1.3x as
+// long at 512 bits, for a run ~0.1 s shorter.
+#include <string>
+
+namespace occ {
+
+enum class LavapipeWorkload {
+  kSteps,    // many steps or pairs (training, evaluation, videos, benches): 512 bits
+  kOnePair,  // one pair and exit (`infer A B`, `render A B`): the driver's default
+};
+
+struct LavapipeWidth {
+  int bits = 256;            // the width lavapipe will use (a Vulkan instance not yet made)
+  bool chosen = false;       // occflow set it (AVX-512, no $LP_NATIVE_VECTOR_WIDTH)
+  std::string shader_cache;  // the $MESA_SHADER_CACHE_DIR occflow set, or empty
+};
+
+// Sets $LP_NATIVE_VECTOR_WIDTH and $MESA_SHADER_CACHE_DIR as above, before the process's
+// first Vulkan instance (create_instance calls it with kSteps; a one-pair command calls it
+// first); the first call decides, later calls return the same. Harmless for other drivers,
+// which do not read these variables.
+const LavapipeWidth& prepare_lavapipe_width(LavapipeWorkload workload = LavapipeWorkload::kSteps);
+
+}  // namespace occ

@@ -1,0 +1,109 @@
+// prepare_lavapipe_width (engine/runtime/lavapipe_width.h), seen through `occflow devices` in
+// a child process (the width is fixed once a process has loaded the driver): 512 bits on an
+// AVX-512 CPU with a shader cache of its own, the environment's width kept, and a user's
+// shader cache folder left alone.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "tests/common/occflow_binary.h"
+
+namespace occ {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Devices {
+  int code = -1;
+  std::string out;
+};
+
+// `occflow devices` with LP_NATIVE_VECTOR_WIDTH and Mesa's cache variables unset, then `env`
+// (NAME=value ...), occflow's cache in `cache`.
+Devices devices(const fs::path& cache, const std::string& env) {
+  const fs::path log = cache / "devices.log";
+  const std::string cmd = fmt::format(
+      "env -u LP_NATIVE_VECTOR_WIDTH -u MESA_SHADER_CACHE_DIR -u MESA_GLSL_CACHE_DIR "
+      "OCCFLOW_CACHE_DIR='{}' {} '{}' devices > '{}' 2>&1",
+      cache.string(), env, testing::occflow_binary(), log.string());
+  const int st = std::system(cmd.c_str());
+  std::ifstream in(log);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / fmt::format("occflow-lpw-{}-{}", name, getpid());
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+bool on_lavapipe(const std::string& out) {
+  return out.find("selected: llvmpipe") != std::string::npos;
+}
+
+TEST(LavapipeWidth, Avx512HostsGet512BitsAndAShaderCacheOfTheirOwn) {
+  const fs::path dir = fresh_dir("auto");
+  const Devices d = devices(dir, "");
+  ASSERT_EQ(d.code, 0) << d.out;
+  if (!on_lavapipe(d.out)) GTEST_SKIP() << "not on lavapipe:\n" << d.out;
+  if (__builtin_cpu_supports("avx512f")) {
+    EXPECT_NE(d.out.find("selected: llvmpipe (LLVM"), std::string::npos) << d.out;
+    EXPECT_NE(d.out.find("512 bits) (0;"), std::string::npos) << d.out;
+    EXPECT_NE(d.out.find("lavapipe vector width: 512 bits (occflow's choice"), std::string::npos)
+        << d.out;
+    EXPECT_NE(d.out.find((dir / "mesa-lavapipe-512").string()), std::string::npos) << d.out;
+    EXPECT_TRUE(fs::is_directory(dir / "mesa-lavapipe-512"));
+  } else {
+    EXPECT_NE(d.out.find("lavapipe vector width: 256 bits (the driver's default)"),
+              std::string::npos)
+        << d.out;
+    EXPECT_FALSE(fs::exists(dir / "mesa-lavapipe-512"));
+  }
+  fs::remove_all(dir);
+}
+
+TEST(LavapipeWidth, TheEnvironmentsWidthIsKept) {
+  const fs::path dir = fresh_dir("env");
+  const Devices d = devices(dir, "LP_NATIVE_VECTOR_WIDTH=256");
+  ASSERT_EQ(d.code, 0) << d.out;
+  if (!on_lavapipe(d.out)) GTEST_SKIP() << "not on lavapipe:\n" << d.out;
+  EXPECT_NE(d.out.find("256 bits) (0;"), std::string::npos) << d.out;
+  EXPECT_NE(d.out.find("lavapipe vector width: 256 bits (LP_NATIVE_VECTOR_WIDTH)\n"),
+            std::string::npos)
+      << d.out;
+  EXPECT_FALSE(fs::exists(dir / "mesa-lavapipe-256"));
+  // A width of the user's other than 256 gets its own cache folder too (Mesa's keys do not
+  // tell widths apart).
+  const Devices w = devices(dir, "LP_NATIVE_VECTOR_WIDTH=512");
+  ASSERT_EQ(w.code, 0) << w.out;
+  EXPECT_NE(w.out.find("512 bits) (0;"), std::string::npos) << w.out;
+  EXPECT_NE(w.out.find("(LP_NATIVE_VECTOR_WIDTH); Mesa shader cache"), std::string::npos) << w.out;
+  EXPECT_TRUE(fs::is_directory(dir / "mesa-lavapipe-512"));
+  fs::remove_all(dir);
+}
+
+TEST(LavapipeWidth, AUsersShaderCacheFolderIsLeftAlone) {
+  const fs::path dir = fresh_dir("user-cache");
+  const Devices d =
+      devices(dir, fmt::format("LP_NATIVE_VECTOR_WIDTH=512 MESA_SHADER_CACHE_DIR='{}'",
+                               (dir / "mine").string()));
+  ASSERT_EQ(d.code, 0) << d.out;
+  if (!on_lavapipe(d.out)) GTEST_SKIP() << "not on lavapipe:\n" << d.out;
+  EXPECT_NE(d.out.find("lavapipe vector width: 512 bits (LP_NATIVE_VECTOR_WIDTH)\n"),
+            std::string::npos)
+      << d.out;
+  EXPECT_FALSE(fs::exists(dir / "mesa-lavapipe-512"));
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace occ
