@@ -16,6 +16,7 @@
 #include "data/metrics.h"
 #include "data/synth/generator.h"
 #include "engine/runtime/context.h"
+#include "engine/runtime/lavapipe_width.h"
 #include "net/model_checkpoint.h"
 #include "tools/commands.h"
 #include "train/plot.h"
@@ -62,6 +63,8 @@ int run_demo() {
   namespace fs = std::filesystem;
   using Clock = std::chrono::steady_clock;
   auto t0 = Clock::now();
+  // Before the first Vulkan instance: the width README's figures were measured at.
+  occ::prepare_lavapipe_width(occ::LavapipeWorkload::kReference);
   occ::train::TrainConfig cfg = occ::train::TrainConfig::demo(g_out);
   cfg.device = g_device;
   if (!g_steps.empty()) {

@@ -7,7 +7,7 @@
 // (code built for 256 bits comes back at 512), so a width other than 256 gets a cache
 // folder of its own, unless the environment names one. A process that predicts one pair
 // and exits keeps 256 bits: its wait is mostly the pipelines' build, which takes ~1.3x as
-// long at 512 bits, for a run ~0.1 s shorter.
+// long at 512 bits, for a run ~0.1 s shorter. So does the demo, whose result the docs quote.
 #include <string>
 
 namespace occ {
@@ -15,6 +15,10 @@ namespace occ {
 enum class LavapipeWorkload {
   kSteps,    // many steps or pairs (training, evaluation, videos, benches): 512 bits
   kOnePair,  // one pair and exit (`infer A B`, `render A B`): the driver's default
+  // A run whose figures the docs quote (`occflow demo`): the driver's default, the width they
+  // were measured at; at 512 bits the 16-lane kernels' other summation order leads its
+  // training elsewhere (docs/BENCH.md, "The demo at 512 bits").
+  kReference,
 };
 
 struct LavapipeWidth {

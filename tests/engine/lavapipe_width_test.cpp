@@ -1,7 +1,7 @@
 // prepare_lavapipe_width (engine/runtime/lavapipe_width.h), seen through `occflow devices` in
 // a child process (the width is fixed once a process has loaded the driver): 512 bits on an
-// AVX-512 CPU with a shader cache of its own, the environment's width kept, and a user's
-// shader cache folder left alone.
+// AVX-512 CPU with a shader cache of its own, the environment's width kept, a user's shader
+// cache folder left alone, and the demo at the driver's width.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -24,14 +24,15 @@ struct Devices {
   std::string out;
 };
 
-// `occflow devices` with LP_NATIVE_VECTOR_WIDTH and Mesa's cache variables unset, then `env`
-// (NAME=value ...), occflow's cache in `cache`.
-Devices devices(const fs::path& cache, const std::string& env) {
-  const fs::path log = cache / "devices.log";
+// `occflow ARGS` (default `devices`) with LP_NATIVE_VECTOR_WIDTH and Mesa's cache variables
+// unset, then `env` (NAME=value ...), occflow's cache in `cache`; its output in dir/run.log.
+Devices devices(const fs::path& cache, const std::string& env,
+                const std::string& args = "devices") {
+  const fs::path log = cache / "run.log";
   const std::string cmd = fmt::format(
       "env -u LP_NATIVE_VECTOR_WIDTH -u MESA_SHADER_CACHE_DIR -u MESA_GLSL_CACHE_DIR "
-      "OCCFLOW_CACHE_DIR='{}' {} '{}' devices > '{}' 2>&1",
-      cache.string(), env, testing::occflow_binary(), log.string());
+      "OCCFLOW_CACHE_DIR='{}' {} '{}' {} > '{}' 2>&1",
+      cache.string(), env, testing::occflow_binary(), args, log.string());
   const int st = std::system(cmd.c_str());
   std::ifstream in(log);
   std::stringstream ss;
@@ -101,6 +102,25 @@ TEST(LavapipeWidth, AUsersShaderCacheFolderIsLeftAlone) {
   EXPECT_NE(d.out.find("lavapipe vector width: 512 bits (LP_NATIVE_VECTOR_WIDTH)\n"),
             std::string::npos)
       << d.out;
+  EXPECT_FALSE(fs::exists(dir / "mesa-lavapipe-512"));
+  fs::remove_all(dir);
+}
+
+// The demo keeps the driver's width on every host: README's figure was measured there, and
+// the 16-lane kernels at 512 bits lead its training elsewhere (docs/BENCH.md). One step of
+// it, on a tiny set (its device line names the width).
+TEST(LavapipeWidth, TheDemoKeepsTheDriversWidth) {
+  const fs::path dir = fresh_dir("demo");
+  const Devices d =
+      devices(dir, "",
+              fmt::format("demo --out '{}' --train-pairs 4 --val-pairs 1 --steps 1 --quiet",
+                          (dir / "demo").string()));
+  ASSERT_EQ(d.code, 0) << d.out;
+  if (d.out.find("device llvmpipe") == std::string::npos)
+    GTEST_SKIP() << "not on lavapipe:\n" << d.out;
+  EXPECT_NE(d.out.find("occflow: device llvmpipe (LLVM"), std::string::npos) << d.out;
+  EXPECT_NE(d.out.find("256 bits) (cpu)"), std::string::npos) << d.out;
+  EXPECT_EQ(d.out.find("512 bits"), std::string::npos) << d.out;
   EXPECT_FALSE(fs::exists(dir / "mesa-lavapipe-512"));
   fs::remove_all(dir);
 }
