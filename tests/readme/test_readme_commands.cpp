@@ -331,6 +331,23 @@ TEST_F(ReadmeRuns, EveryTableRowRunsAtATinySize) {
          std::string out;
          EXPECT_EQ(run("bash -n " + (source_dir() / "bench/compare.sh").string(), &out), 0) << out;
        }},
+      {"bench/cpu_peak.c",
+       [&] {
+#if defined(__x86_64__)
+         // README's build line, then a short run (its loops are x86-64 assembly).
+         std::string out;
+         const std::string exe = d("cpu_peak").string();
+         ASSERT_EQ(run("cc -O2 -Wall -Wextra -Werror -mavx512f " +
+                           (source_dir() / "bench/cpu_peak.c").string() + " -o " + exe,
+                       &out),
+                   0)
+             << out;
+         ASSERT_EQ(run(exe + " 20000", &out), 0) << out;
+         EXPECT_NE(out.find("ymm fma"), std::string::npos) << out;
+         EXPECT_NE(out.find("GFLOP/s a core"), std::string::npos) << out;
+         EXPECT_NE(run(exe + " 0", &out), 0) << "a bad count was accepted: " << out;
+#endif
+       }},
   };
   std::set<std::string> covered;
   for (const auto& [name, fn] : runs) {
