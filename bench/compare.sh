@@ -122,8 +122,9 @@ for c in "${configs[@]}"; do
   gflop_list+=("$preset b$batch $size $(json_field "$OUT/occflow_$tag.json" gflop)")
 done
 
-# The floor that the device's arithmetic sets: occflow's conv and correlation GFLOP a step
-# at the best rate a pure multiply-add kernel reaches on the device (bench ops fma_peak).
+# occflow's conv and correlation GFLOP a step at the best rate of the device's multiply-add
+# chains (bench ops fma_peak: dependent chains, a latency figure; the CPU's own throughput,
+# bench/cpu_peak.c, is higher).
 peak=""
 if [ $have_occflow_bench = 1 ] && LP_NUM_THREADS="$THREADS" "$OCCFLOW" bench ops --filter fma_peak \
      --json "$OUT/fma_peak.json" >/dev/null 2>&1; then
@@ -132,21 +133,21 @@ print("%.1f" % max(r["gflops"] for r in json.load(open(sys.argv[1]))["ops"]))' "
 fi
 
 echo
-# The host's CPU: lavapipe's code is 256-bit vectors without FMA on every x86 host, while
-# PyTorch's kernels use the widest units the CPU has (AVX-512 FMA where present), so the
-# ratio depends on the CPU model (docs/BENCH.md).
+# The host's CPU: lavapipe's code has no FMA and is 256-bit vectors (512 where occflow asks
+# for them on an AVX-512 CPU: engine/runtime/lavapipe_width.h), while PyTorch's kernels use
+# the widest units the CPU has, so the ratio depends on the CPU model (docs/BENCH.md).
 cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -1)"
 isa="$(grep -qw avx512f /proc/cpuinfo && echo avx512f || (grep -qw avx2 /proc/cpuinfo && echo avx2 || echo 'no avx2'))"
 echo "host: ${cpu:-unknown} ($isa)"
 echo "threads $THREADS, occflow ranks $RANKS, $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)"
 for s in "${summary[@]}"; do echo "$s"; done
 if [ -n "$peak" ]; then
-  echo "device multiply-add peak (occflow bench ops --filter fma_peak): $peak GFLOP/s"
+  echo "device multiply-add chains (occflow bench ops --filter fma_peak): $peak GFLOP/s"
   for g in "${gflop_list[@]}"; do
     read -r gp gb gs gf <<<"$g"
     [ -n "$gf" ] && "$PYTHON" -c 'import sys
 gf, peak = float(sys.argv[4]), float(sys.argv[5])
-print("%-6s %-3s %-8s  %.1f GFLOP a step: >= %.0f ms of arithmetic alone at that peak" % (sys.argv[1], sys.argv[2], sys.argv[3], gf, gf / peak * 1e3))' \
+print("%-6s %-3s %-8s  %.1f GFLOP a step: %.0f ms of arithmetic at that rate" % (sys.argv[1], sys.argv[2], sys.argv[3], gf, gf / peak * 1e3))' \
       "$gp" "$gb" "$gs" "$gf" "$peak"
   done
 fi
