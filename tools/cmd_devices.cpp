@@ -27,10 +27,7 @@ int run_devices() {
              ctx.info().index);
   // lavapipe's vector width: who chose it, and where its compiled shaders are cached.
   const occ::LavapipeWidth& w = occ::prepare_lavapipe_width();
-  fmt::print("lavapipe vector width: {} bits ({}){}\n", w.bits,
-             w.chosen ? "occflow's choice on this AVX-512 CPU; LP_NATIVE_VECTOR_WIDTH=256 for 256"
-             : std::getenv("LP_NATIVE_VECTOR_WIDTH") ? "LP_NATIVE_VECTOR_WIDTH"
-                                                     : "the driver's default",
+  fmt::print("lavapipe vector width: {} bits ({}){}\n", w.bits, w.why,
              w.shader_cache.empty() ? "" : fmt::format("; Mesa shader cache {}", w.shader_cache));
   return 0;
 }

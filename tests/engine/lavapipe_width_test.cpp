@@ -1,7 +1,10 @@
 // prepare_lavapipe_width (engine/runtime/lavapipe_width.h), seen through `occflow devices` in
 // a child process (the width is fixed once a process has loaded the driver): 512 bits on an
-// AVX-512 CPU with a shader cache of its own, the environment's width kept, a user's shader
-// cache folder left alone, and the demo at the driver's width.
+// AVX-512 CPU with Mesa 22's lavapipe, with a shader cache of its own; the driver's default
+// for a newer lavapipe; the environment's width kept, a user's shader cache folder left
+// alone, and the demo at the driver's width.
+#include "engine/runtime/lavapipe_width.h"
+
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -9,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 
@@ -103,6 +107,70 @@ TEST(LavapipeWidth, AUsersShaderCacheFolderIsLeftAlone) {
             std::string::npos)
       << d.out;
   EXPECT_FALSE(fs::exists(dir / "mesa-lavapipe-512"));
+  fs::remove_all(dir);
+}
+
+// A lavapipe newer than the one measured (Mesa 25.0.7 runs the step 1.7x slower at 512
+// bits) keeps its default: an ICD file of the suite's lavapipe library that declares Mesa
+// 25's Vulkan header.
+TEST(LavapipeWidth, ANewerLavapipeKeepsItsDefault) {
+  const char* icd = std::getenv("VK_ICD_FILENAMES");
+  if (!icd || !fs::is_regular_file(icd)) GTEST_SKIP() << "VK_ICD_FILENAMES names no ICD file";
+  std::ifstream in(icd);
+  nlohmann::json j = nlohmann::json::parse(in);
+  if (j["ICD"]["library_path"].get<std::string>().find("vulkan_lvp") == std::string::npos)
+    GTEST_SKIP() << icd << " is not lavapipe's";
+  const fs::path dir = fresh_dir("newer");
+  j["ICD"]["api_version"] = "1.4.305";
+  std::ofstream(dir / "lvp_icd.json") << j.dump();
+  const Devices d =
+      devices(dir, fmt::format("VK_ICD_FILENAMES='{}'", (dir / "lvp_icd.json").string()));
+  ASSERT_EQ(d.code, 0) << d.out;
+  ASSERT_TRUE(on_lavapipe(d.out)) << d.out;
+  if (__builtin_cpu_supports("avx512f"))
+    EXPECT_NE(d.out.find("lavapipe vector width: 256 bits (the driver's default: this lavapipe "
+                         "(Vulkan header 305 in its ICD file) is newer than Mesa 22's"),
+              std::string::npos)
+        << d.out;
+  else
+    EXPECT_NE(d.out.find("lavapipe vector width: 256 bits (the driver's default)"),
+              std::string::npos)
+        << d.out;
+  EXPECT_NE(d.out.find("256 bits) (0;"), std::string::npos) << d.out;
+  EXPECT_FALSE(fs::exists(dir / "mesa-lavapipe-512"));
+  fs::remove_all(dir);
+}
+
+// The ICD files read: lavapipe's only, the highest header version, unreadable files skipped.
+TEST(LavapipeWidth, ReadsTheHeaderVersionOfLavapipesIcdFiles) {
+  const fs::path dir = fresh_dir("icd");
+  auto icd = [&](const std::string& name, const std::string& lib, const std::string& api) {
+    std::ofstream(dir / name) << nlohmann::json{
+        {"file_format_version", "1.0.0"},
+        {"ICD",
+         {{"library_path", lib},
+          {"api_version", api}}}}.dump();
+  };
+  const char* old = std::getenv("VK_DRIVER_FILES");
+  const std::string saved = old ? old : "";
+  setenv("VK_DRIVER_FILES", dir.c_str(), 1);
+  EXPECT_EQ(lavapipe_icd_header_version(), -1);  // an empty folder
+  icd("lvp.json", "/usr/lib/libvulkan_lvp.so", "1.1.230");
+  icd("other.json", "/usr/lib/libvk_swiftshader.so", "1.3.999");
+  std::ofstream(dir / "broken.json") << "{\"ICD\": ";
+  std::ofstream(dir / "notes.txt") << "not an ICD";
+  EXPECT_EQ(lavapipe_icd_header_version(), 230);
+  icd("lvp25.json", "/opt/mesa25/libvulkan_lvp.so", "1.4.305");
+  EXPECT_EQ(lavapipe_icd_header_version(), 305);
+  // A list of files, ':'-separated: only those.
+  setenv("VK_DRIVER_FILES",
+         fmt::format("{}:{}", (dir / "other.json").string(), (dir / "lvp.json").string()).c_str(),
+         1);
+  EXPECT_EQ(lavapipe_icd_header_version(), 230);
+  if (old)
+    setenv("VK_DRIVER_FILES", saved.c_str(), 1);
+  else
+    unsetenv("VK_DRIVER_FILES");
   fs::remove_all(dir);
 }
 
