@@ -56,7 +56,8 @@ foreach(area_dir ${areas})
   else()
     target_precompile_headers(test_${area} REUSE_FROM ${occflow_test_pch})
   endif()
-  target_compile_definitions(test_${area} PRIVATE OCCFLOW_BINARY_PATH="$<TARGET_FILE:occflow>")
+  target_compile_definitions(test_${area} PRIVATE OCCFLOW_BINARY_PATH="$<TARGET_FILE:occflow>"
+                                                 OCCFLOW_LVP_ICD="${OCCFLOW_LVP_ICD}")
   if(area STREQUAL "reliability")
     continue()  # two entries below, so that ctest -j can run them side by side
   endif()

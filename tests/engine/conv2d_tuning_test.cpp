@@ -46,8 +46,8 @@ TEST(Conv2dTuning, LanesAreAKeyOfTheirOwn) {
   EXPECT_THROW(t.apply("lanes=32"), std::invalid_argument);
 }
 
-// The device's tuning takes 16 lanes exactly where a subgroup is 16 wide (lavapipe at 512
-// bits), else 8.
+// The device's tuning takes 16 lanes exactly where it runs the packed kernels on subgroups
+// 16 wide (lavapipe at 512 bits), else 8.
 TEST(Conv2dTuning, LanesFollowTheDevicesSubgroups) {
   ContextOptions o;
   o.quiet = true;
@@ -59,8 +59,8 @@ TEST(Conv2dTuning, LanesFollowTheDevicesSubgroups) {
   pr.pNext = &sg;
   vkGetPhysicalDeviceProperties2(ctx.physical(), &pr);
   const ops::Conv2dTuning& t = ops::conv2d_tuning(ctx);
-  if (!t.packed) GTEST_SKIP() << "the device runs the plain conv kernels";
-  EXPECT_EQ(t.lanes, sg.subgroupSize == 16 ? 16 : 8) << "subgroup size " << sg.subgroupSize;
+  EXPECT_EQ(t.lanes, t.packed && sg.subgroupSize == 16 ? 16 : 8)
+      << "subgroup size " << sg.subgroupSize << ", packed " << t.packed;
 }
 
 // One 3x3 conv: input channels, output channels, height, width, dilation.

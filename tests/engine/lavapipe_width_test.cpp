@@ -28,15 +28,17 @@ struct Devices {
   std::string out;
 };
 
-// `occflow ARGS` (default `devices`) with LP_NATIVE_VECTOR_WIDTH and Mesa's cache variables
-// unset, then `env` (NAME=value ...), occflow's cache in `cache`; its output in dir/run.log.
+// `occflow ARGS` (default `devices`) on the suite's lavapipe (OCCFLOW_LVP_ICD, whatever
+// driver the caller's environment names), with LP_NATIVE_VECTOR_WIDTH and Mesa's cache
+// variables unset, then `env` (NAME=value ..., which may name another ICD file), occflow's
+// cache in `cache`; its output in cache/run.log.
 Devices devices(const fs::path& cache, const std::string& env,
                 const std::string& args = "devices") {
   const fs::path log = cache / "run.log";
   const std::string cmd = fmt::format(
       "env -u LP_NATIVE_VECTOR_WIDTH -u MESA_SHADER_CACHE_DIR -u MESA_GLSL_CACHE_DIR "
-      "OCCFLOW_CACHE_DIR='{}' {} '{}' {} > '{}' 2>&1",
-      cache.string(), env, testing::occflow_binary(), args, log.string());
+      "-u VK_DRIVER_FILES VK_ICD_FILENAMES='{}' OCCFLOW_CACHE_DIR='{}' {} '{}' {} > '{}' 2>&1",
+      OCCFLOW_LVP_ICD, cache.string(), env, testing::occflow_binary(), args, log.string());
   const int st = std::system(cmd.c_str());
   std::ifstream in(log);
   std::stringstream ss;
@@ -55,12 +57,28 @@ bool on_lavapipe(const std::string& out) {
   return out.find("selected: llvmpipe") != std::string::npos;
 }
 
+// The Vulkan header version (api_version's patch) the suite's lavapipe ICD file declares:
+// 230 for Debian 12's Mesa 22.3, 305 for -DOCCFLOW_LVP_ICD=$(scripts/mesa25.sh).
+int suite_icd_header() {
+  std::ifstream in(OCCFLOW_LVP_ICD);
+  const std::string api = nlohmann::json::parse(in)["ICD"]["api_version"].get<std::string>();
+  return std::stoi(api.substr(api.rfind('.') + 1));
+}
+
 TEST(LavapipeWidth, Avx512HostsGet512BitsAndAShaderCacheOfTheirOwn) {
+  ASSERT_GE(suite_icd_header(), 0) << OCCFLOW_LVP_ICD;
   const fs::path dir = fresh_dir("auto");
   const Devices d = devices(dir, "");
   ASSERT_EQ(d.code, 0) << d.out;
-  if (!on_lavapipe(d.out)) GTEST_SKIP() << "not on lavapipe:\n" << d.out;
-  if (__builtin_cpu_supports("avx512f")) {
+  ASSERT_TRUE(on_lavapipe(d.out)) << "lavapipe (" << OCCFLOW_LVP_ICD << ") was not selected:\n"
+                                  << d.out;
+  if (__builtin_cpu_supports("avx512f") && suite_icd_header() > 230) {
+    // A suite run on a newer lavapipe (Mesa 25): occflow leaves it at its default.
+    EXPECT_NE(d.out.find("lavapipe vector width: 256 bits (the driver's default: this lavapipe"),
+              std::string::npos)
+        << d.out;
+    EXPECT_FALSE(fs::exists(dir / "mesa-lavapipe-512"));
+  } else if (__builtin_cpu_supports("avx512f")) {
     EXPECT_NE(d.out.find("selected: llvmpipe (LLVM"), std::string::npos) << d.out;
     EXPECT_NE(d.out.find("512 bits) (0;"), std::string::npos) << d.out;
     EXPECT_NE(d.out.find("lavapipe vector width: 512 bits (occflow's choice"), std::string::npos)
@@ -80,7 +98,8 @@ TEST(LavapipeWidth, TheEnvironmentsWidthIsKept) {
   const fs::path dir = fresh_dir("env");
   const Devices d = devices(dir, "LP_NATIVE_VECTOR_WIDTH=256");
   ASSERT_EQ(d.code, 0) << d.out;
-  if (!on_lavapipe(d.out)) GTEST_SKIP() << "not on lavapipe:\n" << d.out;
+  ASSERT_TRUE(on_lavapipe(d.out)) << "lavapipe (" << OCCFLOW_LVP_ICD << ") was not selected:\n"
+                                  << d.out;
   EXPECT_NE(d.out.find("256 bits) (0;"), std::string::npos) << d.out;
   EXPECT_NE(d.out.find("lavapipe vector width: 256 bits (LP_NATIVE_VECTOR_WIDTH)\n"),
             std::string::npos)
@@ -102,7 +121,8 @@ TEST(LavapipeWidth, AUsersShaderCacheFolderIsLeftAlone) {
       devices(dir, fmt::format("LP_NATIVE_VECTOR_WIDTH=512 MESA_SHADER_CACHE_DIR='{}'",
                                (dir / "mine").string()));
   ASSERT_EQ(d.code, 0) << d.out;
-  if (!on_lavapipe(d.out)) GTEST_SKIP() << "not on lavapipe:\n" << d.out;
+  ASSERT_TRUE(on_lavapipe(d.out)) << "lavapipe (" << OCCFLOW_LVP_ICD << ") was not selected:\n"
+                                  << d.out;
   EXPECT_NE(d.out.find("lavapipe vector width: 512 bits (LP_NATIVE_VECTOR_WIDTH)\n"),
             std::string::npos)
       << d.out;
@@ -114,12 +134,11 @@ TEST(LavapipeWidth, AUsersShaderCacheFolderIsLeftAlone) {
 // bits) keeps its default: an ICD file of the suite's lavapipe library that declares Mesa
 // 25's Vulkan header.
 TEST(LavapipeWidth, ANewerLavapipeKeepsItsDefault) {
-  const char* icd = std::getenv("VK_ICD_FILENAMES");
-  if (!icd || !fs::is_regular_file(icd)) GTEST_SKIP() << "VK_ICD_FILENAMES names no ICD file";
-  std::ifstream in(icd);
+  std::ifstream in(OCCFLOW_LVP_ICD);
+  ASSERT_TRUE(in) << "no lavapipe ICD file at " << OCCFLOW_LVP_ICD;
   nlohmann::json j = nlohmann::json::parse(in);
-  if (j["ICD"]["library_path"].get<std::string>().find("vulkan_lvp") == std::string::npos)
-    GTEST_SKIP() << icd << " is not lavapipe's";
+  ASSERT_NE(j["ICD"]["library_path"].get<std::string>().find("vulkan_lvp"), std::string::npos)
+      << OCCFLOW_LVP_ICD << " is not lavapipe's";
   const fs::path dir = fresh_dir("newer");
   j["ICD"]["api_version"] = "1.4.305";
   std::ofstream(dir / "lvp_icd.json") << j.dump();
@@ -184,8 +203,6 @@ TEST(LavapipeWidth, TheDemoKeepsTheDriversWidth) {
               fmt::format("demo --out '{}' --train-pairs 4 --val-pairs 1 --steps 1 --quiet",
                           (dir / "demo").string()));
   ASSERT_EQ(d.code, 0) << d.out;
-  if (d.out.find("device llvmpipe") == std::string::npos)
-    GTEST_SKIP() << "not on lavapipe:\n" << d.out;
   EXPECT_NE(d.out.find("occflow: device llvmpipe (LLVM"), std::string::npos) << d.out;
   EXPECT_NE(d.out.find("256 bits) (cpu)"), std::string::npos) << d.out;
   EXPECT_EQ(d.out.find("512 bits"), std::string::npos) << d.out;

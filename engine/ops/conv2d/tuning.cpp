@@ -52,6 +52,7 @@ Conv2dTuning on_device(Context& ctx, Conv2dTuning t) {
       std::min<uint64_t>(t.max_packed_bytes, 16ull * ctx.limits().maxTexelBufferElements);
   if (const char* e = std::getenv("OCCFLOW_CONV_TUNING"); e && *e) t.apply(e);
   t.packed = t.packed && supported;  // an override cannot enable kernels the device lacks
+  if (!t.packed) t.lanes = 8;        // (the plain kernels have no lanes to widen)
   if (t.packed && uint32_t(t.lanes) > subgroup)
     throw std::invalid_argument(fmt::format(
         "conv2d tuning: lanes={} is wider than the device's subgroups ({})", t.lanes, subgroup));
