@@ -17,6 +17,7 @@
 #include "data/flo_io.h"
 #include "data/image_io.h"
 #include "data/kitti_png.h"
+#include "engine/runtime/lavapipe_width.h"
 #include "net/inference.h"
 #include "tools/arg_parse.h"
 #include "tools/cli_checks.h"
@@ -82,7 +83,8 @@ void write_colour(Context& ctx, const fs::path& path, const data::FlowField& f) 
 Model load_model(std::shared_ptr<const data::Dataset> pairs, bool one_pair) {
   Model m;
   net::PredictorOptions po = predictor_options();
-  if (one_pair && o.adapt.steps == 0) tools::prepare_one_pair_device();
+  // Before the context: lavapipe at its default width, whose pipelines build faster.
+  if (one_pair && o.adapt.steps == 0) prepare_lavapipe_width(LavapipeWorkload::kOnePair);
   m.ctx = std::make_unique<Context>(po.context);
   if (o.adapt.steps == 0) {  // else the training step's tiles
     if (one_pair)

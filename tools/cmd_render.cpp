@@ -12,6 +12,7 @@
 #include "data/image_io.h"
 #include "data/metrics.h"
 #include "engine/runtime/context.h"
+#include "engine/runtime/lavapipe_width.h"
 #include "net/inference.h"
 #include "tools/cli_checks.h"
 #include "tools/commands.h"
@@ -91,7 +92,8 @@ int run_render() {
   ContextOptions co;
   co.device = g.device;
   co.quiet = true;
-  if (predict) tools::prepare_one_pair_device();
+  // Before the context: lavapipe at its default width, whose pipelines build faster.
+  if (predict) occ::prepare_lavapipe_width(occ::LavapipeWorkload::kOnePair);
   Context ctx(co);
   if (predict) {
     tools::use_one_pair_tuning(ctx);

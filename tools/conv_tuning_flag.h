@@ -6,7 +6,6 @@
 
 #include "engine/ops/conv2d/tuning.h"
 #include "engine/runtime/context.h"
-#include "engine/runtime/lavapipe_width.h"
 
 namespace occ::tools {
 
@@ -27,11 +26,6 @@ inline void use_inference_tuning(Context& ctx) {
 // still (Conv2dTuning::for_one_pair), at a slightly slower run it pays once.
 inline void use_one_pair_tuning(Context& ctx) {
   ctx.set_op_settings(ops::Conv2dTuning::for_one_pair(ctx));
-}
-// Before such a context: lavapipe at its default width, whose pipelines build faster
-// (engine/runtime/lavapipe_width.h).
-inline void prepare_one_pair_device() {
-  prepare_lavapipe_width(LavapipeWorkload::kOnePair);
 }
 
 inline constexpr const char* kConvTuningHelp =

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "engine/runtime/cache_dir.h"
 #include "engine/runtime/error.h"
 #include "engine/runtime/kernel.h"
 #include "engine/runtime/lavapipe_width.h"
@@ -170,16 +171,8 @@ uint32_t choose_device(const std::vector<DeviceInfo>& infos, const std::string& 
 }
 
 std::string default_cache_path(const VkPhysicalDeviceProperties& p) {
-  namespace fs = std::filesystem;
-  fs::path dir;
-  if (const char* e = std::getenv("OCCFLOW_CACHE_DIR"); e && *e)
-    dir = e;
-  else if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
-    dir = fs::path(x) / "occflow";
-  else if (const char* h = std::getenv("HOME"); h && *h)
-    dir = fs::path(h) / ".cache" / "occflow";
-  else
-    return {};
+  const std::filesystem::path dir = occflow_cache_dir();
+  if (dir.empty()) return {};
   std::string uuid;
   for (uint8_t b : p.pipelineCacheUUID) uuid += fmt::format("{:02x}", b);
   return (dir / fmt::format("pipelines-{:04x}-{:04x}-{}.bin", p.vendorID, p.deviceID, uuid))

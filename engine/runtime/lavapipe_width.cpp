@@ -11,6 +11,8 @@
 #include <string_view>
 #include <vector>
 
+#include "engine/runtime/cache_dir.h"
+
 namespace occ {
 namespace {
 
@@ -20,16 +22,6 @@ bool cpu_has_avx512f() {
 #else
   return false;
 #endif
-}
-
-// occflow's cache folder ($OCCFLOW_CACHE_DIR, else $XDG_CACHE_HOME/occflow, else
-// ~/.cache/occflow), or empty.
-std::filesystem::path occflow_cache_dir() {
-  namespace fs = std::filesystem;
-  if (const char* e = std::getenv("OCCFLOW_CACHE_DIR"); e && *e) return e;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return fs::path(x) / "occflow";
-  if (const char* h = std::getenv("HOME"); h && *h) return fs::path(h) / ".cache" / "occflow";
-  return {};
 }
 
 // The newest lavapipe occflow chooses 512 bits for: Mesa 22.3 (docs/BENCH.md).
