@@ -55,6 +55,8 @@ struct Case {
                               // inference's tuning)
   bool rate1_shared = false;  // rate-1 3x3 stride-1 convs on the dilated convs' pipeline
                               // (Conv2dTuning::dil_shared_rate1: one-pair inference's tuning)
+  int gw_blocks = 0;          // > 0: grad-weight's workgroups take this many output blocks
+                              // (Conv2dTuning::gw_blocks; the default depends on the lanes)
 };
 
 ref::ConvSpec spec(const ops::Conv2dParams& p) {
@@ -63,7 +65,7 @@ ref::ConvSpec spec(const ops::Conv2dParams& p) {
 
 std::string describe(const Case& c) {
   return fmt::format(
-      "x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
+      "x={} cout={} k={} s={} d={}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}", c.x.str(), c.cout, c.p.k,
       c.p.stride, c.p.dilation, c.p.lrelu ? " lrelu" : "",
       c.pad_x || c.pad_y ? fmt::format(" view{}/{}", c.pad_x, c.pad_y) : "", c.acc ? " acc" : "",
       c.max_packed ? fmt::format(" packed<={}", c.max_packed) : "",
@@ -73,7 +75,8 @@ std::string describe(const Case& c) {
       c.gw_pieces ? fmt::format(" gw-pieces={}", c.gw_pieces) : "",
       c.pixel_pack ? " pixel-pack" : "", c.gw_row ? " gw-row" : "", c.grid_pack ? " grid-pack" : "",
       c.scalar_store ? " scalar-store" : "", c.dil_spec ? " dil-spec" : "", c.rows2 ? " rows2" : "",
-      c.whole ? " whole" : "", c.rate1_shared ? " rate1-shared" : "");
+      c.whole ? " whole" : "", c.rate1_shared ? " rate1-shared" : "",
+      c.gw_blocks ? fmt::format(" gw-blocks={}", c.gw_blocks) : "");
 }
 
 std::vector<Case> cases(bool quick) {
@@ -177,6 +180,22 @@ std::vector<Case> cases(bool quick) {
     d.gw_pieces = 1;
     for (Case* c : {&a, &b, &d}) {
       c->gw_row = true;
+      v.push_back(*c);
+      if (quick) break;
+    }
+  }
+  // Grad-weight with one and with two output blocks a workgroup, whatever the device's
+  // default: 3 blocks (the last pair's second missing), stride 2, through a mirror in sample
+  // slices, dilated with one kernel row a workgroup, a 2 x 2 map (one chunk: direct).
+  for (int blocks : {1, 2}) {
+    Case a{{2, 16, 33, 17}, 20, P{3, 1, 1, true}, 0, 2, true};
+    Case b{{3, 10, 17, 31}, 12, P{3, 2, 1, false}, 0, 1, false};
+    Case d{{3, 10, 13, 11}, 12, P{3, 1, 1, true}, 0, 1, true, false, 4096, 0, 3};
+    Case e{{2, 16, 33, 17}, 20, P{3, 1, 4, true}, 0, 2, true};
+    Case f{{2, 20, 2, 2}, 24, P{3, 1, 1, true}, 1, 0, true};
+    e.gw_row = true;
+    for (Case* c : {&a, &b, &d, &e, &f}) {
+      c->gw_blocks = blocks;
       v.push_back(*c);
       if (quick) break;
     }
@@ -357,6 +376,7 @@ void run_case(SuiteRun& run, const Case& c) {
   if (c.gw_pieces) t.gw_pieces = c.gw_pieces;
   if (c.pixel_pack) t.pack_vec4 = false;
   if (c.gw_row) t.gw_all_rows = false;
+  if (c.gw_blocks) t.gw_blocks = c.gw_blocks;
   if (c.grid_pack) t.pack_flat = false;
   if (c.scalar_store) t.conv_vec4_store = false;
   if (c.dil_spec) t.dil_shared = false;

@@ -7,12 +7,12 @@
 // sums the chunks in a fixed order). Operands packed by conv2d_pack_input.comp, 8 channels
 // a pixel: x zero-padded by the conv's padding, g = dy * LReLU'(y) unpadded (zero columns
 // on the right). A workgroup is one subgroup of LANES = 8 or 16 lanes (16 where the device's
-// subgroups are 16 wide); it owns 8 output channels (block
-// ob), 8 input channels (block cb) and one kernel row ky, and sums over the output rows
+// subgroups are 16 wide); it owns 8 OB output channels (blocks ob .. ob + OB - 1), 8 input
+// channels (block cb) and one kernel row ky, and sums over the output rows
 // [chunk * rows_per_chunk, ...) of the flattened N*Ho rows. A slot is P pixels of a row,
 // x0 + j * PSTEP (j < P, PSTEP = DIL for stride 1, so the K taps of a kernel row reuse
 // P + K - 1 loaded x pixels); a lane takes Q slots an iteration and accumulates 8 x 8 x K
-// products per pixel. The lanes' sums meet in a butterfly of subgroupShuffleXor (a fixed
+// OB products per pixel. The lanes' sums meet in a butterfly of subgroupShuffleXor (a fixed
 // order): no atomics, deterministic.
 // Loops per invocation: rows_per_chunk * segments (a few thousand at most).
 #include "common.glsl"
@@ -43,6 +43,10 @@ layout(constant_id = 9) const bool ALL_ROWS = false;
 // kernel rows read x rows oy .. oy + Q + 1: Q + 2 x rows fetched instead of 3 Q.
 layout(constant_id = 10) const bool STACKED = false;
 layout(constant_id = 11) const int LANES = 8;
+// OB: output blocks of 8 channels a workgroup (1 or 2; 2 with NO = 8): each fetched x pixel
+// serves twice the products (gl_WorkGroupID.y's output index counts pairs of blocks; a
+// pair's second block past ncb_g has g = 0 and stores nothing).
+layout(constant_id = 12) const int OB = 1;
 // Packed operands as RGBA32F uniform texel buffers (a vector gather a fetch on lavapipe).
 TEXELS(0, XP)
 TEXELS(1, GP)
@@ -63,6 +67,9 @@ layout(push_constant) uniform PC {
 #define MAXP 8
 #define MAXQ 4
 #define MAXKR 3  // kernel rows a workgroup takes (ALL_ROWS: K = 3)
+#define MAXOB 2
+// Output channels a workgroup: NO of a lone block, else 8 OB.
+const int NOW = OB > 1 ? 8 * OB : NO;
 
 // The 8 floats of block i (texels 2i, 2i + 1).
 #define DEFINE_LOAD8(T)                                             \
@@ -82,7 +89,7 @@ DEFINE_LOAD8(XP)
 // product; the loop over (kx, o) keeps one output channel's 8 sums in registers.
 #define PIECES()                                                                             \
   {                                                                                          \
-    float g[MAXQ][MAXP][8];                                                                  \
+    float g[MAXQ][MAXP][8 * MAXOB];                                                          \
     float xin[MAXKR][MAXQ][MAXP + MAXK - 1][8]; /* [kernel row r][piece][pixel][channel] */ \
     float xs[MAXQ][MAXK][MAXP][8]; /* stride 2: x of (tap kx, pixel j) */                    \
     float xp[MAXKR + MAXQ - 1][MAXP + MAXK - 1][8]; /* STACKED: x rows oy .. oy + Q + 1 */   \
@@ -90,8 +97,12 @@ DEFINE_LOAD8(XP)
       const uint x0 = STRIDE == 1 ? (inv[q] / uint(DIL)) * uint(P * DIL) + inv[q] % uint(DIL) \
                                   : inv[q] * uint(P);                                        \
       [[unroll]] for (int j = 0; j < P; ++j) {                                               \
-        load8_GP(grow[q] + x0 + uint(j) * PSTEP, g[q][j]);                                  \
-        [[unroll]] for (int o = 0; o < 8; ++o) g[q][j][o] = live[q] ? g[q][j][o] : 0.0;      \
+        [[unroll]] for (int h = 0; h < OB; ++h) {                                            \
+          float g8[8];                                                                       \
+          load8_GP(grow[q] + (h > 0 && pair_full ? g_plane : 0u) + x0 + uint(j) * PSTEP, g8);   \
+          const bool lv = live[q] && (h == 0 || pair_full);                                  \
+          [[unroll]] for (int o = 0; o < 8; ++o) g[q][j][h * 8 + o] = lv ? g8[o] : 0.0;      \
+        }                                                                                    \
       }                                                                                      \
       if (stacked) {                                                                         \
         if (q == 0)                                                                          \
@@ -111,11 +122,11 @@ DEFINE_LOAD8(XP)
     if (do_bias) {                                                                           \
       [[unroll]] for (int q = 0; q < Q; ++q)                                                 \
         [[unroll]] for (int j = 0; j < P; ++j)                                               \
-          [[unroll]] for (int o = 0; o < NO; ++o) accb[o] += g[q][j][o];                     \
+          [[unroll]] for (int o = 0; o < NOW; ++o) accb[o] += g[q][j][o];                    \
     }                                                                                        \
     [[unroll]] for (int r = 0; r < KR; ++r)                                                  \
     [[unroll]] for (int kx = 0; kx < K; ++kx)                                                \
-      [[unroll]] for (int o = 0; o < NO; ++o)                                                \
+      [[unroll]] for (int o = 0; o < NOW; ++o)                                               \
         [[unroll]] for (int q = 0; q < Q; ++q)                                               \
           [[unroll]] for (int j = 0; j < P; ++j)                                             \
             [[unroll]] for (int i = 0; i < NI; ++i)                                          \
@@ -142,17 +153,21 @@ void main() {
   const int KR = all_rows ? K : 1;
   const bool stacked = STACKED && FLAT && all_rows && DIL == 1;
   const uint ky = all_rows ? 0u : gl_WorkGroupID.z;
-  const uint ob = gl_WorkGroupID.y / pc.ncb_x, cb = gl_WorkGroupID.y - ob * pc.ncb_x;
+  const uint obp = gl_WorkGroupID.y / pc.ncb_x, cb = gl_WorkGroupID.y - obp * pc.ncb_x;
+  const uint ob = obp * uint(OB);  // the first output block
+  // The second block of a pair exists, and the distance to its g plane.
+  const bool pair_full = OB > 1 && ob + 1u < pc.ncb_g;
+  const uint g_plane = pc.g_hp * pc.wpg;
   const uint PSTEP = STRIDE == 1 ? uint(DIL) : 1u;
   const bool do_bias = pc.cb0 + cb == 0u && ky == 0u;
 
-  float acc[MAXKR][MAXK][8][8];  // [kernel row - ky][kx][co][ci]
-  float accb[8];
+  float acc[MAXKR][MAXK][8 * MAXOB][8];  // [kernel row - ky][kx][co][ci]
+  float accb[8 * MAXOB];
   [[unroll]] for (int r = 0; r < KR; ++r)
     [[unroll]] for (int kx = 0; kx < K; ++kx)
-      [[unroll]] for (int o = 0; o < 8; ++o)
+      [[unroll]] for (int o = 0; o < 8 * OB; ++o)
         [[unroll]] for (int i = 0; i < 8; ++i) acc[r][kx][o][i] = 0.0;
-  [[unroll]] for (int o = 0; o < 8; ++o) accb[o] = 0.0;
+  [[unroll]] for (int o = 0; o < 8 * OB; ++o) accb[o] = 0.0;
 
   const uint r0 = chunk * pc.rows_per_chunk, r1 = min(pc.total_rows, r0 + pc.rows_per_chunk);
   if (stacked) {
@@ -214,7 +229,7 @@ void main() {
   const uint ci = (pc.cb0 + cb) * 8u + lane;
   [[unroll]] for (int r = 0; r < KR; ++r)
   [[unroll]] for (int kx = 0; kx < K; ++kx)
-    [[unroll]] for (int o = 0; o < NO; ++o) {
+    [[unroll]] for (int o = 0; o < NOW; ++o) {
       const uint co = ob * 8u + uint(o);
       float mine = 0.0;
       [[unroll]] for (int i = 0; i < NI; ++i) {
@@ -230,17 +245,18 @@ void main() {
         Part[e] = DIRECT && pc.accumulate != 0u ? Part[e] + mine : mine;
       }
     }
-  if (do_bias) {
+  if (do_bias)
+  [[unroll]] for (int h = 0; h < OB; ++h) {
     float mine = 0.0;
-    [[unroll]] for (int o = 0; o < NO; ++o) {
-      float v = accb[o];
+    [[unroll]] for (int o = 0; o < (OB > 1 ? 8 : NO); ++o) {
+      float v = accb[h * 8 + o];
       v += subgroupShuffleXor(v, 1u);
       v += subgroupShuffleXor(v, 2u);
       v += subgroupShuffleXor(v, 4u);
       if (LANES == 16) v += subgroupShuffleXor(v, 8u);
       mine = lane == uint(o) ? v : mine;
     }
-    const uint co = ob * 8u + lane;
+    const uint co = (ob + uint(h)) * 8u + lane;
     if (lane < 8u && co < pc.cout) {
       if (DIRECT)
         DB[pc.db_off + co] = pc.accumulate != 0u ? DB[pc.db_off + co] + mine : mine;

@@ -174,10 +174,12 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   const bool stacked = flat && stack != 0 && g.rows_per_chunk % stack == 0;
   // The shader's NO / NI: the channels of a lone output / input block (8: all).
   const int no = std::min(cout, 8), ni = std::min(x.c(), 8);
+  // The shader's OB: output blocks a workgroup (2 where there are two or more).
+  const uint32_t ob = t.gw_blocks == 2 && g.ncb_g >= 2 ? 2 : 1;
   const Kernel& k1 =
       ctx.kernels().get(engine_shaders()["conv2d_grad_weight"], 4,
                         {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0,
-                         flat ? q : 1, no, ni, all_rows ? 1 : 0, stacked ? 1 : 0, t.lanes},
+                         flat ? q : 1, no, ni, all_rows ? 1 : 0, stacked ? 1 : 0, t.lanes, int(ob)},
                         0b0011);
   uint32_t chunk0 = 0;
   for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
@@ -230,7 +232,7 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
            accumulate ? 1u : 0u,
            bind_offset(ctx, db)};
       rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(direct ? dw : part), out(db)}, pc,
-                   chunks, g.ncb_g * nc, all_rows ? 1u : uint32_t(ep.k));
+                   chunks, (g.ncb_g + ob - 1) / ob * nc, all_rows ? 1u : uint32_t(ep.k));
     }
     chunk0 += chunks;
   }

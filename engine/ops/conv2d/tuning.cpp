@@ -45,6 +45,7 @@ Conv2dTuning on_device(Context& ctx, Conv2dTuning t) {
   // 16 lanes where a subgroup is exactly 16 wide (lavapipe at 512 bits); 8 elsewhere, as the
   // kernels were first measured (a GPU's 32- or 64-wide subgroups run a workgroup of 8 too).
   t.lanes = subgroup == 16 ? 16 : 8;
+  t.gw_blocks = t.lanes == 16 ? 2 : 1;  // (measured at 16 lanes; 8 keep the earlier kernel)
   // The packed operands are read as RGBA32F texels: slices and channel chunks that fit the
   // device's texel limit keep the texel path (a device at the Vulkan minimum of 65,536
   // texels takes 1 MiB a dispatch) rather than the slower storage-buffer variants.
@@ -126,6 +127,8 @@ void Conv2dTuning::apply(std::string_view overrides) {
       gw_pieces = small(1, 4);
     else if (key == "gw_p")
       gw_p = small(1, 4);
+    else if (key == "gw_blocks")
+      gw_blocks = small(1, 2);
     else if (key == "lanes") {
       lanes = small(8, 16);
       if (lanes != 8 && lanes != 16)
@@ -149,12 +152,12 @@ std::string Conv2dTuning::str() const {
   return fmt::format(
       "packed={},mirrors={},share_packed_weights={},pack_vec4={},pack_flat={},"
       "conv_vec4_store={},dil_shared={},dil_shared_rate1={},rows4={},partial_blocks={},"
-      "fit_rows={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},lanes={},"
+      "fit_rows={},gw_all_rows={},gw_stacked={},gw_pieces={},gw_p={},gw_blocks={},lanes={},"
       "tile_p={},tile_r={},tile_m={},max_packed_bytes={},max_grid_x={}",
       int(packed), int(mirrors), int(share_packed_weights), int(pack_vec4), int(pack_flat),
       int(conv_vec4_store), int(dil_shared), int(dil_shared_rate1), int(rows4), int(partial_blocks),
-      int(fit_rows), int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p, lanes, tile_p, tile_r,
-      tile_m, max_packed_bytes, max_grid_x);
+      int(fit_rows), int(gw_all_rows), int(gw_stacked), gw_pieces, gw_p, gw_blocks, lanes, tile_p,
+      tile_r, tile_m, max_packed_bytes, max_grid_x);
 }
 
 const Conv2dTuning& conv2d_tuning(Context& ctx) {

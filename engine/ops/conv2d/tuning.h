@@ -39,6 +39,10 @@ struct Conv2dTuning {
   // fill the lanes); pixels a lane (P).
   bool gw_all_rows = true, gw_stacked = true;
   int gw_pieces = 2, gw_p = 2;
+  // Grad-weight: output blocks of 8 channels a workgroup (1 or 2, where a conv has two or
+  // more): 2 reads each x pixel once for both, 5-10 % faster at 16 lanes and one more
+  // pipeline or so a graph to build; the sums are the same either way.
+  int gw_blocks = 1;
   // Rows of 4 pixels a lane (R = 2, P = 4) where a row's pixels are adjacent and aligned,
   // else R = 4, P = 2 everywhere: 3-8 % faster in a training step's narrow grad-inputs, but
   // off, a graph needs fewer conv pipelines (lite inference 8 instead of 13, as fast).
