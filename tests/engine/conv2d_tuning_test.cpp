@@ -62,17 +62,23 @@ TEST(Conv2dTuning, LanesFollowTheDevicesSubgroups) {
   EXPECT_EQ(t.lanes, t.packed && sg.subgroupSize == 16 ? 16 : 8)
       << "subgroup size " << sg.subgroupSize << ", packed " << t.packed;
   // Grad-weight takes two output blocks a workgroup where it runs 16 lanes (measured there).
-  EXPECT_EQ(t.gw_blocks, t.lanes == 16 ? 2 : 1);
+  EXPECT_EQ(t.grad_weight_blocks(), t.lanes == 16 ? 2 : 1);
 }
 
 TEST(Conv2dTuning, GradWeightBlocksAreAKeyOfTheirOwn) {
   ops::Conv2dTuning t;
-  EXPECT_EQ(t.gw_blocks, 1);
-  t.apply("gw_blocks=2");
-  EXPECT_EQ(t.gw_blocks, 2);
+  // By default the lanes decide, also where an override changes them.
+  EXPECT_EQ(t.gw_blocks, 0);
+  EXPECT_EQ(t.grad_weight_blocks(), 1);
+  t.apply("lanes=16");
+  EXPECT_EQ(t.grad_weight_blocks(), 2);
+  t.apply("gw_blocks=1");
+  EXPECT_EQ(t.grad_weight_blocks(), 1);
+  t.apply("lanes=8,gw_blocks=2");
+  EXPECT_EQ(t.grad_weight_blocks(), 2);
   EXPECT_NE(t.str().find("gw_blocks=2"), std::string::npos);
   EXPECT_THROW(t.apply("gw_blocks=3"), std::invalid_argument);
-  EXPECT_THROW(t.apply("gw_blocks=0"), std::invalid_argument);
+  EXPECT_THROW(t.apply("gw_blocks=-1"), std::invalid_argument);
 }
 
 // One 3x3 conv: input channels, output channels, height, width, dilation.

@@ -175,7 +175,7 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   // The shader's NO / NI: the channels of a lone output / input block (8: all).
   const int no = std::min(cout, 8), ni = std::min(x.c(), 8);
   // The shader's OB: output blocks a workgroup (2 where there are two or more).
-  const uint32_t ob = t.gw_blocks == 2 && g.ncb_g >= 2 ? 2 : 1;
+  const uint32_t ob = t.grad_weight_blocks() == 2 && g.ncb_g >= 2 ? 2 : 1;
   const Kernel& k1 =
       ctx.kernels().get(engine_shaders()["conv2d_grad_weight"], 4,
                         {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0,

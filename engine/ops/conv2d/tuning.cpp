@@ -45,7 +45,6 @@ Conv2dTuning on_device(Context& ctx, Conv2dTuning t) {
   // 16 lanes where a subgroup is exactly 16 wide (lavapipe at 512 bits); 8 elsewhere, as the
   // kernels were first measured (a GPU's 32- or 64-wide subgroups run a workgroup of 8 too).
   t.lanes = subgroup == 16 ? 16 : 8;
-  t.gw_blocks = t.lanes == 16 ? 2 : 1;  // (measured at 16 lanes; 8 keep the earlier kernel)
   // The packed operands are read as RGBA32F texels: slices and channel chunks that fit the
   // device's texel limit keep the texel path (a device at the Vulkan minimum of 65,536
   // texels takes 1 MiB a dispatch) rather than the slower storage-buffer variants.
@@ -128,7 +127,7 @@ void Conv2dTuning::apply(std::string_view overrides) {
     else if (key == "gw_p")
       gw_p = small(1, 4);
     else if (key == "gw_blocks")
-      gw_blocks = small(1, 2);
+      gw_blocks = small(0, 2);
     else if (key == "lanes") {
       lanes = small(8, 16);
       if (lanes != 8 && lanes != 16)

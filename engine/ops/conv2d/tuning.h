@@ -41,8 +41,9 @@ struct Conv2dTuning {
   int gw_pieces = 2, gw_p = 2;
   // Grad-weight: output blocks of 8 channels a workgroup (1 or 2, where a conv has two or
   // more): 2 reads each x pixel once for both, 5-10 % faster at 16 lanes and one more
-  // pipeline or so a graph to build; the sums are the same either way.
-  int gw_blocks = 1;
+  // pipeline or so a graph to build; the sums are the same either way. 0 = by the lanes
+  // (grad_weight_blocks(): 2 at 16 lanes, where it was measured; 1 at 8).
+  int gw_blocks = 0;
   // Rows of 4 pixels a lane (R = 2, P = 4) where a row's pixels are adjacent and aligned,
   // else R = 4, P = 2 everywhere: 3-8 % faster in a training step's narrow grad-inputs, but
   // off, a graph needs fewer conv pipelines (lite inference 8 instead of 13, as fast).
@@ -76,6 +77,8 @@ struct Conv2dTuning {
   // for_inference with dil_shared_rate1 on, for a context that predicts one pair (`occflow
   // infer A B`, `render A B`): there the build is most of the wait, and the run is paid once.
   static Conv2dTuning for_one_pair(Context& ctx);
+  // gw_blocks, or its default for these lanes.
+  int grad_weight_blocks() const { return gw_blocks ? gw_blocks : lanes == 16 ? 2 : 1; }
   // Applies "key=value,key=value" (the field names above, naive=1 for packed=0); throws
   // std::invalid_argument naming an unknown key or a bad value.
   void apply(std::string_view overrides);
