@@ -70,7 +70,7 @@ std::vector<Case> cases(bool quick) {
           {{2, 5, 33, 17}, 4, true, 0, 2, false, 3}, {{2, 5, 33, 17}, 1, false, 1, 0, true, 3},
           {{3, 7, 9, 11}, 4, false, 0, 0, true, 1},  {{2, 6, 5, 6}, 4, true, 2, 0, false, 2},
           {{2, 196, 5, 5}, 4, true, 0, 3, true, 3},  {{1, 64, 20, 18}, 4, true, 1, 1, false, 3},
-          {{2, 2, 3, 14}, 4, true, 0, 0, false, 3}};
+          {{2, 2, 3, 14}, 4, true, 0, 0, false, 3},  {{3, 20, 2, 3}, 4, true, 1, 2, true, 3}};
 }
 
 }  // namespace

@@ -21,7 +21,7 @@ struct BackwardPC {
   uint32_t g_off, g_cs, g_ns, y_off, y_cs, y_ns;
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t da_off, da_cs, da_ns, db_off, db_cs, db_ns;
-  uint32_t c, h, w, lrelu, tiles_x, accumulate;
+  uint32_t c, h, w, lrelu, tiles_x, accumulate, cblocks;
 };
 
 void check_features(const char* op, const Tensor& fa, const Tensor& fb, int radius) {
@@ -119,7 +119,8 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
                 uint32_t(fa.w()),
                 lrelu ? 1u : 0u,
                 tiles_x,
-                accumulate ? 1u : 0u};
+                accumulate ? 1u : 0u,
+                uint32_t((fa.c() + kCb - 1) / kCb)};
   for (int target = 0; target < 2; ++target) {
     if (!(target == 0 ? dfa : dfb).defined()) continue;
     rec.add_flops(volume_flops(fa, radius));
@@ -128,8 +129,7 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
     rec.dispatch(k,
                  {in_texels(dy), in_texels(ty), in_texels(fa), in_texels(fb),
                   Access{ta, target == 0}, Access{tb, target == 1}},
-                 pc, groups(uint64_t(fa.h()) * tiles_x, 64), uint32_t((fa.c() + kCb - 1) / kCb),
-                 uint32_t(fa.n()));
+                 pc, groups(uint64_t(fa.h()) * tiles_x * pc.cblocks, 64), 1, uint32_t(fa.n()));
   }
 }
 
