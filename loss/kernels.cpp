@@ -122,8 +122,8 @@ void psi_loss_forward(Recorder& rec, const Tensor& a, const Tensor& b, const Los
                   g,
                   kPsiPerInv,
                   weight_flags(w)};
-  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_psi_forward"], 5),
-               {in(a), in(b), in(wa), in(wb), out(partials)}, pc, g, 2);
+  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_psi_forward"], 5, {}, 0b01111),
+               {in_texels(a), in_texels(b), in_texels(wa), in_texels(wb), out(partials)}, pc, g, 2);
   finalize(rec, partials, g, 0, 0, 0, loss, norm);
 }
 
@@ -181,9 +181,10 @@ void psi_loss_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Lo
                    uint32_t(s.c),
                    uint32_t(s.hw()),
                    flags};
-  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_psi_backward"], 8),
-               {in(a), in(b), in(wa), in(wb), in(norm), in(grad_loss), out(ga), out(gb)}, pc,
-               groups(uint64_t(s.numel()), 256));
+  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_psi_backward"], 8, {}, 0b00111111),
+               {in_texels(a), in_texels(b), in_texels(wa), in_texels(wb), in_texels(norm),
+                in_texels(grad_loss), out(ga), out(gb)},
+               pc, groups(uint64_t(s.numel()), 256));
 }
 
 // ---------------------------------------------------------------- census
@@ -374,8 +375,8 @@ void smoothness_forward(Recorder& rec, const Tensor& flow, int half_batch, const
                      eb.edge};
   Tensor sums(partials.buffer(), partials.offset(), Shape{1, 1, 1, int(4 * g)});
   Tensor tail(partials.buffer(), partials.offset() + 4ull * 4 * g, Shape{1, 1, 1, 2});
-  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_smooth_forward"], 3),
-               {in(flow), out(sums), in(eb.image)}, pc, g, 2);
+  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_smooth_forward"], 3, {}, 0b101),
+               {in_texels(flow), out(sums), in_texels(eb.image)}, pc, g, 2);
   float ix, iy;
   smooth_inv(s, &ix, &iy);
   finalize(rec, sums, g, 1, ix, iy, loss, tail);
@@ -420,8 +421,8 @@ void smoothness_backward(Recorder& rec, const Tensor& flow, int half_batch, cons
                       eb.view.cs,
                       eb.view.ns,
                       eb.edge};
-  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_smooth_backward"], 4),
-               {in(flow), in(grad_loss), out(grad_flow), in(eb.image)}, pc,
+  rec.dispatch(ctx.kernels().get(loss_shaders()["loss_smooth_backward"], 4, {}, 0b1011),
+               {in_texels(flow), in_texels(grad_loss), out(grad_flow), in_texels(eb.image)}, pc,
                groups(uint64_t(s.numel()), 256));
 }
 

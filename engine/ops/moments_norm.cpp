@@ -34,8 +34,8 @@ struct BackwardPC {
 // Planes smaller than a workgroup are taken in one flat range (moments_norm_index.glsl).
 constexpr int64_t kFlatBelow = 256;
 
-// The elementwise passes' grid: FLAT (x folded with z: the element, y: the map) or 2-D
-// (x: the pixel, y: the plane, z: the map).
+// The elementwise passes' grid (an invocation takes an element of both maps): FLAT (x
+// folded with z: the element) or 2-D (x: the pixel, y: the plane).
 struct ApplyGrid {
   bool flat;
   uint32_t x, y, z;
@@ -44,9 +44,9 @@ ApplyGrid apply_grid(const Tensor& a) {
   const int64_t hw = a.shape().hw(), total = a.numel();
   if (hw < kFlatBelow) {
     FoldedGroups fg = folded_groups(uint64_t(total), 256);
-    return {true, fg.x, 2, fg.z};
+    return {true, fg.x, 1, fg.z};
   }
-  return {false, groups(uint64_t(hw), 256), uint32_t(a.n() * a.c()), 2};
+  return {false, groups(uint64_t(hw), 256), uint32_t(a.n() * a.c()), 1};
 }
 
 // Partial triples of one sample: 16 of its 2 * C * H * W values each.
@@ -98,9 +98,10 @@ void reduce_pairs(Recorder& rec, uint32_t mode, const Tensor& x0, const Tensor& 
                view_pc(ctx, y1), uint32_t(x0.c()),    uint32_t(x0.shape().hw()),
                uint32_t(per),    bind_offset(ctx, p), 1.0f / float(x0.shape().hw())};
   const Kernel& partial =
-      ctx.kernels().get(engine_shaders()["moments_norm_partial"], 5, {int32_t(mode)});
+      ctx.kernels().get(engine_shaders()["moments_norm_partial"], 5, {int32_t(mode)}, 0b01111);
   FoldedGroups fg = folded_groups(uint64_t(per), 256);
-  rec.dispatch(partial, {in(x0), in(x1), in(y0), in(y1), out(p)}, pc, fg.x, uint32_t(n), fg.z);
+  rec.dispatch(partial, {in_texels(x0), in_texels(x1), in_texels(y0), in_texels(y1), out(p)}, pc,
+               fg.x, uint32_t(n), fg.z);
   const Kernel& merge =
       ctx.kernels().get(engine_shaders()["moments_norm_merge"], 2, {int32_t(mode), 0});
   int64_t m = per;
@@ -139,8 +140,9 @@ void moments_norm_forward(Recorder& rec, const Tensor& a, const Tensor& b, const
                bind_offset(ctx, stats), uint32_t(a.numel()), 1.0f / float(a.shape().hw()),
                1.0f / float(a.c())};
   const Kernel& k =
-      ctx.kernels().get(engine_shaders()["moments_norm_forward"], 5, {grid.flat ? 1 : 0});
-  rec.dispatch(k, {in(a), in(b), out(ya), out(yb), in(stats)}, pc, grid.x, grid.y, grid.z);
+      ctx.kernels().get(engine_shaders()["moments_norm_forward"], 5, {grid.flat ? 1 : 0}, 0b10011);
+  rec.dispatch(k, {in_texels(a), in_texels(b), out(ya), out(yb), in_texels(stats)}, pc, grid.x,
+               grid.y, grid.z);
 }
 
 void moments_norm_backward(Recorder& rec, const Tensor& ga, const Tensor& gb, const Tensor& ya,
@@ -171,10 +173,10 @@ void moments_norm_backward(Recorder& rec, const Tensor& ga, const Tensor& gb, co
                 uint32_t(ya.numel()),    1.0f / float(ya.shape().hw()),
                 1.0f / float(ya.c())};
   const Kernel& k = ctx.kernels().get(engine_shaders()["moments_norm_backward"], 8,
-                                      {acc_a ? 1 : 0, acc_b ? 1 : 0, grid.flat ? 1 : 0});
+                                      {acc_a ? 1 : 0, acc_b ? 1 : 0, grid.flat ? 1 : 0}, 0b111111);
   rec.dispatch(k,
-               {in(ga), in(gb), in(ya), in(yb), in(stats), in(d), Access{t0, da.defined()},
-                Access{t1, db.defined()}},
+               {in_texels(ga), in_texels(gb), in_texels(ya), in_texels(yb), in_texels(stats),
+                in_texels(d), Access{t0, da.defined()}, Access{t1, db.defined()}},
                pc, grid.x, grid.y, grid.z);
 }
 

@@ -1,14 +1,13 @@
-// The element an invocation of moments_norm_forward / _backward takes, and its map t.
+// The element an invocation of moments_norm_forward / _backward takes (of both maps).
 // FLAT (small planes, hw < 256): gl_GlobalInvocationID.x (+ .z folded, engine/ops/grid.h) is
-// the element's index in the map's n * c * hw (< 2^24), .y the map. Otherwise a 2-D grid:
-// .x the pixel, .y the plane n * c + ch, .z the map (a flat range would pass
-// maxComputeWorkGroupCount on a large map). Needs pc.c, pc.hw, pc.total, pc.inv_hw, pc.inv_c.
+// the element's index in a map's n * c * hw (< 2^24). Otherwise a 2-D grid: .x the pixel,
+// .y the plane n * c + ch (a flat range would pass maxComputeWorkGroupCount on a large map).
+// Needs pc.c, pc.hw, pc.total, pc.inv_hw, pc.inv_c.
 #ifndef OCCFLOW_MOMENTS_NORM_INDEX_GLSL
 #define OCCFLOW_MOMENTS_NORM_INDEX_GLSL
-bool element(out uint n, out uint ch, out uint p, out uint t) {
+bool element(out uint n, out uint ch, out uint p) {
   if (FLAT) {
     const uint e = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
-    t = gl_GlobalInvocationID.y;
     if (e >= pc.total) return false;
     const uint plane = div_small(e, pc.hw, pc.inv_hw);
     p = e - plane * pc.hw;
@@ -17,7 +16,6 @@ bool element(out uint n, out uint ch, out uint p, out uint t) {
     return true;
   }
   p = gl_GlobalInvocationID.x;
-  t = gl_GlobalInvocationID.z;
   if (p >= pc.hw) return false;
   n = gl_GlobalInvocationID.y / pc.c;
   ch = gl_GlobalInvocationID.y - n * pc.c;

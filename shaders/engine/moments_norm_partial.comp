@@ -1,5 +1,6 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 // First pass of the per-sample moments of two maps taken together (engine/ops/moments_norm.h).
 // Sample n (gl_GlobalInvocationID.y) is the sequence of L = 2 * c * hw values: map 0's
 // c * hw, then map 1's. Invocation j < stride = ceil(L / 16) takes the REDUCE_K = 16
@@ -15,10 +16,12 @@
 #include "reduce_common.glsl"
 layout(local_size_x = 256) in;
 layout(constant_id = 0) const uint MODE = 0u;
-TENSOR_BUFFER_RO(0, X0)  // MODE 0: map 0; MODE 1: the gradient by normalised map 0
-TENSOR_BUFFER_RO(1, X1)  // map 1 / the gradient by normalised map 1
-TENSOR_BUFFER_RO(2, Y0)  // MODE 1: normalised map 0 (unused in MODE 0)
-TENSOR_BUFFER_RO(3, Y1)  // MODE 1: normalised map 1
+// The maps as R32F uniform texel buffers: on lavapipe a texel fetch is a vector gather, a
+// storage-buffer load a per-lane loop (and both maps' values are fetched, then selected).
+TEXELS(0, X0)  // MODE 0: map 0; MODE 1: the gradient by normalised map 0
+TEXELS(1, X1)  // map 1 / the gradient by normalised map 1
+TEXELS(2, Y0)  // MODE 1: normalised map 0 (unused in MODE 0)
+TEXELS(3, Y1)  // MODE 1: normalised map 1
 TENSOR_BUFFER_WO(4, P)
 layout(push_constant) uniform PC {
   uint x0_off, x0_cs, x0_ns, x1_off, x1_cs, x1_ns;
@@ -27,49 +30,53 @@ layout(push_constant) uniform PC {
   float inv_hw;  // 1 / hw for div_small
 } pc;
 
-uint n_, chw_, len_;
-// Element e of the sample (clamped in range; past the end is masked by the callers).
-float load(uint e, bool second) {
-  e = min(e, len_ - 1u);
-  const uint t = e >= chw_ ? 1u : 0u;
-  const uint r = e - t * chw_;
-  const uint ch = div_small(r, pc.hw, pc.inv_hw), p = r - ch * pc.hw;
-  if (!second)
-    return t == 0u ? X0[pc.x0_off + n_ * pc.x0_ns + ch * pc.x0_cs + p]
-                   : X1[pc.x1_off + n_ * pc.x1_ns + ch * pc.x1_cs + p];
-  return t == 0u ? Y0[pc.y0_off + n_ * pc.y0_ns + ch * pc.y0_cs + p]
-                 : Y1[pc.y1_off + n_ * pc.y1_ns + ch * pc.y1_cs + p];
-}
-float valid(uint e) { return e < len_ ? 1.0 : 0.0; }
-float x_masked(uint e) { return valid(e) * load(e, false); }
-float gx_masked(uint e) { return valid(e) * load(e, false) * load(e, true); }
+// The invocation's 16 elements, each fetched once (MODE 0's two passes read them here):
+// xs_[k] = element j + k * stride (0 past L), ys_[k] its normalised value (MODE 1).
+float xs_[REDUCE_K], ys_[REDUCE_K];
+float x_at(uint k) { return xs_[k]; }
+float gx_at(uint k) { return xs_[k] * ys_[k]; }
 float mean_;
-float dev2(uint e) {
-  const float d = load(e, false) - mean_;
-  return valid(e) * d * d;
+float valid_[REDUCE_K];
+float dev2_at(uint k) {
+  const float d = xs_[k] - mean_;
+  return valid_[k] * d * d;
 }
 
 void main() {
   const uint j = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 256u;
-  n_ = gl_GlobalInvocationID.y;
+  const uint n = gl_GlobalInvocationID.y;
   if (j >= pc.stride) return;
-  chw_ = pc.c * pc.hw;
-  len_ = 2u * chw_;
+  const uint chw = pc.c * pc.hw, len = 2u * chw;
   const uint s = pc.stride;
-  // Elements j, j + s, ... below len_: one integer division a lane.
-  const float cnt = float(min(REDUCE_K, (len_ - 1u - j) / s + 1u));
+  [[unroll]] for (uint k = 0u; k < REDUCE_K; ++k) {
+    const uint e = min(j + k * s, len - 1u);
+    const uint t = e >= chw ? 1u : 0u;
+    const uint r = e - t * chw;
+    const uint ch = div_small(r, pc.hw, pc.inv_hw), p = r - ch * pc.hw;
+    valid_[k] = j + k * s < len ? 1.0 : 0.0;
+    const float x0 = FETCH1(X0, pc.x0_off + n * pc.x0_ns + ch * pc.x0_cs + p);
+    const float x1 = FETCH1(X1, pc.x1_off + n * pc.x1_ns + ch * pc.x1_cs + p);
+    xs_[k] = valid_[k] * (t == 0u ? x0 : x1);
+    if (MODE == 1u) {
+      const float y0 = FETCH1(Y0, pc.y0_off + n * pc.y0_ns + ch * pc.y0_cs + p);
+      const float y1 = FETCH1(Y1, pc.y1_off + n * pc.y1_ns + ch * pc.y1_cs + p);
+      ys_[k] = t == 0u ? y0 : y1;
+    }
+  }
+  // Elements j, j + s, ... below len: one integer division a lane.
+  const float cnt = float(min(REDUCE_K, (len - 1u - j) / s + 1u));
   vec3 res;
   if (MODE == 0u) {
-    REDUCE_TREE16(x_masked, j, s, sum)
+    REDUCE_TREE16(x_at, 0u, 1u, sum)
     mean_ = sum / cnt;
-    REDUCE_TREE16(dev2, j, s, m2)
+    REDUCE_TREE16(dev2_at, 0u, 1u, m2)
     res = vec3(mean_, m2, cnt);
   } else {
-    REDUCE_TREE16(x_masked, j, s, sg)
-    REDUCE_TREE16(gx_masked, j, s, sgx)
+    REDUCE_TREE16(x_at, 0u, 1u, sg)
+    REDUCE_TREE16(gx_at, 0u, 1u, sgx)
     res = vec3(sg, sgx, cnt);
   }
-  const uint o = pc.p_off + 3u * (n_ * pc.stride + j);
+  const uint o = pc.p_off + 3u * (n * pc.stride + j);
   P[o] = res.x;
   P[o + 1u] = res.y;
   P[o + 2u] = res.z;

@@ -8,12 +8,14 @@
 #include "common.glsl"
 #include "loss_common.glsl"
 layout(local_size_x = 256) in;
-TENSOR_BUFFER_RO(0, A)
-TENSOR_BUFFER_RO(1, B)
-TENSOR_BUFFER_RO(2, WA)
-TENSOR_BUFFER_RO(3, WB)
-TENSOR_BUFFER_RO(4, NORM)
-TENSOR_BUFFER_RO(5, GLOSS)
+// Inputs as R32F uniform texel buffers: on lavapipe a texel fetch is a vector gather, a
+// storage-buffer load a per-lane loop.
+TEXELS(0, A)
+TEXELS(1, B)
+TEXELS(2, WA)
+TEXELS(3, WB)
+TEXELS(4, NORM)
+TEXELS(5, GLOSS)
 TENSOR_BUFFER(6, GA)
 TENSOR_BUFFER(7, GB)
 layout(push_constant) uniform PC {
@@ -32,12 +34,14 @@ void main() {
   uint wf = pc.flags >> 4;
   float w = 1.0;
   if ((wf & LOSS_HAS_WA) != 0u) {
-    float m = WA[pc.wa_off + n * pc.wa_ns + p];
+    float m = FETCH1(WA, pc.wa_off + n * pc.wa_ns + p);
     w = (wf & LOSS_COMPLEMENT_WA) != 0u ? 1.0 - m : m;
   }
-  if ((wf & LOSS_HAS_WB) != 0u) w *= WB[pc.wb_off + n * pc.wb_ns + p];
-  float s = GLOSS[pc.gloss_off] * w / (NORM[pc.norm_off + dir] * float(pc.c));
-  float d = A[pc.a_off + n * pc.a_ns + c * pc.a_cs + p] - B[pc.b_off + n * pc.b_ns + c * pc.b_cs + p];
+  if ((wf & LOSS_HAS_WB) != 0u) w *= FETCH1(WB, pc.wb_off + n * pc.wb_ns + p);
+  float s =
+      FETCH1(GLOSS, pc.gloss_off) * w / (FETCH1(NORM, pc.norm_off + dir) * float(pc.c));
+  float d = FETCH1(A, pc.a_off + n * pc.a_ns + c * pc.a_cs + p) -
+            FETCH1(B, pc.b_off + n * pc.b_ns + c * pc.b_cs + p);
   float ga = s * loss_psi_grad(d);
   if ((pc.flags & 1u) != 0u) {
     uint o = pc.ga_off + n * pc.ga_ns + c * pc.ga_cs + p;

@@ -9,10 +9,12 @@
 #include "common.glsl"
 #include "loss_common.glsl"
 layout(local_size_x = 64) in;
-TENSOR_BUFFER_RO(0, A)
-TENSOR_BUFFER_RO(1, B)
-TENSOR_BUFFER_RO(2, WA)
-TENSOR_BUFFER_RO(3, WB)
+// Inputs as R32F uniform texel buffers: on lavapipe a texel fetch is a vector gather, a
+// storage-buffer load a per-lane loop.
+TEXELS(0, A)
+TEXELS(1, B)
+TEXELS(2, WA)
+TEXELS(3, WB)
 TENSOR_BUFFER_WO(4, P)
 layout(push_constant) uniform PC {
   uint a_off, a_cs, a_ns, b_off, b_cs, b_ns;
@@ -31,14 +33,14 @@ void main() {
     uint n = dir * pc.half_n + i / pc.hw, p = i % pc.hw;
     float w = 1.0;
     if ((pc.flags & LOSS_HAS_WA) != 0u) {
-      float m = WA[pc.wa_off + n * pc.wa_ns + p];
+      float m = FETCH1(WA, pc.wa_off + n * pc.wa_ns + p);
       w = (pc.flags & LOSS_COMPLEMENT_WA) != 0u ? 1.0 - m : m;
     }
-    if ((pc.flags & LOSS_HAS_WB) != 0u) w *= WB[pc.wb_off + n * pc.wb_ns + p];
+    if ((pc.flags & LOSS_HAS_WB) != 0u) w *= FETCH1(WB, pc.wb_off + n * pc.wb_ns + p);
     float e = 0.0;
     for (uint c = 0u; c < pc.c; ++c)
-      e += loss_psi(A[pc.a_off + n * pc.a_ns + c * pc.a_cs + p] -
-                    B[pc.b_off + n * pc.b_ns + c * pc.b_cs + p]);
+      e += loss_psi(FETCH1(A, pc.a_off + n * pc.a_ns + c * pc.a_cs + p) -
+                    FETCH1(B, pc.b_off + n * pc.b_ns + c * pc.b_cs + p));
     s += vec2(w * (e * inv_c), w);
   }
   red[l] = s;

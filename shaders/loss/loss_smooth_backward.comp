@@ -9,10 +9,12 @@
 // of the image I of sample n, as in loss_smooth_forward.comp.
 #include "common.glsl"
 layout(local_size_x = 256) in;
-TENSOR_BUFFER_RO(0, F)
-TENSOR_BUFFER_RO(1, GLOSS)
+// Inputs as R32F uniform texel buffers: on lavapipe a texel fetch is a vector gather, a
+// storage-buffer load a per-lane loop.
+TEXELS(0, F)
+TEXELS(1, GLOSS)
 TENSOR_BUFFER(2, GF)
-TENSOR_BUFFER_RO(3, I)
+TEXELS(3, I)
 layout(push_constant) uniform PC {
   uint f_off, f_cs, f_ns, gloss_off, g_off, g_cs, g_ns;
   uint n, c, h, w, accumulate;
@@ -25,7 +27,8 @@ float edge_weight(uint n, uint p, uint q) {
   if (pc.edge == 0.0) return 1.0;
   uint b = pc.i_off + n * pc.i_ns;
   float d = 0.0;
-  for (uint k = 0u; k < 3u; ++k) d += abs(I[b + k * pc.i_cs + q] - I[b + k * pc.i_cs + p]);
+  for (uint k = 0u; k < 3u; ++k)
+    d += abs(FETCH1(I, b + k * pc.i_cs + q) - FETCH1(I, b + k * pc.i_cs + p));
   return exp(-pc.edge * (d / 3.0));
 }
 void main() {
@@ -35,13 +38,13 @@ void main() {
   uint n = i / per_n, r = i - n * per_n, c = r / hw, p = r - c * hw;
   uint x = p % pc.w, y = p / pc.w;
   uint o = pc.f_off + n * pc.f_ns + c * pc.f_cs + p;
-  float v = F[o];
+  float v = FETCH1(F, o);
   float gx = 0.0, gy = 0.0;
-  if (x > 0u) gx += edge_weight(n, p - 1u, p) * sign(v - F[o - 1u]);
-  if (x + 1u < pc.w) gx -= edge_weight(n, p, p + 1u) * sign(F[o + 1u] - v);
-  if (y > 0u) gy += edge_weight(n, p - pc.w, p) * sign(v - F[o - pc.w]);
-  if (y + 1u < pc.h) gy -= edge_weight(n, p, p + pc.w) * sign(F[o + pc.w] - v);
-  float gv = GLOSS[pc.gloss_off] * (gx * pc.inv_x + gy * pc.inv_y);
+  if (x > 0u) gx += edge_weight(n, p - 1u, p) * sign(v - FETCH1(F, o - 1u));
+  if (x + 1u < pc.w) gx -= edge_weight(n, p, p + 1u) * sign(FETCH1(F, o + 1u) - v);
+  if (y > 0u) gy += edge_weight(n, p - pc.w, p) * sign(v - FETCH1(F, o - pc.w));
+  if (y + 1u < pc.h) gy -= edge_weight(n, p, p + pc.w) * sign(FETCH1(F, o + pc.w) - v);
+  float gv = FETCH1(GLOSS, pc.gloss_off) * (gx * pc.inv_x + gy * pc.inv_y);
   uint go = pc.g_off + n * pc.g_ns + c * pc.g_cs + p;
   GF[go] = pc.accumulate != 0u ? GF[go] + gv : gv;
 }

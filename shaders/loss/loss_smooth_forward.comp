@@ -9,9 +9,11 @@
 #include "common.glsl"
 #include "loss_common.glsl"
 layout(local_size_x = 64) in;
-TENSOR_BUFFER_RO(0, F)
+// Inputs as R32F uniform texel buffers: on lavapipe a texel fetch is a vector gather, a
+// storage-buffer load a per-lane loop.
+TEXELS(0, F)
 TENSOR_BUFFER_WO(1, P)
-TENSOR_BUFFER_RO(2, I)
+TEXELS(2, I)
 layout(push_constant) uniform PC {
   uint f_off, f_cs, f_ns, p_off;
   uint half_n, c, h, w, groups, per_inv;
@@ -25,7 +27,8 @@ float edge_weight(uint n, uint p, uint q) {
   if (pc.edge == 0.0) return 1.0;
   uint b = pc.i_off + n * pc.i_ns;
   float d = 0.0;
-  for (uint k = 0u; k < 3u; ++k) d += abs(I[b + k * pc.i_cs + q] - I[b + k * pc.i_cs + p]);
+  for (uint k = 0u; k < 3u; ++k)
+    d += abs(FETCH1(I, b + k * pc.i_cs + q) - FETCH1(I, b + k * pc.i_cs + p));
   return exp(-pc.edge * (d / 3.0));
 }
 void main() {
@@ -40,9 +43,9 @@ void main() {
     uint x = p % pc.w, y = p / pc.w;
     uint n = dir * pc.half_n + nl;
     uint o = pc.f_off + n * pc.f_ns + c * pc.f_cs + p;
-    float v = F[o];
-    if (x + 1u < pc.w) s.x += edge_weight(n, p, p + 1u) * abs(F[o + 1u] - v);
-    if (y + 1u < pc.h) s.y += edge_weight(n, p, p + pc.w) * abs(F[o + pc.w] - v);
+    float v = FETCH1(F, o);
+    if (x + 1u < pc.w) s.x += edge_weight(n, p, p + 1u) * abs(FETCH1(F, o + 1u) - v);
+    if (y + 1u < pc.h) s.y += edge_weight(n, p, p + pc.w) * abs(FETCH1(F, o + pc.w) - v);
   }
   red[l] = s;
   barrier();
