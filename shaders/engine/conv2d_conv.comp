@@ -3,6 +3,7 @@
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_shuffle : require
 #extension GL_EXT_control_flow_attributes : require
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 // Register-blocked conv2d on packed operands (the forward pass, and the gradient by the
 // input as a stride-1 conv of dy with transposed, flipped weights).
 //   input:   conv2d_pack_input.comp layout: zero-padded, 8 channels a pixel (no bounds checks)
@@ -58,7 +59,7 @@ layout(constant_id = 9) const bool VEC4_STORE = false;
 layout(constant_id = 10) const int LANES = 8;
 // Output blocks of 8 channels one lane's weight load covers (2 with 16 lanes and M >= 2).
 const int WB = LANES > 8 && M >= 2 ? 2 : 1;
-layout(std430, set = 0, binding = 3) buffer Y4_buf { vec4 Y4[]; };
+layout(std430, set = 0, binding = 3) buffer Y4_buf { u64vec2 Y4[]; };
 layout(push_constant) uniform PC {
   uint xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
   // ncb channel blocks packed (from block cb0 of the w_ncb the weights hold); output block
@@ -83,6 +84,12 @@ DEFINE_LOAD8(XP)
 
 
 void main() {
+  // The epilogue's push constants, read once here: lavapipe loads a push constant as a
+  // 16-lane gather, and NIR does not merge the loads of the unrolled epilogue's branches.
+  const uint cout = pc.cout, ho = pc.ho, wo = pc.wo, y_off = pc.y_off, y_cs = pc.y_cs,
+             y_ns = pc.y_ns, b_off = pc.b_off, ob0 = pc.ob0;
+  const bool has_bias = pc.has_bias != 0u, lrelu_on = pc.lrelu != 0u;
+  const uint wp = pc.wp, ncb = pc.ncb;  // (and the loop's)
   const uint lane = gl_SubgroupInvocationID;
   // This lane's slot; lanes past the last compute a copy of it (in-bounds loads) and store
   // nothing.
@@ -101,24 +108,24 @@ void main() {
   // rows share R + K - 1 loaded input rows.
   const uint RSTEP = STRIDE == 1 ? dil : 1u;
   const uint oy0 = STRIDE == 1 ? (by / dil) * uint(R) * dil + by % dil : by * uint(R);
-  const uint plane = pc.hp * pc.wp;
+  const uint plane = pc.hp * wp;
 
   float acc[MAXR][MAXP][MAXC];
   [[unroll]] for (int r = 0; r < R; ++r)
     [[unroll]] for (int j = 0; j < P; ++j)
       [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) acc[r][j][ch] = 0.0;
 
-  const uint xbase = pc.xp_off8 + n * pc.x_sncb * plane + oy0 * uint(STRIDE) * pc.wp + x0 * uint(STRIDE);
+  const uint xbase = pc.xp_off8 + n * pc.x_sncb * plane + oy0 * uint(STRIDE) * wp + x0 * uint(STRIDE);
   // (16 lanes, M = 1: lanes 8-15 load lanes 0-7's weights.)
   const uint wbase = pc.wp_off8 + ((pc.ob0 + ob) * pc.w_ncb + pc.cb0) * uint(K * K * M * 8) + lane % uint(8 * WB);
-  for (uint cb = 0; cb < pc.ncb; ++cb) {
+  for (uint cb = 0; cb < ncb; ++cb) {
     const uint cbase = xbase + cb * plane;
     if (STRIDE == 1) {
       // Input pixel (t, m): loaded once, used by every (r, ky, kx).
       float xin[MAXR + MAXK - 1][MAXP + MAXK - 1][8];
       [[unroll]] for (int t = 0; t < R + K - 1; ++t)
         [[unroll]] for (int m = 0; m < P + K - 1; ++m)
-          load8_XP(cbase + uint(t) * dil * pc.wp + uint(m) * dil, xin[t][m]);
+          load8_XP(cbase + uint(t) * dil * wp + uint(m) * dil, xin[t][m]);
       // Every weight of this channel block: (tap, mm) -> the 8 input channels of output
       // channel 8 mm + lane.
       float wv[MAXK * MAXK][MAXM][8];
@@ -150,7 +157,7 @@ void main() {
         [[unroll]] for (int r = 0; r < R; ++r) {
           float xv[MAXP][8];
           [[unroll]] for (int j = 0; j < P; ++j)
-            load8_XP(cbase + (uint(STRIDE * r) + uint(ky) * dil) * pc.wp + uint(STRIDE * j) + uint(kx) * dil, xv[j]);
+            load8_XP(cbase + (uint(STRIDE * r) + uint(ky) * dil) * wp + uint(STRIDE * j) + uint(kx) * dil, xv[j]);
           [[unroll]] for (int mm = 0; mm < M; ++mm) {
             [[unroll]] for (int c = 0; c < CU; ++c) {
 #define LANE(L)                                                                  \
@@ -171,26 +178,30 @@ void main() {
 
   [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) {
     const uint co = ob * uint(8 * M) + uint(ch);
-    if (co >= pc.cout || !live) continue;
-    const float bias = pc.has_bias != 0u ? Bs[pc.b_off + pc.ob0 * uint(8 * M) + co] : 0.0;
+    if (co >= cout || !live) continue;
+    const float bias = has_bias ? Bs[b_off + ob0 * uint(8 * M) + co] : 0.0;
     [[unroll]] for (int r = 0; r < R; ++r) {
       const uint oy = oy0 + uint(r) * RSTEP;
-      if (oy >= pc.ho) continue;
-      const uint yb = pc.y_off + n * pc.y_ns + co * pc.y_cs + oy * pc.wo;
+      if (oy >= ho) continue;
+      const uint yb = y_off + n * y_ns + co * y_cs + oy * wo;
       if (VEC4_STORE) {  // x0 and wo multiples of 4: the 4 pixels all exist
         vec4 v = vec4(acc[r][0][ch], acc[r][1][ch], acc[r][2][ch], acc[r][3][ch]) + bias;
-        if (ACCUM) v += Y4[(yb + x0) / 4u];
-        if (pc.lrelu != 0u) v = vec4(lrelu(v.x), lrelu(v.y), lrelu(v.z), lrelu(v.w));
-        Y4[(yb + x0) / 4u] = v;
+        if (ACCUM) {
+          const u64vec2 q = Y4[(yb + x0) / 4u];
+          v += uintBitsToFloat(uvec4(unpackUint2x32(q.x), unpackUint2x32(q.y)));
+        }
+        if (lrelu_on) v = vec4(lrelu(v.x), lrelu(v.y), lrelu(v.z), lrelu(v.w));
+        const uvec4 b = floatBitsToUint(v);
+        Y4[(yb + x0) / 4u] = u64vec2(packUint2x32(b.xy), packUint2x32(b.zw));
         continue;
       }
       [[unroll]] for (int j = 0; j < P; ++j) {
         const uint ox = x0 + uint(j) * PSTEP;
-        if (ox >= pc.wo) continue;
+        if (ox >= wo) continue;
         const uint yi = yb + ox;
         float v = acc[r][j][ch] + bias;
         if (ACCUM) v += Y[yi];
-        if (pc.lrelu != 0u) v = lrelu(v);
+        if (lrelu_on) v = lrelu(v);
         Y[yi] = v;
       }
     }

@@ -146,6 +146,11 @@ uint g_row(uint n, uint ob, uint oy) {
 }
 
 void main() {
+  // The epilogue's push constants, read once here: lavapipe loads a push constant as a
+  // 16-lane gather, and NIR does not merge the loads of the unrolled epilogue's branches.
+  const uint cout = pc.cout, cin = pc.cin, db_off = pc.db_off, n_w = pc.n_w,
+             part_off = pc.part_off, n_entries = pc.n_entries, cb0 = pc.cb0;
+  const bool accumulate = pc.accumulate != 0u;
   const uint lane = gl_SubgroupInvocationID;
   const uint chunk = gl_WorkGroupID.x;
   // Kernel rows ky0 .. ky0 + KR - 1 (all of them, or row gl_WorkGroupID.z).
@@ -225,8 +230,8 @@ void main() {
   // Butterfly over the lanes (fixed order); lane l < 8 keeps entry i == l, and one store a
   // (kx, o) writes all 8 (a storage-buffer store costs a per-lane loop however many lanes
   // are active: 8x fewer stores than one per entry).
-  const uint pbase = pc.part_off + chunk * pc.n_entries;
-  const uint ci = (pc.cb0 + cb) * 8u + lane;
+  const uint pbase = part_off + chunk * n_entries;
+  const uint ci = (cb0 + cb) * 8u + lane;
   [[unroll]] for (int r = 0; r < KR; ++r)
   [[unroll]] for (int kx = 0; kx < K; ++kx)
     [[unroll]] for (int o = 0; o < NOW; ++o) {
@@ -240,9 +245,9 @@ void main() {
         if (LANES == 16) v += subgroupShuffleXor(v, 8u);
         mine = lane == uint(i) ? v : mine;
       }
-      if (lane < 8u && co < pc.cout && ci < pc.cin) {
-        const uint e = pbase + ((co * pc.cin + ci) * uint(K) + ky + uint(r)) * uint(K) + uint(kx);
-        Part[e] = DIRECT && pc.accumulate != 0u ? Part[e] + mine : mine;
+      if (lane < 8u && co < cout && ci < cin) {
+        const uint e = pbase + ((co * cin + ci) * uint(K) + ky + uint(r)) * uint(K) + uint(kx);
+        Part[e] = DIRECT && accumulate ? Part[e] + mine : mine;
       }
     }
   if (do_bias)
@@ -257,11 +262,11 @@ void main() {
       mine = lane == uint(o) ? v : mine;
     }
     const uint co = (ob + uint(h)) * 8u + lane;
-    if (lane < 8u && co < pc.cout) {
+    if (lane < 8u && co < cout) {
       if (DIRECT)
-        DB[pc.db_off + co] = pc.accumulate != 0u ? DB[pc.db_off + co] + mine : mine;
+        DB[db_off + co] = accumulate ? DB[db_off + co] + mine : mine;
       else
-        Part[pbase + pc.n_w + co] = mine;
+        Part[pbase + n_w + co] = mine;
     }
   }
 }

@@ -43,30 +43,39 @@ layout(push_constant) uniform PC {
   uint flat_total;  // FLAT: units of all planes (n * ncb * units a plane, < 2^24)
   float inv_units, inv_ncb;  // FLAT: 1 / (units a plane), 1 / ncb
 } pc;
+// The push constants as locals, read once at the top of a function: lavapipe loads a push
+// constant as a 16-lane gather, and NIR does not merge the loads of unrolled branches.
+#define READ_PC()                                                                           \
+  const uint src_off = pc.s_off, src_cs = pc.s_cs, src_ns = pc.s_ns, yf_off = pc.y_off,     \
+             yf_cs = pc.y_cs, yf_ns = pc.y_ns, dst_off8 = pc.p_off8, chans = pc.c,           \
+             src_h = pc.h, src_w = pc.w, hpad = pc.hp, wpad = pc.wp, padw = pc.pad,            \
+             dst_sncb = pc.p_sncb;                                                          \
+  const float inv_wp = pc.inv_wp
 // VEC4: unit `r` of the plane (see VEC4 above).
 void pack_units(uint n, uint cb, uint r) {
-  const uint w4 = pc.w / 4u, upr = pc.wp - 3u * w4;
-  if (r >= pc.hp * upr) return;
-  const uint u = div_small(r, upr, pc.inv_wp);
+  READ_PC();
+  const uint w4 = src_w / 4u, upr = wpad - 3u * w4;
+  if (r >= hpad * upr) return;
+  const uint u = div_small(r, upr, inv_wp);
   const uint k = r - u * upr;
-  const bool group = k >= pc.pad && k < pc.pad + w4;
+  const bool group = k >= padw && k < padw + w4;
   // First destination pixel: k (left border), pad + 4 g (a group), k + 3 w / 4 (right).
-  const uint v = k < pc.pad ? k : group ? pc.pad + 4u * (k - pc.pad) : k + 3u * w4;
-  const int t = int(u) - int(pc.pad);
-  const bool rows = t >= 0 && t < int(pc.h);
-  const uint dst = pc.p_off8 + (n * pc.p_sncb + cb) * pc.hp * pc.wp + u * pc.wp + v;
+  const uint v = k < padw ? k : group ? padw + 4u * (k - padw) : k + 3u * w4;
+  const int t = int(u) - int(padw);
+  const bool rows = t >= 0 && t < int(src_h);
+  const uint dst = dst_off8 + (n * dst_sncb + cb) * hpad * wpad + u * wpad + v;
   if (group) {
     // Source texel of channel ch: (s_off + n s_ns + ch s_cs + t w + 4 g) / 4 (all multiples of 4).
-    const uint px4 = rows ? (uint(t) * pc.w) / 4u + (k - pc.pad) : 0u;
+    const uint px4 = rows ? (uint(t) * src_w) / 4u + (k - padw) : 0u;
     vec4 val[8];
     [[unroll]] for (int c = 0; c < 8; ++c) {
       const uint ch = cb * 8u + uint(c);
-      const bool ok = rows && ch < pc.c;
+      const bool ok = rows && ch < chans;
       const uint chk = ok ? ch : 0u;
-      vec4 x = FETCH4(S, ok ? (pc.s_off + n * pc.s_ns + chk * pc.s_cs) / 4u + px4 : 0u);
+      vec4 x = FETCH4(S, ok ? (src_off + n * src_ns + chk * src_cs) / 4u + px4 : 0u);
       if (LRELU_GRAD) {
         const vec4 y =
-            FETCH4(Yf, ok ? (pc.y_off + n * pc.y_ns + chk * pc.y_cs) / 4u + px4 : 0u);
+            FETCH4(Yf, ok ? (yf_off + n * yf_ns + chk * yf_cs) / 4u + px4 : 0u);
         [[unroll]] for (int j = 0; j < 4; ++j) x[j] *= lrelu_grad_from_output(y[j]);
       }
       val[c] = ok ? x : vec4(0.0);
@@ -83,10 +92,11 @@ void pack_units(uint n, uint cb, uint r) {
 }
 
 void main() {
-  const uint plane = pc.hp * pc.wp;
+  READ_PC();
+  const uint plane = hpad * wpad;
   uint n, cb, r;
   if (FLAT) {
-    const uint units = VEC4 ? pc.hp * (pc.wp - 3u * (pc.w / 4u)) : plane;
+    const uint units = VEC4 ? hpad * (wpad - 3u * (src_w / 4u)) : plane;
     const uint e = gl_WorkGroupID.x * 64u + gl_LocalInvocationID.x;
     if (e >= pc.flat_total) return;
     const uint nc = div_small(e, units, pc.inv_units);
@@ -104,26 +114,26 @@ void main() {
     return;
   }
   if (r >= plane) return;
-  const uint u = div_small(r, pc.wp, pc.inv_wp);
-  const uint v = r - u * pc.wp;
-  const int t = int(u) - int(pc.pad), s = int(v) - int(pc.pad);
+  const uint u = div_small(r, wpad, inv_wp);
+  const uint v = r - u * wpad;
+  const int t = int(u) - int(padw), s = int(v) - int(padw);
   const int ts = UP == 1 ? t : t / UP, ss = UP == 1 ? s : s / UP;
   const bool inside = t >= 0 && s >= 0 && (UP == 1 || (t % UP == 0 && s % UP == 0)) &&
-                      ts < int(pc.h) && ss < int(pc.w);
-  const uint px = inside ? uint(ts) * pc.w + uint(ss) : 0u;
+                      ts < int(src_h) && ss < int(src_w);
+  const uint px = inside ? uint(ts) * src_w + uint(ss) : 0u;
   float val[8];
   [[unroll]] for (int c = 0; c < 8; ++c) {
     const uint ch = cb * 8u + uint(c);
-    const bool ok = inside && ch < pc.c;
+    const bool ok = inside && ch < chans;
     const uint chk = ok ? ch : 0u;
-    float x = FETCH1(S, ok ? pc.s_off + n * pc.s_ns + chk * pc.s_cs + px : 0u);
+    float x = FETCH1(S, ok ? src_off + n * src_ns + chk * src_cs + px : 0u);
     if (LRELU_GRAD)
       x *= lrelu_grad_from_output(
-          FETCH1(Yf, ok ? pc.y_off + n * pc.y_ns + chk * pc.y_cs + px : 0u));
+          FETCH1(Yf, ok ? yf_off + n * yf_ns + chk * yf_cs + px : 0u));
     val[c] = ok ? x : 0.0;
   }
   u64vec4 q;
   [[unroll]] for (int k = 0; k < 4; ++k)
     q[k] = packUint2x32(uvec2(floatBitsToUint(val[2 * k]), floatBitsToUint(val[2 * k + 1])));
-  Pk[pc.p_off8 + (n * pc.p_sncb + cb) * plane + r] = q;
+  Pk[dst_off8 + (n * dst_sncb + cb) * plane + r] = q;
 }
