@@ -52,6 +52,13 @@ TEXELS(0, XP)
 TEXELS(1, WP)
 TENSOR_BUFFER_RO(2, Bs)
 TENSOR_BUFFER(3, Y)
+// Y again as texels, for ACCUM's reads: RGBA32F (YR, VEC4_STORE) and R32F (YR1, the other
+// stores). On lavapipe a texel fetch is a vector gather and a storage load a per-lane loop
+// (the ACCUM reads through Y took a tenth of a lite step's conv time). Each invocation
+// reads its own outputs before it writes them, and no other invocation touches them. The
+// host binds any texels where the shader does not read them.
+TEXELS(4, YR)
+TEXELS(5, YR1)
 // VEC4_STORE (P = 4 consecutive pixels a lane, every Y offset and stride a multiple of 4):
 // a row's 4 outputs go out as one vec4 store (Y4 aliases Y): on lavapipe a storage store
 // is a per-lane loop whatever its width, so 4x fewer of them.
@@ -186,10 +193,7 @@ void main() {
       const uint yb = y_off + n * y_ns + co * y_cs + oy * wo;
       if (VEC4_STORE) {  // x0 and wo multiples of 4: the 4 pixels all exist
         vec4 v = vec4(acc[r][0][ch], acc[r][1][ch], acc[r][2][ch], acc[r][3][ch]) + bias;
-        if (ACCUM) {
-          const u64vec2 q = Y4[(yb + x0) / 4u];
-          v += uintBitsToFloat(uvec4(unpackUint2x32(q.x), unpackUint2x32(q.y)));
-        }
+        if (ACCUM) v += FETCH4(YR, (yb + x0) / 4u);
         if (lrelu_on) v = vec4(lrelu(v.x), lrelu(v.y), lrelu(v.z), lrelu(v.w));
         const uvec4 b = floatBitsToUint(v);
         Y4[(yb + x0) / 4u] = u64vec2(packUint2x32(b.xy), packUint2x32(b.zw));
@@ -200,7 +204,7 @@ void main() {
         if (ox >= wo) continue;
         const uint yi = yb + ox;
         float v = acc[r][j][ch] + bias;
-        if (ACCUM) v += Y[yi];
+        if (ACCUM) v += FETCH1(YR1, yi);
         if (lrelu_on) v = lrelu(v);
         Y[yi] = v;
       }

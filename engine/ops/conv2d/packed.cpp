@@ -171,8 +171,8 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
       const bool v4 = t.conv_vec4_store && g.P == 4 && (g.stride == 2 || spec_dil == 1) &&
                       g.wo % 4 == 0 && vo.off % 4 == 0 && vo.cs % 4 == 0 && vo.ns % 4 == 0;
       const Kernel& k = ctx.kernels().get(
-          engine_shaders()["conv2d_conv"], 4,
-          {g.k, g.stride, spec_dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0, lanes}, 0b0011);
+          engine_shaders()["conv2d_conv"], 6,
+          {g.k, g.stride, spec_dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0, lanes}, 0b110011);
       struct {
         uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
         uint32_t ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
@@ -199,7 +199,13 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
            g.n_inv,
            slots,
            uint32_t(g.dil)};
-      rec.dispatch(k, {in_texels4(px), in_texels4(pw), in(bb), out(d)}, pc, grid.x, grid.y, nb);
+      // Bindings 4 and 5: d as texels where ACCUM reads them (RGBA32F with VEC4_STORE, else
+      // R32F), the packed weights where the shader does not read them.
+      rec.dispatch(
+          k,
+          {in_texels4(px), in_texels4(pw), in(bb), out(d),
+           acc && v4 ? in_texels4(d) : in_texels4(pw), acc && !v4 ? in_texels(d) : in_texels(pw)},
+          pc, grid.x, grid.y, nb);
     }
   }
 }
