@@ -52,9 +52,9 @@ void launch(Recorder& rec, const char* op, const Tensor& a, float alpha, const T
                1.0f / float(std::max<int64_t>(1, s.hw())),
                1.0f / float(std::max(1, s.c))};
     const Kernel& k =
-        ctx.kernels().get(engine_shaders()["axpby"], 3, {accumulate ? 1 : 0, flat ? 1 : 0}, 0b011);
+        ctx.kernels().get(engine_shaders()["axpby"], 4, {accumulate ? 1 : 0, flat ? 1 : 0}, 0b1011);
     // FLAT: all planes' pixels in one range; else workgroups of a plane's pixels x planes.
-    rec.dispatch(k, {in_texels(as), in_texels(bs), out(ys)}, pc,
+    rec.dispatch(k, {in_texels(as), in_texels(bs), out(ys), in_texels(accumulate ? ys : as)}, pc,
                  groups(flat ? total : uint64_t(s.hw()), 256), flat ? 1u : uint32_t(cnt * s.c));
   });
 }

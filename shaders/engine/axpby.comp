@@ -15,6 +15,9 @@ layout(constant_id = 1) const bool FLAT = false;
 TEXELS(0, A)
 TEXELS(1, B)
 TENSOR_BUFFER(2, Y)
+// Y again as R32F texels, for ACCUM's reads (a gather instead of a per-lane loop; each
+// invocation reads its own element before it writes it). Any texels without ACCUM.
+TEXELS(3, YR)
 layout(push_constant) uniform PC {
   uint a_off, b_off, y_off;
   uint n, c, hw;
@@ -46,5 +49,5 @@ void main() {
   const float v =
       pc.mode == 1u ? pc.alpha * a * b : pc.alpha * a + (pc.beta != 0.0 ? pc.beta * b : 0.0);
   const uint yi = pc.y_off + n * pc.y_ns + c * pc.y_cs + p;
-  Y[yi] = ACCUM ? Y[yi] + v : v;
+  Y[yi] = ACCUM ? FETCH1(YR, yi) + v : v;
 }

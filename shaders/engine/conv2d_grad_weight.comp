@@ -52,6 +52,11 @@ TEXELS(0, XP)
 TEXELS(1, GP)
 TENSOR_BUFFER(2, Part)  // per-chunk partial sums, or dW when DIRECT
 TENSOR_BUFFER(3, DB)    // DIRECT only
+// dW and dB again as R32F texels, for DIRECT's accumulating reads (a gather instead of a
+// storage load's per-lane loop; each entry is read by the lane that then writes it). Any
+// texels where nothing reads them.
+TEXELS(4, PartR)
+TEXELS(5, DBR)
 layout(push_constant) uniform PC {
   uint xp_off8, gp_off8, part_off;
   uint ncb_x, cb0, hp, wp, ncb_g, ho, wpg, wo;  // x packed: ncb_x blocks from block cb0
@@ -247,7 +252,7 @@ void main() {
       }
       if (lane < 8u && co < cout && ci < cin) {
         const uint e = pbase + ((co * cin + ci) * uint(K) + ky + uint(r)) * uint(K) + uint(kx);
-        Part[e] = DIRECT && accumulate ? Part[e] + mine : mine;
+        Part[e] = DIRECT && accumulate ? FETCH1(PartR, e) + mine : mine;
       }
     }
   if (do_bias)
@@ -264,7 +269,7 @@ void main() {
     const uint co = (ob + uint(h)) * 8u + lane;
     if (lane < 8u && co < cout) {
       if (DIRECT)
-        DB[db_off + co] = accumulate ? DB[db_off + co] + mine : mine;
+        DB[db_off + co] = accumulate ? FETCH1(DBR, db_off + co) + mine : mine;
       else
         Part[pbase + n_w + co] = mine;
     }

@@ -177,10 +177,10 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
   // The shader's OB: output blocks a workgroup (2 where there are two or more).
   const uint32_t ob = t.grad_weight_blocks() == 2 && g.ncb_g >= 2 ? 2 : 1;
   const Kernel& k1 =
-      ctx.kernels().get(engine_shaders()["conv2d_grad_weight"], 4,
+      ctx.kernels().get(engine_shaders()["conv2d_grad_weight"], 6,
                         {ep.k, ep.stride, ep.dilation, g.x.P, flat ? 1 : 0, direct ? 1 : 0,
                          flat ? q : 1, no, ni, all_rows ? 1 : 0, stacked ? 1 : 0, t.lanes, int(ob)},
-                        0b0011);
+                        0b110011);
   uint32_t chunk0 = 0;
   for (int n0 = 0; n0 < x.n(); n0 += g.x.n) {
     const int cnt = std::min(g.x.n, x.n() - n0);
@@ -231,8 +231,13 @@ void grad_weight_blocked(Recorder& rec, const char* op, const Tensor& dy, const 
            1.0f / float(ys.h),
            accumulate ? 1u : 0u,
            bind_offset(ctx, db)};
-      rec.dispatch(k1, {in_texels4(px), in_texels4(pg), out(direct ? dw : part), out(db)}, pc,
-                   chunks, (g.ncb_g + ob - 1) / ob * nc, all_rows ? 1u : uint32_t(ep.k));
+      // Bindings 4 and 5: dW and dB as texels where DIRECT accumulates into them (else dB,
+      // unread: a small binding that never needs the storage variant).
+      const bool reads = direct && accumulate;
+      rec.dispatch(k1,
+                   {in_texels4(px), in_texels4(pg), out(direct ? dw : part), out(db),
+                    in_texels(reads ? dw : db), in_texels(db)},
+                   pc, chunks, (g.ncb_g + ob - 1) / ob * nc, all_rows ? 1u : uint32_t(ep.k));
     }
     chunk0 += chunks;
   }
