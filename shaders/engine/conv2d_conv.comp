@@ -50,7 +50,7 @@ layout(constant_id = 8) const int CU = 8;
 // lavapipe a texel fetch is a vector gather, while a storage-buffer load is a per-lane loop.
 TEXELS(0, XP)
 TEXELS(1, WP)
-TENSOR_BUFFER_RO(2, Bs)
+TEXELS(2, Bs)  // R32F: the bias (or anything, unread, without one)
 TENSOR_BUFFER(3, Y)
 // Y again as texels, for ACCUM's reads: RGBA32F (YR, VEC4_STORE) and R32F (YR1, the other
 // stores). On lavapipe a texel fetch is a vector gather and a storage load a per-lane loop
@@ -186,7 +186,7 @@ void main() {
   [[unroll]] for (int ch = 0; ch < 8 * M; ++ch) {
     const uint co = ob * uint(8 * M) + uint(ch);
     if (co >= cout || !live) continue;
-    const float bias = has_bias ? Bs[b_off + ob0 * uint(8 * M) + co] : 0.0;
+    const float bias = has_bias ? FETCH1(Bs, b_off + ob0 * uint(8 * M) + co) : 0.0;
     [[unroll]] for (int r = 0; r < R; ++r) {
       const uint oy = oy0 + uint(r) * RSTEP;
       if (oy >= ho) continue;

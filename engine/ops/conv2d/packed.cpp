@@ -172,7 +172,7 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
                       g.wo % 4 == 0 && vo.off % 4 == 0 && vo.cs % 4 == 0 && vo.ns % 4 == 0;
       const Kernel& k = ctx.kernels().get(
           engine_shaders()["conv2d_conv"], 6,
-          {g.k, g.stride, spec_dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0, lanes}, 0b110011);
+          {g.k, g.stride, spec_dil, g.P, g.M, g.R, acc, nch, cu, v4 ? 1 : 0, lanes}, 0b110111);
       struct {
         uint32_t xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
         uint32_t ncb, w_ncb, cb0, ob0, hp, wp, cout, ho, wo, nby;
@@ -203,7 +203,7 @@ void run_packed_slice(Recorder& rec, const char* op, const Packed& g, const Tens
       // R32F), the packed weights where the shader does not read them.
       rec.dispatch(
           k,
-          {in_texels4(px), in_texels4(pw), in(bb), out(d),
+          {in_texels4(px), in_texels4(pw), in_texels(bb), out(d),
            acc && v4 ? in_texels4(d) : in_texels4(pw), acc && !v4 ? in_texels(d) : in_texels(pw)},
           pc, grid.x, grid.y, nb);
     }
