@@ -23,7 +23,7 @@ layout(push_constant) uniform PC {
   uint n, c, hw;
   uint a_cs, a_ns, b_cs, b_ns, y_cs, y_ns;
   uint b_channels, mode, total;  // total: FLAT's elements (n c hw < 2^24)
-  float alpha, beta, inv_hw, inv_c;  // inv_*: 1 / hw, 1 / c for FLAT's divisions
+  float alpha, beta, inv_hw, inv_c;  // inv_*: 1 / hw, 1 / c for the divisions (div_small)
 } pc;
 
 // Without FLAT, workgroup (x, y): 256 pixels of plane y = n * c + channel (a 2-D grid: a
@@ -40,7 +40,7 @@ void main() {
   } else {
     p = gl_WorkGroupID.x * 256u + gl_LocalInvocationID.x;
     if (p >= pc.hw) return;
-    n = gl_WorkGroupID.y / pc.c;
+    n = div_small(gl_WorkGroupID.y, pc.c, pc.inv_c);
     c = gl_WorkGroupID.y - n * pc.c;
   }
   const uint bc = pc.b_channels == 1u ? 0u : c;

@@ -17,7 +17,7 @@ bool element(out uint n, out uint ch, out uint p) {
   }
   p = gl_GlobalInvocationID.x;
   if (p >= pc.hw) return false;
-  n = gl_GlobalInvocationID.y / pc.c;
+  n = div_small(gl_GlobalInvocationID.y, pc.c, pc.inv_c);
   ch = gl_GlobalInvocationID.y - n * pc.c;
   return true;
 }
