@@ -234,23 +234,30 @@ void main() {
 
   // Butterfly over the lanes (fixed order); lane l < 8 keeps entry i == l, and one store a
   // (kx, o) writes all 8 (a storage-buffer store costs a per-lane loop however many lanes
-  // are active: 8x fewer stores than one per entry).
+  // are active: 8x fewer stores than one per entry). With 16 lanes, lanes 8-15 keep output
+  // channel o + 1's entry i == l - 8, so one store writes 16 entries (half the stores).
+  const int OSTEP = LANES == 16 ? 2 : 1;
+  const uint li = lane & 7u, hi = LANES == 16 ? lane >> 3 : 0u;
   const uint pbase = part_off + chunk * n_entries;
-  const uint ci = (cb0 + cb) * 8u + lane;
+  const uint ci = (cb0 + cb) * 8u + li;
   [[unroll]] for (int r = 0; r < KR; ++r)
   [[unroll]] for (int kx = 0; kx < K; ++kx)
-    [[unroll]] for (int o = 0; o < NOW; ++o) {
-      const uint co = ob * 8u + uint(o);
+    [[unroll]] for (int o = 0; o < NOW; o += OSTEP) {
       float mine = 0.0;
-      [[unroll]] for (int i = 0; i < NI; ++i) {
-        float v = acc[r][kx][o][i];
-        v += subgroupShuffleXor(v, 1u);
-        v += subgroupShuffleXor(v, 2u);
-        v += subgroupShuffleXor(v, 4u);
-        if (LANES == 16) v += subgroupShuffleXor(v, 8u);
-        mine = lane == uint(i) ? v : mine;
+      [[unroll]] for (int h2 = 0; h2 < OSTEP; ++h2) {
+        if (o + h2 >= NOW) continue;
+        [[unroll]] for (int i = 0; i < NI; ++i) {
+          float v = acc[r][kx][o + h2][i];
+          v += subgroupShuffleXor(v, 1u);
+          v += subgroupShuffleXor(v, 2u);
+          v += subgroupShuffleXor(v, 4u);
+          if (LANES == 16) v += subgroupShuffleXor(v, 8u);
+          mine = lane == uint(h2 * 8 + i) ? v : mine;
+        }
       }
-      if (lane < 8u && co < cout && ci < cin) {
+      const uint co = ob * 8u + uint(o) + hi;
+      const bool mine_exists = LANES == 16 ? uint(o) + hi < uint(NOW) : lane < 8u;
+      if (mine_exists && co < cout && ci < cin) {
         const uint e = pbase + ((co * cin + ci) * uint(K) + ky + uint(r)) * uint(K) + uint(kx);
         Part[e] = DIRECT && accumulate ? FETCH1(PartR, e) + mine : mine;
       }
