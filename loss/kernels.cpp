@@ -254,8 +254,9 @@ struct CensusBackwardPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t s_off, s_ns, norm_off, gloss_off;
   uint32_t ga_off, ga_cs, ga_ns, gb_off, gb_cs, gb_ns;
-  uint32_t half_n, h, w, flags;
+  uint32_t half_n, h, w, flags, tiles_x;
 };
+constexpr int kCensusBackwardPx = 4;  // pixels a row an invocation (the shader's PX)
 
 void census_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Tensor& saved,
                      int half_batch, const Tensor& norm, const Tensor& grad_loss,
@@ -299,11 +300,12 @@ void census_backward(Recorder& rec, const Tensor& a, const Tensor& b, const Tens
                       uint32_t(half_batch),
                       uint32_t(s.h),
                       uint32_t(s.w),
-                      flags};
+                      flags,
+                      uint32_t((s.w + kCensusBackwardPx - 1) / kCensusBackwardPx)};
   rec.dispatch(
       ctx.kernels().get(loss_shaders()["loss_census_backward"], 7, {}, 0b0000111),
       {in_texels(a), in_texels(b), in_texels(saved), in(norm), in(grad_loss), out(ga), out(gb)}, pc,
-      groups(uint64_t(s.n) * s.hw(), kLocal));
+      groups(uint64_t(s.n) * s.h * pc.tiles_x, kLocal));
 }
 
 // ---------------------------------------------------------------- smoothness
