@@ -2,15 +2,20 @@
 
 #include <fmt/format.h>
 
+#include "engine/ops/grid.h"
 #include "engine/ops/op_util.h"
 #include "engine/runtime/kernel.h"
 
 namespace occ::ops {
 namespace {
 
-// Pixels per invocation along x and channels per invocation (backward); see the shaders.
+// Pixels per invocation along x (forward); see the shaders.
 constexpr int kPx = 4;
-constexpr int kCb = 8;
+// The backward's pixels and channels an invocation: 8 x 16 where a row has 8 pixels or
+// more (fewer gathers an output: 1.5x faster than 4 x 8 at 32 x 32 and 40 x 40), 4 x 16
+// on the narrow maps (an 8-pixel tile would compute 4-6 columns past a 2- or 4-pixel row).
+constexpr int kCb = 16;
+int backward_px(int w) { return w >= 8 ? 8 : 4; }
 
 struct ForwardPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns, y_off, y_cs, y_ns;
@@ -21,7 +26,7 @@ struct BackwardPC {
   uint32_t g_off, g_cs, g_ns, y_off, y_cs, y_ns;
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns;
   uint32_t da_off, da_cs, da_ns, db_off, db_cs, db_ns;
-  uint32_t c, h, w, lrelu, tiles_x, accumulate, cblocks;
+  uint32_t c, h, w, lrelu, tiles_x, accumulate, cblocks, n;
 };
 
 void check_features(const char* op, const Tensor& fa, const Tensor& fb, int radius) {
@@ -95,7 +100,8 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
   const Tensor& tb = dfb.defined() ? dfb : dfa;
   auto g = view_pc(ctx, dy), vy = view_pc(ctx, ty), a = view_pc(ctx, fa), b = view_pc(ctx, fb);
   auto da = view_pc(ctx, ta), db = view_pc(ctx, tb);
-  const uint32_t tiles_x = uint32_t((fa.w() + kPx - 1) / kPx);
+  const int px = backward_px(fa.w());
+  const uint32_t tiles_x = uint32_t((fa.w() + px - 1) / px);
   BackwardPC pc{g.off,
                 g.cs,
                 g.ns,
@@ -120,16 +126,19 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
                 lrelu ? 1u : 0u,
                 tiles_x,
                 accumulate ? 1u : 0u,
-                uint32_t((fa.c() + kCb - 1) / kCb)};
+                uint32_t((fa.c() + kCb - 1) / kCb),
+                uint32_t(fa.n())};
+  // One flat range of (sample, channel block, tile) invocations, folded into x and z.
+  const FoldedGroups fg = folded_groups(uint64_t(fa.n()) * fa.h() * tiles_x * pc.cblocks, 64);
   for (int target = 0; target < 2; ++target) {
     if (!(target == 0 ? dfa : dfb).defined()) continue;
     rec.add_flops(volume_flops(fa, radius));
     const Kernel& k = ctx.kernels().get(engine_shaders()["correlation_backward"], 6,
-                                        {radius, kPx, kCb, target}, 0b001111);
+                                        {radius, px, kCb, target}, 0b001111);
     rec.dispatch(k,
                  {in_texels(dy), in_texels(ty), in_texels(fa), in_texels(fb),
                   Access{ta, target == 0}, Access{tb, target == 1}},
-                 pc, groups(uint64_t(fa.h()) * tiles_x * pc.cblocks, 64), 1, uint32_t(fa.n()));
+                 pc, fg.x, 1, fg.z);
   }
 }
 

@@ -8,9 +8,9 @@
 // a row times CB channels of one target (a specialization constant; one dispatch each). Per
 // displacement row it loads the PX x (2R+1) gradients once and then, per channel, one span
 // of PX + 2R feature values. Loop work per invocation: (2R+1) * CB iterations (inner loops
-// unrolled), far below the 65,535 limit. The invocations of a sample take (tile, channel
-// block) pairs in one flat range, tiles fastest, so that a small map's few tiles still fill
-// the workgroups (lavapipe runs a workgroup's idle lanes at full cost).
+// unrolled), far below the 65,535 limit. The invocations take (sample, channel block, tile)
+// in one flat range (engine/ops/grid.h's folding), tiles fastest, so that a small map's few
+// tiles still fill the workgroups (lavapipe runs a workgroup's idle lanes at full cost).
 #include "common.glsl"
 layout(local_size_x = 64) in;
 layout(constant_id = 0) const int R = 4;
@@ -33,14 +33,15 @@ layout(push_constant) uniform PC {
   uint da_off, da_cs, da_ns, db_off, db_cs, db_ns;
   uint c, h, w, lrelu, tiles_x;
   uint accumulate, cblocks;  // cblocks: channel blocks of CB (ceil(c / CB))
+  uint n;  // samples
 } pc;
 
 void main() {
-  const uint tiles = pc.h * pc.tiles_x;
-  const uint e = gl_GlobalInvocationID.x;
-  const uint cblock = e / tiles, t = e - cblock * tiles;
-  const uint n = gl_GlobalInvocationID.z;
-  if (cblock >= pc.cblocks) return;
+  const uint tiles = pc.h * pc.tiles_x, per_sample = tiles * pc.cblocks;
+  const uint e = gl_GlobalInvocationID.x + gl_GlobalInvocationID.z * gl_NumWorkGroups.x * 64u;
+  const uint n = e / per_sample, r = e - n * per_sample;
+  const uint cblock = r / tiles, t = r - cblock * tiles;
+  if (n >= pc.n) return;
   const int W = int(pc.w), H = int(pc.h);
   const int py = int(t / pc.tiles_x);
   const int px0 = int(t - uint(py) * pc.tiles_x) * PX;
