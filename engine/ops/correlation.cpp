@@ -9,13 +9,18 @@
 namespace occ::ops {
 namespace {
 
-// Pixels per invocation along x (forward); see the shaders.
-constexpr int kPx = 4;
+// Pixels per invocation along x (forward; see the shader): 8 where a row has 8 pixels or
+// more (a third fewer gathers an output: 1.2x faster at 40 x 40 and 80 x 80), else 4.
+int forward_px(int w) {
+  return w >= 8 ? 8 : 4;
+}
 // The backward's pixels and channels an invocation: 8 x 16 where a row has 8 pixels or
 // more (fewer gathers an output: 1.5x faster than 4 x 8 at 32 x 32 and 40 x 40), 4 x 16
 // on the narrow maps (an 8-pixel tile would compute 4-6 columns past a 2- or 4-pixel row).
 constexpr int kCb = 16;
-int backward_px(int w) { return w >= 8 ? 8 : 4; }
+int backward_px(int w) {
+  return w >= 8 ? 8 : 4;
+}
 
 struct ForwardPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns, y_off, y_cs, y_ns;
@@ -58,7 +63,8 @@ void correlation_forward(Recorder& rec, const Tensor& fa, const Tensor& fb, cons
   Context& ctx = rec.context();
   rec.add_flops(volume_flops(fa, radius));
   auto a = view_pc(ctx, fa), b = view_pc(ctx, fb), o = view_pc(ctx, y);
-  const uint32_t tiles_x = uint32_t((fa.w() + kPx - 1) / kPx);
+  const int px = forward_px(fa.w());
+  const uint32_t tiles_x = uint32_t((fa.w() + px - 1) / px);
   ForwardPC pc{a.off,
                a.cs,
                a.ns,
@@ -74,7 +80,7 @@ void correlation_forward(Recorder& rec, const Tensor& fa, const Tensor& fb, cons
                lrelu ? 1u : 0u,
                tiles_x};
   const Kernel& k =
-      ctx.kernels().get(engine_shaders()["correlation_forward"], 3, {radius, kPx}, 0b011);
+      ctx.kernels().get(engine_shaders()["correlation_forward"], 3, {radius, px}, 0b011);
   rec.dispatch(k, {in_texels(fa), in_texels(fb), out(y)}, pc,
                groups(uint64_t(fa.h()) * tiles_x, 64), uint32_t(2 * radius + 1), uint32_t(fa.n()));
 }
