@@ -9,18 +9,14 @@
 namespace occ::ops {
 namespace {
 
-// Pixels per invocation along x (forward; see the shader): 8 where a row has 8 pixels or
-// more (a third fewer gathers an output: 1.2x faster at 40 x 40 and 80 x 80), else 4.
-int forward_px(int w) {
+// Pixels of a row an invocation takes, forward and backward (see the shaders): 8 where a
+// row has 8 or more (wider tiles share more gathers; docs/BENCH.md), else 4 (an 8-pixel
+// tile would compute 4-6 columns past a 2- or 4-pixel row).
+int tile_px(int w) {
   return w >= 8 ? 8 : 4;
 }
-// The backward's pixels and channels an invocation: 8 x 16 where a row has 8 pixels or
-// more (fewer gathers an output: 1.5x faster than 4 x 8 at 32 x 32 and 40 x 40), 4 x 16
-// on the narrow maps (an 8-pixel tile would compute 4-6 columns past a 2- or 4-pixel row).
+// Channels an invocation of the backward takes.
 constexpr int kCb = 16;
-int backward_px(int w) {
-  return w >= 8 ? 8 : 4;
-}
 
 struct ForwardPC {
   uint32_t a_off, a_cs, a_ns, b_off, b_cs, b_ns, y_off, y_cs, y_ns;
@@ -63,7 +59,7 @@ void correlation_forward(Recorder& rec, const Tensor& fa, const Tensor& fb, cons
   Context& ctx = rec.context();
   rec.add_flops(volume_flops(fa, radius));
   auto a = view_pc(ctx, fa), b = view_pc(ctx, fb), o = view_pc(ctx, y);
-  const int px = forward_px(fa.w());
+  const int px = tile_px(fa.w());
   const uint32_t tiles_x = uint32_t((fa.w() + px - 1) / px);
   ForwardPC pc{a.off,
                a.cs,
@@ -106,7 +102,7 @@ void correlation_backward(Recorder& rec, const Tensor& dy, const Tensor& y, cons
   const Tensor& tb = dfb.defined() ? dfb : dfa;
   auto g = view_pc(ctx, dy), vy = view_pc(ctx, ty), a = view_pc(ctx, fa), b = view_pc(ctx, fb);
   auto da = view_pc(ctx, ta), db = view_pc(ctx, tb);
-  const int px = backward_px(fa.w());
+  const int px = tile_px(fa.w());
   const uint32_t tiles_x = uint32_t((fa.w() + px - 1) / px);
   BackwardPC pc{g.off,
                 g.cs,

@@ -53,15 +53,14 @@ TEXELS(1, WP)
 TEXELS(2, Bs)  // R32F: the bias (or anything, unread, without one)
 TENSOR_BUFFER(3, Y)
 // Y again as texels, for ACCUM's reads: RGBA32F (YR, VEC4_STORE) and R32F (YR1, the other
-// stores). On lavapipe a texel fetch is a vector gather and a storage load a per-lane loop
-// (the ACCUM reads through Y took a tenth of a lite step's conv time). Each invocation
-// reads its own outputs before it writes them, and no other invocation touches them. The
-// host binds any texels where the shader does not read them.
+// stores). On lavapipe a texel fetch is a vector gather and a storage load a per-lane loop.
+// Each invocation reads its own outputs before it writes them, and no other invocation
+// touches them. The host binds any texels where the shader does not read them.
 TEXELS(4, YR)
 TEXELS(5, YR1)
 // VEC4_STORE (P = 4 consecutive pixels a lane, every Y offset and stride a multiple of 4):
-// a row's 4 outputs go out as one vec4 store (Y4 aliases Y): on lavapipe a storage store
-// is a per-lane loop whatever its width, so 4x fewer of them.
+// a row's 4 outputs go out as one store of two 64-bit words (Y4 aliases Y): on lavapipe a
+// storage store is a per-lane loop over its components, so fewer loops and components.
 layout(constant_id = 9) const bool VEC4_STORE = false;
 layout(constant_id = 10) const int LANES = 8;
 // Output blocks of 8 channels one lane's weight load covers (2 with 16 lanes and M >= 2).
