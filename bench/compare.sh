@@ -9,7 +9,8 @@
 # python3-torch), THREADS (default nproc), STEPS (timed steps of each side, default 5), WARMUP
 # (untimed steps first, default 2; occflow's first compiles its pipelines),
 # RANKS (default 1; N > 1 runs occflow's side as N data-parallel ranks under mpirun, each
-# with THREADS / N lavapipe threads and batch / N, `bench train --mpi`; docs/BENCH.md),
+# with THREADS / N lavapipe threads (0 where that is one: no worker threads) and batch / N,
+# `bench train --mpi`; docs/BENCH.md),
 # OUT (folder for the JSON files, default bench/out), ROUNDS (default 2: occflow, PyTorch,
 # occflow, PyTorch, ...; this machine's speed drifts within minutes, so the two sides are
 # interleaved and each side's median over the rounds is compared, with every round's ratio).
@@ -59,6 +60,9 @@ if [ "$RANKS" -gt 1 ]; then
     exit 2
   fi
   per=$((THREADS / RANKS)); [ "$per" -ge 1 ] || per=1
+  # One core a rank: no lavapipe worker threads, each rank's own thread runs its dispatches
+  # (as `occflow train` under mpirun does; docs/TRAINING.md).
+  [ "$per" -eq 1 ] && per=0
   occ_launch=(env OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
     mpirun --oversubscribe --bind-to none -np "$RANKS" -x LP_NUM_THREADS="$per" "$OCCFLOW")
   occ_mpi=(--mpi)

@@ -147,6 +147,8 @@ class MpiWorld final : public Communicator {
 
   // Completes a request, sleeping between tests (MPI's own blocking waits spin on a core
   // the other ranks' devices need). After a stop request it waits grace_seconds_ more.
+  // Open MPI moves a large message only inside MPI calls, a fragment at a time, so the
+  // pauses stay short: long ones stretched the gradient sum (docs/BENCH.md).
   void wait(MPI_Request& req, const char* what) {
     auto pause = std::chrono::microseconds(20);
     bool stopping = false;
@@ -166,7 +168,7 @@ class MpiWorld final : public Communicator {
             "have died; mpirun names it)",
             what, grace_seconds_));
       std::this_thread::sleep_for(pause);
-      pause = std::min(pause * 2, std::chrono::microseconds(1000));
+      pause = std::min(pause * 2, std::chrono::microseconds(50));
     }
   }
 

@@ -49,7 +49,9 @@ void share_cores(const dist::Communicator& comm) {
   if (comm.local_size() <= 1 || std::getenv("LP_NUM_THREADS")) return;
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
   const unsigned each = std::max(1u, cores / unsigned(comm.local_size()));
-  setenv("LP_NUM_THREADS", std::to_string(each).c_str(), 0);
+  // One core a rank: no worker threads (0), so each dispatch runs on the rank's own
+  // submitting thread instead of waking a worker and waiting for it (docs/BENCH.md).
+  setenv("LP_NUM_THREADS", std::to_string(each == 1 ? 0 : each).c_str(), 0);
 }
 
 std::string stop_timeout_warning() {

@@ -19,7 +19,8 @@ std::string config_mismatch(dist::Communicator& comm, const TrainConfig& cfg);
 std::string device_for_rank(const std::string& device, const dist::Communicator& comm);
 
 // On a CPU driver the ranks of a node share its cores: LP_NUM_THREADS (lavapipe's thread
-// count) becomes cores / local ranks unless the user set it. Before any Vulkan instance.
+// count) becomes cores / local ranks, or 0 (no worker threads) where that is one core,
+// unless the user set it. Before any Vulkan instance.
 void share_cores(const dist::Communicator& comm);
 
 // A warning when mpirun would kill the ranks before they can write the final checkpoint
