@@ -61,10 +61,12 @@ if [ "$RANKS" -gt 1 ]; then
   fi
   per=$((THREADS / RANKS)); [ "$per" -ge 1 ] || per=1
   # One core a rank: no lavapipe worker threads, each rank's own thread runs its dispatches
-  # (as `occflow train` under mpirun does; docs/TRAINING.md).
-  [ "$per" -eq 1 ] && per=0
+  # (as `occflow train` under mpirun does; docs/TRAINING.md), and each rank bound to its
+  # core (Open MPI's default for 2 ranks; a rank of several threads is left unbound).
+  bind=none
+  if [ "$per" -eq 1 ]; then per=0; bind=core; fi
   occ_launch=(env OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
-    mpirun --oversubscribe --bind-to none -np "$RANKS" -x LP_NUM_THREADS="$per" "$OCCFLOW")
+    mpirun --oversubscribe --bind-to "$bind" -np "$RANKS" -x LP_NUM_THREADS="$per" "$OCCFLOW")
   occ_mpi=(--mpi)
 fi
 
