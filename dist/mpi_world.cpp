@@ -62,7 +62,8 @@ class MpiWorld final : public Communicator {
       recv_counts[r] = count(mine);
       recv_displs[r] = count(r * mine);
     }
-    std::vector<float> slices(P * mine);
+    slices_.resize(P * mine);
+    std::vector<float>& slices = slices_;
     MPI_Request req;
     check(MPI_Ialltoallv(data.data(), send_counts.data(), send_displs.data(), MPI_FLOAT,
                          slices.data(), recv_counts.data(), recv_displs.data(), MPI_FLOAT,
@@ -70,7 +71,8 @@ class MpiWorld final : public Communicator {
           "MPI_Ialltoallv");
     wait(req, "the gradient sum");
     // The fixed order: rank 0's slice, plus rank 1's, plus rank 2's, ...
-    std::vector<float> sum(slices.begin(), slices.begin() + long(mine));
+    std::vector<float>& sum = sum_;
+    sum.assign(slices.begin(), slices.begin() + long(mine));
     for (size_t r = 1; r < P; ++r)
       for (size_t i = 0; i < mine; ++i) sum[i] += slices[r * mine + i];
     std::vector<int> counts(P), displs(P);
@@ -174,6 +176,9 @@ class MpiWorld final : public Communicator {
 
   int rank_ = 0, size_ = 1, local_rank_ = 0, local_size_ = 1;
   MPI_Comm node_ = MPI_COMM_NULL;
+  // The gradient sum's buffers, kept from call to call (fresh megabytes each step paid
+  // their page faults every time).
+  std::vector<float> slices_, sum_;
 };
 
 }  // namespace

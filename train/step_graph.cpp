@@ -115,9 +115,11 @@ StepResult StepGraph::run_distributed() {
   GlobalLoss l = exchange_batch_sums(comm_, *g_, sums_, stage_.lambdas);
   g_->run_backward();
   Context& ctx = g_->context();
-  std::vector<float> grads = download(ctx, g_->all_grads());
-  comm_.sum_in_rank_order(grads);
-  occ::upload(ctx, g_->all_grads(), grads);
+  const Tensor grads = g_->all_grads();
+  host_grads_.resize(size_t(grads.numel()));
+  download(ctx, grads, host_grads_.data());
+  comm_.sum_in_rank_order(host_grads_);
+  occ::upload(ctx, grads, host_grads_.data());
   g_->run_update();
   StepResult r;
   r.photo = float(l.photo);

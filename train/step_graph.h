@@ -4,6 +4,7 @@
 // once per stage (its switches change the graph), replayed every step.
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "data/loader.h"
 #include "dist/communicator.h"
@@ -52,6 +53,9 @@ class StepGraph {
   int n_, h_, w_, rh_, rw_;
   bool has_inpaint_ = false, has_multiscale_ = false;
   bool has_in_frame_ = false;
+  // The gradients on the host for the ranks' sum, kept from step to step: a fresh vector
+  // of megabytes each step paid its page faults every time (docs/BENCH.md).
+  std::vector<float> host_grads_;
 };
 
 // Copies parameters and Adam moments (and the Adam step) by name between graphs.
