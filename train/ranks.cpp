@@ -54,6 +54,16 @@ void share_cores(const dist::Communicator& comm) {
   setenv("LP_NUM_THREADS", std::to_string(each == 1 ? 0 : each).c_str(), 0);
 }
 
+std::string rank_layout_hint(const std::string& device_type, int batch, unsigned cores) {
+  if (device_type != "cpu" || !dist::built_with_mpi() || cores < 2 || batch % int(cores) != 0)
+    return {};
+  return fmt::format(
+      "no GPU here: `mpirun -np {} occflow train ...` trains on one rank a core, faster than one "
+      "process on lavapipe's threads (a lite step 11-17 % faster on a 2-core machine; "
+      "docs/TRAINING.md)",
+      cores);
+}
+
 std::string stop_timeout_warning() {
   if (!std::getenv("OMPI_COMM_WORLD_SIZE")) return {};  // not Open MPI's mpirun
   const char* t = std::getenv("OMPI_MCA_odls_base_sigkill_timeout");

@@ -27,6 +27,11 @@ void share_cores(const dist::Communicator& comm);
 // of a stop (Open MPI's odls_base_sigkill_timeout, 1 s by default); empty when fine.
 std::string stop_timeout_warning();
 
+// For one process training on a CPU device (`device_type` "cpu") in a build with MPI, with
+// a global batch that `cores` ranks split evenly: how to train on one rank a core instead
+// (docs/TRAINING.md); empty otherwise.
+std::string rank_layout_hint(const std::string& device_type, int batch, unsigned cores);
+
 // Runs `body` on every rank; in a data-parallel run the ranks then agree (an error on any
 // rank is thrown on all, naming it). One process: the error propagates as it is.
 template <class F>

@@ -8,6 +8,7 @@
 #include <csignal>
 #include <fstream>
 #include <set>
+#include <thread>
 
 #include "data/loader.h"
 #include "dist/agreement.h"
@@ -205,6 +206,11 @@ TrainSummary run_training(const TrainConfig& cfg, const TrainOptions& opt) {
                cfg.model.preset, train_set->name(), train_set->size(), total,
                comm.distributed() ? fmt::format(" on {} ranks", comm.size()) : std::string(),
                cfg.out_dir);
+  if (!quiet && !comm.distributed())
+    if (const std::string h =
+            rank_layout_hint(ctx->info().type, cfg.batch, std::thread::hardware_concurrency());
+        !h.empty())
+      fmt::print(stderr, "occflow: note: {}\n", h);
   nlohmann::json start_rec = {{"type", "start"},
                               {"step", start},
                               {"total_steps", total},
