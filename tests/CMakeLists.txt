@@ -75,7 +75,7 @@ set_tests_properties(reliability reliability_faults PROPERTIES
   ENVIRONMENT "${OCCFLOW_TEST_ENV}" TIMEOUT 900)
 
 # The suites that run on SwiftShader too (docs/BENCH.md has each one's time there).
-set(OCCFLOW_SWIFTSHADER_AREAS ops loss net train)
+set(OCCFLOW_SWIFTSHADER_AREAS ops loss net train engine)
 # Left to lavapipe (CI time): Model.SwappingFramesSwapsTheFlows takes 48 s there (its convs
 # on the plain kernels: SwiftShader's subgroups of 4 cannot run the packed ones), 12 s on
 # lavapipe; the refinement's finite differences (30 s) and the eight switch combinations
@@ -83,6 +83,9 @@ set(OCCFLOW_SWIFTSHADER_AREAS ops loss net train)
 # without refinement and of the final block still do there.
 set(OCCFLOW_SWIFTSHADER_ARGS_net
     --gtest_filter=-Model.SwappingFramesSwapsTheFlows:ModelGradient.RefinementOnMatchesFiniteDifferences:Switches.AllEightCombinationsRun)
+# Of the engine's tests, the graph mechanics and the optimizer (adam.comp's vector reads and
+# stores on a driver without 64-bit integers).
+set(OCCFLOW_SWIFTSHADER_ARGS_engine --gtest_filter=Graph.*:Adam.*)
 
 
 # The conformance suite once more under the Khronos validation layer: any message fails.
