@@ -63,24 +63,22 @@ class MpiWorld final : public Communicator {
       recv_displs[r] = count(r * mine);
     }
     slices_.resize(P * mine);
-    std::vector<float>& slices = slices_;
     MPI_Request req;
     check(MPI_Ialltoallv(data.data(), send_counts.data(), send_displs.data(), MPI_FLOAT,
-                         slices.data(), recv_counts.data(), recv_displs.data(), MPI_FLOAT,
+                         slices_.data(), recv_counts.data(), recv_displs.data(), MPI_FLOAT,
                          MPI_COMM_WORLD, &req),
           "MPI_Ialltoallv");
     wait(req, "the gradient sum");
     // The fixed order: rank 0's slice, plus rank 1's, plus rank 2's, ...
-    std::vector<float>& sum = sum_;
-    sum.assign(slices.begin(), slices.begin() + long(mine));
+    sum_.assign(slices_.begin(), slices_.begin() + long(mine));
     for (size_t r = 1; r < P; ++r)
-      for (size_t i = 0; i < mine; ++i) sum[i] += slices[r * mine + i];
+      for (size_t i = 0; i < mine; ++i) sum_[i] += slices_[r * mine + i];
     std::vector<int> counts(P), displs(P);
     for (size_t r = 0; r < P; ++r) {
       counts[r] = count(lo(r + 1) - lo(r));
       displs[r] = count(lo(r));
     }
-    check(MPI_Iallgatherv(sum.data(), count(mine), MPI_FLOAT, data.data(), counts.data(),
+    check(MPI_Iallgatherv(sum_.data(), count(mine), MPI_FLOAT, data.data(), counts.data(),
                           displs.data(), MPI_FLOAT, MPI_COMM_WORLD, &req),
           "MPI_Iallgatherv");
     wait(req, "the gradient sum");

@@ -59,8 +59,7 @@ std::string rank_layout_hint(const std::string& device_type, int batch, unsigned
     return {};
   return fmt::format(
       "no GPU here: `mpirun -np {} occflow train ...` trains on one rank a core, faster than one "
-      "process on lavapipe's threads (a lite step 11-17 % faster on a 2-core machine; "
-      "docs/TRAINING.md)",
+      "process on lavapipe's threads (docs/TRAINING.md)",
       cores);
 }
 

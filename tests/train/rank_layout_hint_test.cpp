@@ -10,15 +10,15 @@
 namespace occ::train {
 namespace {
 
-TEST(RankLayoutHint, NamesTheRanksOnACpuDeviceWithMpi) {
+TEST(RankLayoutHint, NamesTheRanksOnACpuDeviceWhereTheBuildHasMpi) {
   const std::string h = rank_layout_hint("cpu", 4, 2);
-  if (!dist::built_with_mpi()) {
-    EXPECT_EQ(h, "");
-    GTEST_SKIP() << "this build has no MPI: the hint is never given";
+  // Without MPI the layout cannot be run, so the hint is never given.
+  EXPECT_EQ(h.empty(), !dist::built_with_mpi()) << h;
+  if (dist::built_with_mpi()) {
+    EXPECT_NE(h.find("mpirun -np 2 occflow train"), std::string::npos) << h;
+    EXPECT_NE(h.find("docs/TRAINING.md"), std::string::npos) << h;
+    EXPECT_NE(rank_layout_hint("cpu", 12, 4).find("mpirun -np 4 "), std::string::npos);
   }
-  EXPECT_NE(h.find("mpirun -np 2 occflow train"), std::string::npos) << h;
-  EXPECT_NE(h.find("docs/TRAINING.md"), std::string::npos) << h;
-  EXPECT_NE(rank_layout_hint("cpu", 12, 4).find("mpirun -np 4 "), std::string::npos);
 }
 
 TEST(RankLayoutHint, SilentWhereTheLayoutDoesNotApply) {
