@@ -157,10 +157,12 @@ std::vector<Case> cases(bool quick) {
       v.push_back(*c);
     }
   }
-  // Widths of 32: the conv kernel's 2 x 4 tile (stride 1 and 2), its packing read by
-  // grad-weight's 2 pixels a lane (a mirror; dy shared with grad-input).
+  // Widths of 32: the conv kernel's rows of 4 pixels (stride 1 and 2; 4 rows a lane from 8
+  // rows up, a last row block partly past the end, 2 rows on smaller maps), its packing
+  // read by grad-weight's 2 pixels a lane (a mirror; dy shared with grad-input).
   v.push_back({{2, 19, 9, 32}, 12, P{3, 1, 1, true}, 1, 0, true, false, 0, 0, 13});
   v.push_back({{2, 5, 9, 64}, 9, P{3, 2, 1, false}, 0, 1, false});
+  v.push_back({{2, 6, 19, 64}, 10, P{3, 2, 1, true}, 1, 0, true});
   // Widths that are multiples of 4 pack 4 pixels a fetch; the same cases 1 pixel a fetch
   // (the path of other widths), a mirror and dy * LReLU'(y) packing among them.
   for (bool pixel : {false, true}) {
