@@ -91,7 +91,10 @@ DEFINE_LOAD8(XP)
 // grow[q]: its row of x and g; live[q] = false zeroes g, a padding lane): products into
 // acc, g into accb. Each of a lane's 8 x 8 x K sums is loaded, updated Q P times and
 // stored (they do not fit in registers), so the larger Q P, the less of that traffic a
-// product; the loop over (kx, o) keeps one output channel's 8 sums in registers.
+// product. The products go one (output, input) channel pair at a time: its K x KR sums in
+// registers while each g and x value of the pieces is read once for all the taps it takes
+// (4 % faster in a step than one output channel's 8 sums a tap, which re-read x a product);
+// a sum's products still go in (q, j) order, so the sums are the same.
 #define PIECES()                                                                             \
   {                                                                                          \
     float g[MAXQ][MAXP][8 * MAXOB];                                                          \
@@ -129,12 +132,12 @@ DEFINE_LOAD8(XP)
         [[unroll]] for (int j = 0; j < P; ++j)                                               \
           [[unroll]] for (int o = 0; o < NOW; ++o) accb[o] += g[q][j][o];                    \
     }                                                                                        \
-    [[unroll]] for (int r = 0; r < KR; ++r)                                                  \
-    [[unroll]] for (int kx = 0; kx < K; ++kx)                                                \
-      [[unroll]] for (int o = 0; o < NOW; ++o)                                               \
-        [[unroll]] for (int q = 0; q < Q; ++q)                                               \
-          [[unroll]] for (int j = 0; j < P; ++j)                                             \
-            [[unroll]] for (int i = 0; i < NI; ++i)                                          \
+    [[unroll]] for (int o = 0; o < NOW; ++o)                                                 \
+    [[unroll]] for (int i = 0; i < NI; ++i)                                                  \
+      [[unroll]] for (int q = 0; q < Q; ++q)                                                 \
+        [[unroll]] for (int j = 0; j < P; ++j)                                               \
+          [[unroll]] for (int r = 0; r < KR; ++r)                                            \
+            [[unroll]] for (int kx = 0; kx < K; ++kx)                                        \
               acc[r][kx][o][i] = fma(g[q][j][o],                                             \
                                      stacked       ? xp[q + r][j + kx][i]                    \
                                      : STRIDE == 1 ? xin[r][q][j + kx][i]                    \
