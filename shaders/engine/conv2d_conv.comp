@@ -65,6 +65,8 @@ layout(constant_id = 9) const bool VEC4_STORE = false;
 layout(constant_id = 10) const int LANES = 8;
 // Output blocks of 8 channels one lane's weight load covers (2 with 16 lanes and M >= 2).
 const int WB = LANES > 8 && M >= 2 ? 2 : 1;
+// The stride-1 body's products input pixel by input pixel (below) at 16 lanes.
+const bool PIXEL_ORDER = LANES > 8;
 layout(std430, set = 0, binding = 3) buffer Y4_buf { u64vec2 Y4[]; };
 layout(push_constant) uniform PC {
   uint xp_off8, wp_off8, b_off, y_off, y_cs, y_ns;
@@ -139,27 +141,39 @@ void main() {
         [[unroll]] for (int mw = 0; mw < M / WB; ++mw)
           load8_WP(wbase + ((cb * uint(K * K) + uint(t)) * uint(M) + uint(mw * WB)) * 8u, wv[t][mw]);
       // One output channel at a time: its R x P accumulators can stay in registers while
-      // all 8 x K x K products of the block go in. Within a channel c, its K x K weights
-      // are shuffled once and each input pixel (t, m) is read once for every product it
-      // takes (5-15 % faster than tap by tap, which re-reads x from the stack a product);
-      // an output's products still go in tap order (ky, kx), so the sums are the same.
+      // all 8 x K x K products of the block go in. PIXEL_ORDER (16 lanes, where it was
+      // measured): within a channel c, its K x K weights are shuffled once and each input
+      // pixel (t, m) is read once for every product it takes (3-15 % faster at 16 lanes than
+      // tap by tap, which re-reads x from the stack a product; at 8 lanes no faster, and its
+      // pipelines take twice as long to build). An output's products go in tap order
+      // (ky, kx) either way, so the sums are the same.
       [[unroll]] for (int mm = 0; mm < M; ++mm) {
 #define CHAN(L)                                                                        \
   if (mm * 8 + L < NCH)                                                                \
   [[unroll]] for (int c = 0; c < CU; ++c) {                                            \
-    float wb[MAXK * MAXK];                                                             \
-    [[unroll]] for (int t = 0; t < K * K; ++t)                                         \
-      wb[t] = subgroupShuffle(wv[t][mm / WB][c], (mm % WB) * 8 + L);                   \
-    [[unroll]] for (int t = 0; t < R + K - 1; ++t)                                     \
-      [[unroll]] for (int m = 0; m < P + K - 1; ++m) {                                 \
-        const float xv = xin[t][m][c];                                                 \
-        [[unroll]] for (int ky = 0; ky < K; ++ky)                                      \
-          [[unroll]] for (int kx = 0; kx < K; ++kx) {                                  \
-            const int r = t - ky, j = m - kx;                                          \
-            if (r >= 0 && r < R && j >= 0 && j < P)                                    \
-              acc[r][j][mm * 8 + L] = fma(xv, wb[ky * K + kx], acc[r][j][mm * 8 + L]); \
-          }                                                                            \
-      }                                                                                \
+    if (PIXEL_ORDER) {                                                                 \
+      float wb[MAXK * MAXK];                                                           \
+      [[unroll]] for (int t = 0; t < K * K; ++t)                                       \
+        wb[t] = subgroupShuffle(wv[t][mm / WB][c], (mm % WB) * 8 + L);                 \
+      [[unroll]] for (int t = 0; t < R + K - 1; ++t)                                   \
+        [[unroll]] for (int m = 0; m < P + K - 1; ++m) {                               \
+          const float xv = xin[t][m][c];                                               \
+          [[unroll]] for (int ky = 0; ky < K; ++ky)                                    \
+            [[unroll]] for (int kx = 0; kx < K; ++kx) {                                \
+              const int r = t - ky, j = m - kx;                                        \
+              if (r >= 0 && r < R && j >= 0 && j < P)                                  \
+                acc[r][j][mm * 8 + L] = fma(xv, wb[ky * K + kx], acc[r][j][mm * 8 + L]); \
+            }                                                                          \
+        }                                                                              \
+    } else {                                                                           \
+      [[unroll]] for (int ky = 0; ky < K; ++ky)                                        \
+        [[unroll]] for (int kx = 0; kx < K; ++kx) {                                    \
+          const float wb = subgroupShuffle(wv[ky * K + kx][mm / WB][c], (mm % WB) * 8 + L); \
+          [[unroll]] for (int r = 0; r < R; ++r)                                       \
+            [[unroll]] for (int j = 0; j < P; ++j)                                     \
+              acc[r][j][mm * 8 + L] = fma(xin[r + ky][j + kx][c], wb, acc[r][j][mm * 8 + L]); \
+        }                                                                              \
+    }                                                                                  \
   }
         CHAN(0) CHAN(1) CHAN(2) CHAN(3) CHAN(4) CHAN(5) CHAN(6) CHAN(7)
 #undef CHAN

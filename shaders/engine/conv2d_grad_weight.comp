@@ -75,6 +75,8 @@ layout(push_constant) uniform PC {
 #define MAXOB 2
 // Output channels a workgroup: NO of a lone block, else 8 OB.
 const int NOW = OB > 1 ? 8 * OB : NO;
+// The products one (output, input) channel pair at a time (PIECES) at 16 lanes.
+const bool PAIR_ORDER = LANES > 8;
 
 // The 8 floats of block i (texels 2i, 2i + 1).
 #define DEFINE_LOAD8(T)                                             \
@@ -91,10 +93,14 @@ DEFINE_LOAD8(XP)
 // grow[q]: its row of x and g; live[q] = false zeroes g, a padding lane): products into
 // acc, g into accb. Each of a lane's 8 x 8 x K sums is loaded, updated Q P times and
 // stored (they do not fit in registers), so the larger Q P, the less of that traffic a
-// product. The products go one (output, input) channel pair at a time: its K x KR sums in
-// registers while each g and x value of the pieces is read once for all the taps it takes
-// (4 % faster in a step than one output channel's 8 sums a tap, which re-read x a product);
-// a sum's products still go in (q, j) order, so the sums are the same.
+// product. PAIR_ORDER (16 lanes, where it was measured): the products go one (output,
+// input) channel pair at a time, its K x KR sums in registers while each g and x value of
+// the pieces is read once for all the taps it takes (4 % faster in a step than one output
+// channel's 8 sums a tap, which re-read x a product). A sum's products go in (q, j) order
+// either way, so the sums are the same.
+// x of piece q, kernel row r, pixel j, tap kx, input channel i (as PIECES loaded it).
+#define GW_X(q, r, j, kx, i) \
+  (stacked ? xp[q + r][j + kx][i] : STRIDE == 1 ? xin[r][q][j + kx][i] : xs[q][kx][j][i])
 #define PIECES()                                                                             \
   {                                                                                          \
     float g[MAXQ][MAXP][8 * MAXOB];                                                          \
@@ -132,17 +138,23 @@ DEFINE_LOAD8(XP)
         [[unroll]] for (int j = 0; j < P; ++j)                                               \
           [[unroll]] for (int o = 0; o < NOW; ++o) accb[o] += g[q][j][o];                    \
     }                                                                                        \
-    [[unroll]] for (int o = 0; o < NOW; ++o)                                                 \
-    [[unroll]] for (int i = 0; i < NI; ++i)                                                  \
-      [[unroll]] for (int q = 0; q < Q; ++q)                                                 \
-        [[unroll]] for (int j = 0; j < P; ++j)                                               \
-          [[unroll]] for (int r = 0; r < KR; ++r)                                            \
-            [[unroll]] for (int kx = 0; kx < K; ++kx)                                        \
-              acc[r][kx][o][i] = fma(g[q][j][o],                                             \
-                                     stacked       ? xp[q + r][j + kx][i]                    \
-                                     : STRIDE == 1 ? xin[r][q][j + kx][i]                    \
-                                                   : xs[q][kx][j][i],                        \
-                                     acc[r][kx][o][i]);                                      \
+    if (PAIR_ORDER) {                                                                       \
+      [[unroll]] for (int o = 0; o < NOW; ++o)                                              \
+      [[unroll]] for (int i = 0; i < NI; ++i)                                               \
+        [[unroll]] for (int q = 0; q < Q; ++q)                                              \
+          [[unroll]] for (int j = 0; j < P; ++j)                                            \
+            [[unroll]] for (int r = 0; r < KR; ++r)                                         \
+              [[unroll]] for (int kx = 0; kx < K; ++kx)                                     \
+                acc[r][kx][o][i] = fma(g[q][j][o], GW_X(q, r, j, kx, i), acc[r][kx][o][i]); \
+    } else {                                                                                \
+      [[unroll]] for (int r = 0; r < KR; ++r)                                               \
+      [[unroll]] for (int kx = 0; kx < K; ++kx)                                             \
+        [[unroll]] for (int o = 0; o < NOW; ++o)                                            \
+          [[unroll]] for (int q = 0; q < Q; ++q)                                            \
+            [[unroll]] for (int j = 0; j < P; ++j)                                          \
+              [[unroll]] for (int i = 0; i < NI; ++i)                                       \
+                acc[r][kx][o][i] = fma(g[q][j][o], GW_X(q, r, j, kx, i), acc[r][kx][o][i]); \
+    }                                                                                       \
   }
 
 // The packed rows of image n that output row oy reads: x (block cb, kernel row ky), g (block ob).

@@ -134,11 +134,11 @@ Packed sliced(const Packed& g1, int n, const Conv2dTuning& t) {
 }
 
 // Tiles of the conv kernel: R rows x P pixels x 8 M channels a lane. R = 4, P = 2 (M = 2,
-// M = 1 for small cout); rows of 4 pixels (P = 4; R = 4 on maps of 8 rows or more, else 2)
-// where a row's pixels are adjacent, its width a multiple of 4 and its packed rows as wide
-// as the 4 x 2 tile's (so mirrors and grad-input's packed dy keep the columns grad-weight,
-// 2 pixels a lane, reads), unless Conv2dTuning::rows4 is off. Conv2dTuning::tile_{p,r,m}
-// override. Measurements: docs/BENCH.md, "conv2d tiles".
+// M = 1 for small cout); rows of 4 pixels (P = 4; R = 4 at 16 lanes on maps of 8 rows or
+// more, else 2) where a row's pixels are adjacent, its width a multiple of 4 and its
+// packed rows as wide as the 4 x 2 tile's (so mirrors and grad-input's packed dy keep the
+// columns grad-weight, 2 pixels a lane, reads), unless Conv2dTuning::rows4 is off.
+// Conv2dTuning::tile_{p,r,m} override. Measurements: docs/BENCH.md, "conv2d tiles".
 struct Tile {
   int P, R;
 };
@@ -150,9 +150,10 @@ Tile conv_tile(int k, int stride, int dil, int ho, int wo, const Conv2dTuning& t
             plan(k, stride, dil, 1, 1, 8, src_h, src_w, 8, ho, wo, 2, 1, 4).wp;
   }
   // k >= 5 keeps one row: its unrolled body (k*k taps) would take seconds to compile.
-  // Rows of 4 pixels take 4 rows a lane where a map has 8 rows or more (each fetched x pixel
-  // serves more products), 2 on smaller maps (4 rows would leave lanes without work).
-  int r = t.tile_r ? t.tile_r : k >= 5 ? 1 : rows4 ? (ho >= 8 ? 4 : 2) : 4;
+  // Rows of 4 pixels take 4 rows a lane at 16 lanes where a map has 8 rows or more (each
+  // fetched x pixel serves more products; with the kernel's pixel order), else 2 (4 rows
+  // would leave lanes without work on a small map; at 8 lanes no faster, and twice the build).
+  int r = t.tile_r ? t.tile_r : k >= 5 ? 1 : rows4 ? (t.lanes == 16 && ho >= 8 ? 4 : 2) : 4;
   // No more rows than a column of outputs has at that spacing (a dilation near the map's
   // height, or a 2-row map, would otherwise compute rows past the end), unless the tuning
   // keeps the tile's rows (one pipeline fewer).
