@@ -89,6 +89,10 @@ DEFINE_LOAD8(GP)
 DEFINE_LOAD8(XP)
 
 
+// x of piece q, kernel row r, pixel j, tap kx, input channel i (as PIECES loaded it).
+#define GW_X(q, r, j, kx, i) \
+  (stacked ? xp[q + r][j + kx][i] : STRIDE == 1 ? xin[r][q][j + kx][i] : xs[q][kx][j][i])
+
 // One lane's Q pieces of P pixels (piece q: x0 from its column block inv[q]; xrow[q],
 // grow[q]: its row of x and g; live[q] = false zeroes g, a padding lane): products into
 // acc, g into accb. Each of a lane's 8 x 8 x K sums is loaded, updated Q P times and
@@ -98,9 +102,6 @@ DEFINE_LOAD8(XP)
 // the pieces is read once for all the taps it takes (4 % faster in a step than one output
 // channel's 8 sums a tap, which re-read x a product). A sum's products go in (q, j) order
 // either way, so the sums are the same.
-// x of piece q, kernel row r, pixel j, tap kx, input channel i (as PIECES loaded it).
-#define GW_X(q, r, j, kx, i) \
-  (stacked ? xp[q + r][j + kx][i] : STRIDE == 1 ? xin[r][q][j + kx][i] : xs[q][kx][j][i])
 #define PIECES()                                                                             \
   {                                                                                          \
     float g[MAXQ][MAXP][8 * MAXOB];                                                          \
