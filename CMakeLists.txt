@@ -76,7 +76,7 @@ set_source_files_properties(
 occflow_layer(occflow_engine engine occflow_engine_shaders Vulkan::Vulkan fmt::fmt Threads::Threads)
 occflow_layer(occflow_reference reference occflow_engine)
 # The ranks of a distributed run (MPI's world, or one rank in a build without MPI).
-occflow_layer(occflow_dist dist fmt::fmt)
+occflow_layer(occflow_dist dist fmt::fmt Threads::Threads)
 if(MPI_CXX_FOUND)
   target_compile_definitions(occflow_dist PRIVATE OCCFLOW_WITH_MPI=1)
   target_link_libraries(occflow_dist PRIVATE MPI::MPI_CXX)

@@ -8,9 +8,11 @@
 # Environment: OCCFLOW (default build/occflow), PYTHON (default /usr/bin/python3, Debian's
 # python3-torch), THREADS (default nproc), STEPS (timed steps of each side, default 5), WARMUP
 # (untimed steps first, default 2; occflow's first compiles its pipelines),
-# RANKS (default 1; N > 1 runs occflow's side as N data-parallel ranks under mpirun, each
-# with THREADS / N lavapipe threads (0 where that is one: no worker threads) and batch / N,
-# `bench train --mpi`; docs/BENCH.md),
+# RANKS (occflow's data-parallel ranks, each with batch / N and THREADS / N lavapipe threads,
+# 0 where that is one: no worker threads; default auto: THREADS where the batch splits over
+# them, else 1; docs/BENCH.md), LAUNCH (how RANKS > 1 run: threads, the default, as threads
+# of one process, `bench train --ranks N` as `occflow train --ranks N`; or mpirun, N
+# processes under mpirun, `bench train --mpi`),
 # OUT (folder for the JSON files, default bench/out), ROUNDS (default 2: occflow, PyTorch,
 # occflow, PyTorch, ...; this machine's speed drifts within minutes, so the two sides are
 # interleaved and each side's median over the rounds is compared, with every round's ratio).
@@ -24,7 +26,8 @@ STEPS="${STEPS:-5}"
 WARMUP="${WARMUP:-2}"
 OUT="${OUT:-$here/out}"
 ROUNDS="${ROUNDS:-2}"
-RANKS="${RANKS:-1}"
+RANKS="${RANKS:-auto}"
+LAUNCH="${LAUNCH:-threads}"
 ALL_ON="bdw=1,exclude_occlusion=1,inpainting=1,refine=1"
 mkdir -p "$OUT"
 
@@ -52,23 +55,36 @@ if ! "$PYTHON" -c 'import torch, numpy' >/dev/null 2>&1; then
   exit 2
 fi
 
-occ_launch=(env LP_NUM_THREADS="$THREADS" "$OCCFLOW")
-occ_mpi=()
-if [ "$RANKS" -gt 1 ]; then
-  if ! command -v mpirun >/dev/null; then
-    echo "compare.sh: RANKS=$RANKS needs mpirun (Debian's openmpi-bin)" >&2
-    exit 2
+# The occflow side of one configuration, as N ranks (sets occ_launch, occ_ranks, ranks).
+occ_command() {  # batch
+  ranks="$RANKS"
+  if [ "$ranks" = auto ]; then
+    ranks=1
+    if [ "$THREADS" -gt 1 ] && [ $(($1 % THREADS)) -eq 0 ]; then ranks="$THREADS"; fi
   fi
-  per=$((THREADS / RANKS)); [ "$per" -ge 1 ] || per=1
+  occ_launch=(env LP_NUM_THREADS="$THREADS" "$OCCFLOW")
+  occ_ranks=()
+  [ "$ranks" -gt 1 ] || return 0
+  per=$((THREADS / ranks)); [ "$per" -ge 1 ] || per=1
   # One core a rank: no lavapipe worker threads, each rank's own thread runs its dispatches
-  # (as `occflow train` under mpirun does; docs/TRAINING.md), and each rank bound to its
-  # core (Open MPI's default for 2 ranks; a rank of several threads is left unbound).
+  # (as `occflow train --ranks N` and under mpirun; docs/TRAINING.md).
   bind=none
   if [ "$per" -eq 1 ]; then per=0; bind=core; fi
-  occ_launch=(env OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
-    mpirun --oversubscribe --bind-to "$bind" -np "$RANKS" -x LP_NUM_THREADS="$per" "$OCCFLOW")
-  occ_mpi=(--mpi)
-fi
+  if [ "$LAUNCH" = mpirun ]; then
+    if ! command -v mpirun >/dev/null; then
+      echo "compare.sh: LAUNCH=mpirun needs mpirun (Debian's openmpi-bin)" >&2
+      exit 2
+    fi
+    # Each rank bound to its core (Open MPI's default for 2 ranks; a rank of several
+    # threads is left unbound).
+    occ_launch=(env OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+      mpirun --oversubscribe --bind-to "$bind" -np "$ranks" -x LP_NUM_THREADS="$per" "$OCCFLOW")
+    occ_ranks=(--mpi)
+  else
+    occ_launch=(env LP_NUM_THREADS="$per" "$OCCFLOW")
+    occ_ranks=(--ranks "$ranks")
+  fi
+}
 
 have_occflow_bench=0
 if [ -x "$OCCFLOW" ]; then
@@ -87,13 +103,14 @@ status=0
 for c in "${configs[@]}"; do
   read -r preset batch size switches <<<"$c"
   tag="${preset}_b${batch}_${size}"
-  echo "== $preset batch $batch $size, switches $switches, threads $THREADS"
+  occ_command "$batch"
+  echo "== $preset batch $batch $size, switches $switches, threads $THREADS, occflow ranks $ranks ($LAUNCH)"
   occ_list=(); pt_list=(); rounds_txt=""
   for r in $(seq 1 "$ROUNDS"); do
     o=""; p=""
     if [ $have_occflow_bench = 1 ]; then
       rm -f "$OUT/occflow_$tag.json"
-      if "${occ_launch[@]}" bench train "${occ_mpi[@]}" --preset "$preset" --batch "$batch" --size "$size" \
+      if "${occ_launch[@]}" bench train "${occ_ranks[@]}" --preset "$preset" --batch "$batch" --size "$size" \
            --switches "$switches" --warmup "$WARMUP" --repeats "$STEPS" --json "$OUT/occflow_$tag.json"; then
         o="$(json_ms "$OUT/occflow_$tag.json")"
         [ -n "$o" ] && occ_list+=("$o")
@@ -145,7 +162,7 @@ echo
 cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -1)"
 isa="$(grep -qw avx512f /proc/cpuinfo && echo avx512f || (grep -qw avx2 /proc/cpuinfo && echo avx2 || echo 'no avx2'))"
 echo "host: ${cpu:-unknown} ($isa)"
-echo "threads $THREADS, occflow ranks $RANKS, $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "threads $THREADS, occflow ranks $RANKS ($LAUNCH), $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)"
 for s in "${summary[@]}"; do echo "$s"; done
 if [ -n "$peak" ]; then
   echo "device multiply-add chains (occflow bench ops --filter fma_peak): $peak GFLOP/s"

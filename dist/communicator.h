@@ -79,6 +79,12 @@ std::string broadcast_string(Communicator& c, const std::string& s, int root = 0
 // A communicator of this process alone.
 std::unique_ptr<Communicator> make_single_process();
 
+// Runs body on n ranks that are threads of this process (rank 0 on the calling thread),
+// each with its own communicator; their collectives give the bits of n MPI ranks. Returns
+// when every rank's body has returned; if one threw, the others' waiting collectives end
+// and the first rank's exception is rethrown here.
+void run_thread_ranks(int n, const std::function<void(Communicator&)>& body);
+
 // True when this process was started by mpirun (Open MPI, MPICH, PMIx or Slurm's PMI set
 // the rank in the environment), whether or not this build has MPI.
 bool launched_by_mpirun();

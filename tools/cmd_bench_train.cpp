@@ -14,6 +14,7 @@
 #include "base/rng.h"
 #include "dist/communicator.h"
 #include "engine/runtime/context.h"
+#include "engine/runtime/lavapipe_width.h"
 #include "net/model.h"
 #include "tools/arg_parse.h"
 #include "tools/commands.h"
@@ -26,7 +27,7 @@ namespace {
 
 struct BenchFlags {
   std::string preset = "lite", size = "128x128", device, json, switches, dispatch_csv, conv_tuning;
-  int batch = 4, warmup = 2, repeats = 5, kernels = 0, pipelines = 0;
+  int batch = 4, warmup = 2, repeats = 5, kernels = 0, pipelines = 0, ranks = 1;
   bool by_segment = false, mpi = false;
   bool no_refine = false;  // bench infer: refinement off, the forward direction alone
 } b;
@@ -191,8 +192,6 @@ void report_pipelines(occ::Context& ctx) {
 template <class Build, class Step, class Segs>
 Timing measure(Build build, Step step, Segs segs) {
   using Clock = std::chrono::steady_clock;
-  // --kernels, --dispatch-csv: the recorders built from here on time every dispatch.
-  if (b.kernels > 0 || !b.dispatch_csv.empty()) setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1);
   Timing t;
   auto t0 = Clock::now();
   build();
@@ -220,16 +219,8 @@ Timing measure(Build build, Step step, Segs segs) {
   return t;
 }
 
-int run_bench_train() {
-  int h = 0, w = 0;
-  check_flags(h, w);
-  // --mpi: every rank of mpirun steps on its part of the batch (the gradients summed).
-  std::unique_ptr<occ::dist::Communicator> single = occ::dist::make_single_process();
-  occ::dist::Communicator& comm = b.mpi ? occ::dist::world() : *single;
-  if (b.batch % comm.size() != 0)
-    throw std::runtime_error(
-        fmt::format("--batch {} does not split over {} ranks", b.batch, comm.size()));
-  if (comm.distributed()) occ::train::share_cores(comm);
+// One rank's bench (the only one without --mpi or --ranks); rank 0 reports.
+int bench_train_rank(occ::dist::Communicator& comm, int h, int w) {
   occ::ContextOptions co;
   co.device = occ::train::device_for_rank(b.device, comm);
   co.quiet = !comm.is_root();
@@ -294,9 +285,33 @@ int run_bench_train() {
   return 0;
 }
 
+int run_bench_train() {
+  int h = 0, w = 0;
+  check_flags(h, w);
+  if (b.mpi && b.ranks > 1) throw std::runtime_error("--ranks and --mpi: choose one");
+  // --mpi: every rank of mpirun steps on its part of the batch (the gradients summed);
+  // --ranks N: N ranks as threads of this process, the same way.
+  std::unique_ptr<occ::dist::Communicator> single = occ::dist::make_single_process();
+  occ::dist::Communicator& comm = b.mpi ? occ::dist::world() : *single;
+  const int ranks = b.mpi ? comm.size() : b.ranks;
+  if (ranks < 1 || b.batch % ranks != 0)
+    throw std::runtime_error(
+        fmt::format("--batch {} does not split over {} ranks", b.batch, ranks));
+  if (ranks > 1) occ::train::share_cores(b.mpi ? comm.local_size() : ranks);
+  occ::prepare_lavapipe_width();  // its environment, set once before the ranks' threads
+  // (Before any recorder exists, and before the ranks' threads start.)
+  if (b.kernels > 0 || !b.dispatch_csv.empty()) setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1);
+  if (b.mpi || ranks == 1) return bench_train_rank(comm, h, w);
+  occ::dist::run_thread_ranks(ranks,
+                              [&](occ::dist::Communicator& c) { bench_train_rank(c, h, w); });
+  return 0;
+}
+
 int run_bench_infer() {
   int h = 0, w = 0;
   check_flags(h, w);
+  // --kernels, --dispatch-csv: the recorders built from here on time every dispatch.
+  if (b.kernels > 0 || !b.dispatch_csv.empty()) setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1);
   occ::ContextOptions co;
   co.device = b.device;
   occ::Context ctx(co);
@@ -361,6 +376,10 @@ occ::tools::Registration reg_train(
       s->add_flag("--mpi", b.mpi,
                   "Under mpirun: each rank steps on its part of --batch and the gradients are "
                   "summed; reports the collectives' time and bytes");
+      s->add_option("--ranks", b.ranks,
+                    "N data-parallel ranks as threads of this process, one core each on a CPU "
+                    "device (as `occflow train --ranks N`); reports as --mpi does")
+          ->check(CLI::Range(1, 256));
       return s;
     },
     run_bench_train);

@@ -6,9 +6,11 @@
 #include <fstream>
 
 #include "dist/communicator.h"
+#include "engine/runtime/lavapipe_width.h"
 #include "tools/arg_parse.h"
 #include "tools/commands.h"
 #include "train/plot.h"
+#include "train/ranks.h"
 #include "train/trainer.h"
 
 namespace {
@@ -25,6 +27,7 @@ struct Flags {
   bool print_config = false, resume = false, quiet = false, ablation = false;
   std::string dump_step, inject_fault;
   int dump_at = -1, stop_after = -1;
+  int ranks = 1;  // data-parallel ranks as threads of this process
 } f;
 
 occ::train::DatasetRef parse_dataset(const std::string& s) {
@@ -200,8 +203,11 @@ int run_train() {
     return 0;
   }
   occ::dist::Communicator& comm = occ::dist::world();  // mpirun's ranks, or this process
+  if (f.ranks > 1 && comm.distributed())
+    throw std::runtime_error("--ranks and mpirun -np: choose one way to run ranks");
   if (f.ablation) {
-    if (comm.distributed()) throw std::runtime_error("--ablation runs on one process");
+    if (comm.distributed() || f.ranks > 1)
+      throw std::runtime_error("--ablation runs on one process of one rank");
     if (cfg.val.kind.empty()) throw std::runtime_error("--ablation needs a validation set (--val)");
     return run_ablation(cfg);
   }
@@ -222,7 +228,21 @@ int run_train() {
           "--inject-fault '{}': expected device-lost@STEP (STEP >= 0)", f.inject_fault));
     o.inject_device_lost_at = int(at);
   }
-  auto s = occ::train::run_training(cfg, o);
+  occ::train::TrainSummary s;
+  if (f.ranks > 1) {
+    // --ranks N: N ranks in this process, one thread and one device context each, one core
+    // each on a CPU device (set before the driver loads, for every rank's context).
+    occ::train::share_cores(f.ranks);
+    occ::prepare_lavapipe_width();  // its environment, set once before the ranks' threads
+    occ::dist::run_thread_ranks(f.ranks, [&](occ::dist::Communicator& c) {
+      occ::train::TrainOptions mine = o;
+      mine.comm = &c;
+      occ::train::TrainSummary r = occ::train::run_training(cfg, mine);
+      if (c.is_root()) s = std::move(r);
+    });
+  } else {
+    s = occ::train::run_training(cfg, o);
+  }
   try {
     occ::train::plot_log(s.log, std::filesystem::path(cfg.out_dir) / "plot");
   } catch (const std::exception& e) {
@@ -253,6 +273,11 @@ occ::tools::Registration reg(
       f.seed_opt = s->add_option("--seed", f.seed, "Seed");
       s->add_option("--steps", f.steps, "Steps per stage, comma separated");
       s->add_option("--out", f.out, "Output folder (checkpoints, log, plots)");
+      s->add_option("--ranks", f.ranks,
+                    "Data-parallel ranks as threads of this process (the batch split over them, "
+                    "as mpirun -np N): on a CPU device one core a rank, faster than one rank on "
+                    "lavapipe's threads")
+          ->check(CLI::Range(1, 256));
       s->add_option("--device", f.device,
                     "Vulkan device index or name substring; local-rank: one GPU a rank of a node");
       f.threads_opt = s->add_option("--loader-threads", f.threads, "Background loader threads");

@@ -46,20 +46,23 @@ std::string device_for_rank(const std::string& device, const dist::Communicator&
 }
 
 void share_cores(const dist::Communicator& comm) {
-  if (comm.local_size() <= 1 || std::getenv("LP_NUM_THREADS")) return;
+  share_cores(comm.local_size());
+}
+
+void share_cores(int ranks_on_node) {
+  if (ranks_on_node <= 1 || std::getenv("LP_NUM_THREADS")) return;
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-  const unsigned each = std::max(1u, cores / unsigned(comm.local_size()));
+  const unsigned each = std::max(1u, cores / unsigned(ranks_on_node));
   // One core a rank: no worker threads (0), so each dispatch runs on the rank's own
   // submitting thread instead of waking a worker and waiting for it (docs/BENCH.md).
   setenv("LP_NUM_THREADS", std::to_string(each == 1 ? 0 : each).c_str(), 0);
 }
 
 std::string rank_layout_hint(const std::string& device_type, int batch, unsigned cores) {
-  if (device_type != "cpu" || !dist::built_with_mpi() || cores < 2 || batch % int(cores) != 0)
-    return {};
+  if (device_type != "cpu" || cores < 2 || batch % int(cores) != 0) return {};
   return fmt::format(
-      "no GPU here: `mpirun -np {} occflow train ...` trains on one rank a core, faster than one "
-      "process on lavapipe's threads (docs/TRAINING.md)",
+      "no GPU here: `occflow train --ranks {} ...` trains on one rank a core (threads of this "
+      "process), faster than one rank on lavapipe's threads (docs/TRAINING.md)",
       cores);
 }
 

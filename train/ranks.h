@@ -22,14 +22,15 @@ std::string device_for_rank(const std::string& device, const dist::Communicator&
 // count) becomes cores / local ranks, or 0 (no worker threads) where that is one core,
 // unless the user set it. Before any Vulkan instance.
 void share_cores(const dist::Communicator& comm);
+void share_cores(int ranks_on_node);
 
 // A warning when mpirun would kill the ranks before they can write the final checkpoint
 // of a stop (Open MPI's odls_base_sigkill_timeout, 1 s by default); empty when fine.
 std::string stop_timeout_warning();
 
-// For one process training on a CPU device (`device_type` "cpu") in a build with MPI, with
-// a global batch that `cores` ranks split evenly: how to train on one rank a core instead
-// (docs/TRAINING.md); empty otherwise.
+// For one rank training on a CPU device (`device_type` "cpu"), with a global batch that
+// `cores` ranks split evenly: how to train on one rank a core instead (`--ranks`,
+// docs/TRAINING.md); empty otherwise.
 std::string rank_layout_hint(const std::string& device_type, int batch, unsigned cores);
 
 // Runs `body` on every rank; in a data-parallel run the ranks then agree (an error on any

@@ -1,6 +1,7 @@
 // Data-parallel training end to end (docs/TRAINING.md, "Training on several devices"):
 // `mpirun -np 2 --oversubscribe occflow train` on lavapipe with a tiny model. Two ranks give
-// one process's gradients (to float32 rounding), the same rank count is bit-identical,
+// one process's gradients (to float32 rounding), the same rank count is bit-identical (two
+// ranks as threads of one process, `--ranks 2`, too),
 // --resume works across rank counts, and a killed rank, a rank without a device, a
 // mismatched config and SIGTERM to mpirun each end every rank with a message.
 #include <gtest/gtest.h>
@@ -173,6 +174,10 @@ TEST(DistTrain, OneStepMatchesOneProcessThenTwentyStepsAndResumeAcrossRankCounts
   const fs::path last = fs::path("checkpoints") / "last.safetensors";
   train("", "run20-np1", " --stop-after 1");
   train(mpirun(2), "run20-cut", " --stop-after 1");
+  // Two ranks as threads of one process (`--ranks 2`) take the two processes' step, bit for bit.
+  fs::remove_all(run_dir("run20-threads"));
+  train("", "run20-threads", " --stop-after 1 --ranks 2");
+  EXPECT_TRUE(same_tensors(run_dir("run20-cut") / last, run_dir("run20-threads") / last));
   {
     std::string which;
     const double w =

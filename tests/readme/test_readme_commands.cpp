@@ -160,6 +160,7 @@ std::vector<std::string> table_rows(const std::string& md) {
       std::string key = c.rfind("mpirun", 0) == 0 ? "mpirun " : "";
       for (const auto& s : subs) key += (key.empty() || key == "mpirun " ? "" : " ") + s;
       if (key == "infer" && flags.count("--frames")) key += " --frames";
+      if (key == "train" && flags.count("--ranks")) key += " --ranks";
       if ((key == "infer" || key == "eval") && flags.count("--adapt")) key += " --adapt";
       rows.push_back(key);
     } else {
@@ -217,6 +218,13 @@ TEST_F(ReadmeRuns, EveryTableRowRunsAtATinySize) {
             " --steps 2,0,0 --val-interval 2 --out " + d("run").string() + " --quiet");
          exists(d("run/checkpoints/last.safetensors"));
          exists(d("run/log.jsonl"));
+       }},
+      {"train --ranks",
+       [&] {
+         sh("train --config " + d("tiny.json").string() + " --dataset synth:" +
+            d("synth").string() + " --val none --batch 2 --steps 1,0,0 --ranks 2 --out " +
+            d("ranks").string() + " --quiet");
+         exists(d("ranks/checkpoints/last.safetensors"));
        }},
       {"mpirun train",
        [&] {

@@ -1,24 +1,20 @@
-// The note `occflow train` prints on a CPU device: mpirun with one rank a core, only where
-// that layout is possible (a build with MPI, 2+ cores, a batch the ranks split evenly).
+// The note `occflow train` prints on a CPU device: `--ranks N`, one rank a core, only where
+// that layout is possible (2+ cores, a batch the ranks split evenly).
 #include <gtest/gtest.h>
 
 #include <string>
 
-#include "dist/communicator.h"
 #include "train/ranks.h"
 
 namespace occ::train {
 namespace {
 
-TEST(RankLayoutHint, NamesTheRanksOnACpuDeviceWhereTheBuildHasMpi) {
+TEST(RankLayoutHint, NamesTheRanksOnACpuDevice) {
+  // Thread ranks need no MPI, so the hint is given in every build.
   const std::string h = rank_layout_hint("cpu", 4, 2);
-  // Without MPI the layout cannot be run, so the hint is never given.
-  EXPECT_EQ(h.empty(), !dist::built_with_mpi()) << h;
-  if (dist::built_with_mpi()) {
-    EXPECT_NE(h.find("mpirun -np 2 occflow train"), std::string::npos) << h;
-    EXPECT_NE(h.find("docs/TRAINING.md"), std::string::npos) << h;
-    EXPECT_NE(rank_layout_hint("cpu", 12, 4).find("mpirun -np 4 "), std::string::npos);
-  }
+  EXPECT_NE(h.find("occflow train --ranks 2 "), std::string::npos) << h;
+  EXPECT_NE(h.find("docs/TRAINING.md"), std::string::npos) << h;
+  EXPECT_NE(rank_layout_hint("cpu", 12, 4).find("--ranks 4 "), std::string::npos);
 }
 
 TEST(RankLayoutHint, SilentWhereTheLayoutDoesNotApply) {
