@@ -90,8 +90,10 @@ occ::train::StageConfig stage_from_switches() {
   return s;
 }
 
+// ranks > 1: the segments and memory are rank 0's (its part of the batch); the step's
+// arithmetic is every rank's.
 void report(const occ::Context& ctx, const Timing& t, const char* what, int h, int w,
-            const occ::MemoryReport& mem) {
+            const occ::MemoryReport& mem, int ranks = 1) {
   fmt::print(
       "device: {}\nhost: {}\n{} {} batch {} {}x{}: median {:.1f} ms ({:.3f} steps/s); build {:.0f} "
       "ms ({} pipelines), first run {:.0f} ms\n",
@@ -104,6 +106,9 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
       mem.planned_peak / MiB, mem.planned_naive / MiB, mem.persistent / MiB, mem.parameters / MiB);
   // GFLOP: the conv and correlation arithmetic a segment declares (2 per multiply-add);
   // GFLOP/s over the segment's whole time, so small levels show their fixed costs.
+  if (ranks > 1)
+    fmt::print("the memory above and the segments below are rank 0's (batch {} of {}):\n",
+               b.batch / ranks, b.batch);
   fmt::print("{:<28} {:>10} {:>8} {:>8}\n", "segment", "median ms", "GFLOP", "GFLOP/s");
   nlohmann::json segs = nlohmann::json::array();
   double gflop = 0;
@@ -118,9 +123,12 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
       fmt::print("{:<28} {:>10.2f}\n", name, m);
     segs.push_back({{"name", name}, {"median_ms", m}, {"gflop", gf}});
   }
+  const double rank0 = gflop;
+  gflop *= ranks;
   fmt::print(
-      "arithmetic: {:.2f} GFLOP a run (conv2d, correlation), {:.1f} GFLOP/s over the median\n",
-      gflop, gflop / t.median_ms * 1e3);
+      "arithmetic: {:.2f} GFLOP a run (conv2d, correlation{}), {:.1f} GFLOP/s over the median\n",
+      gflop, ranks > 1 ? fmt::format("; {} ranks of {:.2f}", ranks, rank0) : std::string(),
+      gflop / t.median_ms * 1e3);
   if (!b.json.empty()) {
     std::ofstream f(b.json);
     if (!f) throw std::runtime_error("cannot write " + b.json);
@@ -269,7 +277,7 @@ int bench_train_rank(occ::dist::Communicator& comm, int h, int w) {
       },
       [&] { return sg->graph().segment_times(); });
   if (!comm.is_root()) return 0;
-  report(ctx, t, "train step", h, w, sg->graph().memory_report());
+  report(ctx, t, "train step", h, w, sg->graph().memory_report(), comm.size());
   if (comm.distributed()) {
     // The timed runs are the last `repeats` of comm_ms.
     std::vector<double> v(comm_ms.end() - std::max(1, b.repeats), comm_ms.end());
