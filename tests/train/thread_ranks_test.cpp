@@ -173,8 +173,11 @@ TEST(ThreadRanks, TwoRanksFirstStepIsOneProcesssAndRepeats) {
              again = train("threads2-again", " --ranks 2");
   EXPECT_TRUE(two == again) << "two thread ranks twice differ";
   ASSERT_EQ(one.size(), two.size());
-  double worst = 0;
-  std::string which;
+  // The gradients differ by float32 rounding (each rank sums its sample, then the ranks
+  // add): the weights and Adam's first moment (linear in the gradient) to 1e-5, its second
+  // moment (the gradient squared: twice the relative rounding) to 2e-5.
+  double worst = 0, worst_v = 0;
+  std::string which, which_v;
   for (const auto& [name, a] : one) {
     const auto& b = two.at(name);
     ASSERT_EQ(a.size(), b.size()) << name;
@@ -184,11 +187,16 @@ TEST(ThreadRanks, TwoRanksFirstStepIsOneProcesssAndRepeats) {
       nn += double(a[i]) * a[i];
     }
     const double r = std::sqrt(dd) / std::max(std::sqrt(nn), 1e-30);
-    if (r > worst) worst = r, which = name;
+    const bool v = name.rfind("adam.v.", 0) == 0;
+    double& w = v ? worst_v : worst;
+    if (r > w) w = r, (v ? which_v : which) = name;
   }
-  std::printf("first step, 1 rank vs 2 thread ranks: worst relative difference %.3g (%s)\n", worst,
-              which.c_str());
+  std::printf(
+      "first step, 1 rank vs 2 thread ranks: worst relative difference %.3g (%s); of Adam's "
+      "second moments %.3g (%s)\n",
+      worst, which.c_str(), worst_v, which_v.c_str());
   EXPECT_LT(worst, 1e-5) << which;
+  EXPECT_LT(worst_v, 2e-5) << which_v;
   // The run said it ran on two ranks (its start record), with the collectives' traffic.
   std::ifstream log(d / "threads2" / "log.jsonl");
   bool ranks2 = false, traffic = false;
