@@ -14,7 +14,6 @@
 #include "base/rng.h"
 #include "dist/communicator.h"
 #include "engine/runtime/context.h"
-#include "engine/runtime/lavapipe_width.h"
 #include "net/model.h"
 #include "tools/arg_parse.h"
 #include "tools/commands.h"
@@ -104,11 +103,11 @@ void report(const occ::Context& ctx, const Timing& t, const char* what, int h, i
       "memory: activations {:.0f} MiB (planned peak; {:.0f} MiB without reuse), {:.0f} MiB "
       "persistent, parameters {:.1f} MiB\n",
       mem.planned_peak / MiB, mem.planned_naive / MiB, mem.persistent / MiB, mem.parameters / MiB);
-  // GFLOP: the conv and correlation arithmetic a segment declares (2 per multiply-add);
-  // GFLOP/s over the segment's whole time, so small levels show their fixed costs.
   if (ranks > 1)
     fmt::print("the memory above and the segments below are rank 0's (batch {} of {}):\n",
                b.batch / ranks, b.batch);
+  // GFLOP: the conv and correlation arithmetic a segment declares (2 per multiply-add);
+  // GFLOP/s over the segment's whole time, so small levels show their fixed costs.
   fmt::print("{:<28} {:>10} {:>8} {:>8}\n", "segment", "median ms", "GFLOP", "GFLOP/s");
   nlohmann::json segs = nlohmann::json::array();
   double gflop = 0;
@@ -305,13 +304,15 @@ int run_bench_train() {
   if (ranks < 1 || b.batch % ranks != 0)
     throw std::runtime_error(
         fmt::format("--batch {} does not split over {} ranks", b.batch, ranks));
-  if (ranks > 1) occ::train::share_cores(b.mpi ? comm.local_size() : ranks);
-  occ::prepare_lavapipe_width();  // its environment, set once before the ranks' threads
-  // (Before any recorder exists, and before the ranks' threads start.)
+  // --kernels, --dispatch-csv: the recorders built from here on time every dispatch (set
+  // before the ranks' threads start).
   if (b.kernels > 0 || !b.dispatch_csv.empty()) setenv("OCCFLOW_PROFILE_DISPATCHES", "1", 1);
-  if (b.mpi || ranks == 1) return bench_train_rank(comm, h, w);
-  occ::dist::run_thread_ranks(ranks,
-                              [&](occ::dist::Communicator& c) { bench_train_rank(c, h, w); });
+  if (b.mpi || ranks == 1) {
+    if (comm.distributed()) occ::train::share_cores(comm);
+    return bench_train_rank(comm, h, w);
+  }
+  occ::train::run_thread_ranks_on_cores(
+      ranks, [&](occ::dist::Communicator& c) { bench_train_rank(c, h, w); });
   return 0;
 }
 

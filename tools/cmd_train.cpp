@@ -6,7 +6,6 @@
 #include <fstream>
 
 #include "dist/communicator.h"
-#include "engine/runtime/lavapipe_width.h"
 #include "tools/arg_parse.h"
 #include "tools/commands.h"
 #include "train/plot.h"
@@ -231,10 +230,8 @@ int run_train() {
   occ::train::TrainSummary s;
   if (f.ranks > 1) {
     // --ranks N: N ranks in this process, one thread and one device context each, one core
-    // each on a CPU device (set before the driver loads, for every rank's context).
-    occ::train::share_cores(f.ranks);
-    occ::prepare_lavapipe_width();  // its environment, set once before the ranks' threads
-    occ::dist::run_thread_ranks(f.ranks, [&](occ::dist::Communicator& c) {
+    // each on a CPU device.
+    occ::train::run_thread_ranks_on_cores(f.ranks, [&](occ::dist::Communicator& c) {
       occ::train::TrainOptions mine = o;
       mine.comm = &c;
       occ::train::TrainSummary r = occ::train::run_training(cfg, mine);

@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "engine/runtime/context.h"
+#include "engine/runtime/lavapipe_width.h"
 
 namespace occ::train {
 namespace {
@@ -56,6 +57,12 @@ void share_cores(int ranks_on_node) {
   // One core a rank: no worker threads (0), so each dispatch runs on the rank's own
   // submitting thread instead of waking a worker and waiting for it (docs/BENCH.md).
   setenv("LP_NUM_THREADS", std::to_string(each == 1 ? 0 : each).c_str(), 0);
+}
+
+void run_thread_ranks_on_cores(int n, const std::function<void(dist::Communicator&)>& body) {
+  share_cores(n);
+  prepare_lavapipe_width();  // it sets environment variables: once, before the threads
+  dist::run_thread_ranks(n, body);
 }
 
 std::string rank_layout_hint(const std::string& device_type, int batch, unsigned cores) {

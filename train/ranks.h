@@ -1,6 +1,7 @@
 #pragma once
 // What a data-parallel run's ranks settle at start-up (docs/TRAINING.md, "Training on
 // several devices"): the same configuration, a device each, a share of the cores.
+#include <functional>
 #include <string>
 
 #include "dist/agreement.h"
@@ -23,6 +24,11 @@ std::string device_for_rank(const std::string& device, const dist::Communicator&
 // unless the user set it. Before any Vulkan instance.
 void share_cores(const dist::Communicator& comm);
 void share_cores(int ranks_on_node);
+
+// Runs body on n ranks as threads of this process (dist::run_thread_ranks), after giving
+// each its share of the cores (share_cores) and settling lavapipe's environment once,
+// before any rank's thread opens a device. `occflow train --ranks N`, `bench train --ranks N`.
+void run_thread_ranks_on_cores(int n, const std::function<void(dist::Communicator&)>& body);
 
 // A warning when mpirun would kill the ranks before they can write the final checkpoint
 // of a stop (Open MPI's odls_base_sigkill_timeout, 1 s by default); empty when fine.
